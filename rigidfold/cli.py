@@ -1,0 +1,292 @@
+"""The ``rigidfold`` command line: a few lines around one library call per subcommand.
+
+Exit codes (DESIGN.md): 0 done; 2 bad input or usage — one line on stderr naming the
+file and the problem, no traceback, no output file; 3 the run finished but the result is
+not valid (outputs are still written and say so).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import textwrap
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from .errors import InputError
+
+EXIT_OK, EXIT_INPUT, EXIT_INVALID = 0, 2, 3
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with examples kept verbatim and usage errors as one line (exit 2)."""
+
+    def error(self, message: str) -> None:  # noqa: D401 - argparse API
+        self.exit(EXIT_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _examples(text: str) -> str:
+    return "examples:\n" + textwrap.indent(textwrap.dedent(text).strip("\n"), "  ")
+
+
+# ---------------------------------------------------------------------- subcommands
+def _load_surface(args: argparse.Namespace):
+    from . import examples, mesh
+
+    if (args.surface is None) == (args.example is None):
+        raise InputError("give a SURFACE file or --example NAME (not both)")
+    if args.example is not None:
+        if args.cut is not None:
+            raise InputError("--cut applies to a SURFACE file, not to --example")
+        return examples.example(args.example)
+    return mesh.load_surface(args.surface, cut=args.cut)
+
+
+def cmd_tessellate(args: argparse.Namespace) -> int:
+    from .fold import write_fold
+    from .tessellate import tessellate
+
+    surface = _load_surface(args)
+    pattern = tessellate(surface, tuck=args.tuck, scale=args.scale,
+                         depth_factor=args.depth_factor, digons=True if args.digons else None)
+    write_fold(args.output, pattern, frame_classes=("foldedForm", "rigidfold:initialEstimate"),
+               title="initial estimate of the tessellation (before solving)")
+    if not args.quiet:
+        res = pattern.developability_residual
+        worst = float(np.abs(res).max()) if res.size else 0.0
+        g = pattern.meta["generator"]
+        print(f"{args.output}: {pattern.n_vertices} vertices, {pattern.n_edges} edges, "
+              f"{pattern.n_faces} triangles ({g['colouring']}, scale {g['scale']}); "
+              f"max |2π − Σθ| = {worst:.3g} rad")
+    return EXIT_OK
+
+
+def cmd_examples(args: argparse.Namespace) -> int:
+    from .examples import list_examples
+
+    rows = list_examples()
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return EXIT_OK
+    width = max(len(r["name"]) for r in rows)
+    for r in rows:
+        params = ",".join(f"{k}={v}" for k, v in r["params"].items())
+        print(f"{r['name']:<{width}}  {r['vertices']:>6} vertices {r['faces']:>6} faces  "
+              f"[{params}]  {r['description']}")
+    return EXIT_OK
+
+
+def pattern_summary(pattern) -> dict[str, Any]:
+    """Everything ``rigidfold info`` reports, as JSON-ready plain data."""
+    X = pattern.vertices_coords
+    res = pattern.developability_residual
+    rho = pattern.fold_angles
+    a = pattern.edges_assignment
+    creases = np.isin(a, ("M", "V"))
+    valid = ((a == "V") & (rho >= 0)) | ((a == "M") & (rho <= 0))
+    out: dict[str, Any] = {
+        "vertices": pattern.n_vertices,
+        "edges": pattern.n_edges,
+        "faces": pattern.n_faces,
+        "euler_characteristic": pattern.euler_characteristic,
+        "boundary_loops": len(pattern.boundary_loops),
+        "interior_vertices": int(pattern.interior_vertices.size),
+        **pattern.counts(),
+        "angle_sum_residual_rad": {
+            "max_abs": float(np.abs(res).max()) if res.size else 0.0,
+            "rms": float(np.sqrt(np.mean(res ** 2))) if res.size else 0.0,
+            "worst_vertex": int(pattern.interior_vertices[np.argmax(np.abs(res))])
+            if res.size else None,
+        },
+        "fold_angle_deg": {
+            "min": float(np.degrees(rho.min())) if rho.size else 0.0,
+            "max": float(np.degrees(rho.max())) if rho.size else 0.0,
+            "creases_against_assignment": int((creases & ~valid).sum()),
+        },
+        "bounds": {"min": X.min(axis=0).tolist(), "max": X.max(axis=0).tolist(),
+                   "unit": pattern.meta.get("unit", "mm")},
+        "meta": {k: v for k, v in pattern.meta.items()},
+    }
+    return out
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    from .fold import read_pattern
+
+    pattern = read_pattern(args.fold, frame=args.frame)
+    info = pattern_summary(pattern)
+    info["file"] = str(args.fold)
+    if args.json:
+        _write_text_atomic(args.json, json.dumps(info, indent=2, default=str) + "\n")
+    if args.plot:
+        from .render import render_pattern
+
+        render_pattern(pattern, args.plot, title=Path(args.fold).name)
+    if not args.quiet:
+        _print_info(info)
+    return EXIT_OK
+
+
+def _print_info(info: dict[str, Any]) -> None:
+    u = info["bounds"]["unit"]
+    lo, hi = info["bounds"]["min"], info["bounds"]["max"]
+    r = info["angle_sum_residual_rad"]
+    f = info["fold_angle_deg"]
+    print(f"{info['file']}")
+    print(f"  {info['vertices']} vertices ({info['interior_vertices']} interior), "
+          f"{info['edges']} edges, {info['faces']} faces; Euler characteristic "
+          f"{info['euler_characteristic']}, {info['boundary_loops']} boundary loop(s)")
+    print("  faces by role:       " + ", ".join(f"{k} {v}" for k, v in info["faces_role"].items()))
+    print("  edges by assignment: " + ", ".join(f"{k} {v}" for k, v in
+                                               info["edges_assignment"].items()))
+    print(f"  angle-sum residual 2π − Σθ: max |.| {r['max_abs']:.3g} rad, rms {r['rms']:.3g} rad")
+    print(f"  fold angles {f['min']:.1f}° … {f['max']:.1f}°; "
+          f"{f['creases_against_assignment']} crease(s) folded against their assignment")
+    print("  bounds: " + " × ".join(f"[{a:.4g}, {b:.4g}]" for a, b in zip(lo, hi)) + f" {u}")
+
+
+def _write_text_atomic(path: str | Path, text: str) -> None:
+    import os
+    import tempfile
+
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or ".")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+# ---------------------------------------------------------------------- parser
+def _positive_scale(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (0.0 < v <= 1.0):
+        raise argparse.ArgumentTypeError(f"scale must satisfy 0 < s <= 1, got {text}")
+    return v
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (v > 0.0 and math.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
+    top = _Parser(prog="rigidfold", formatter_class=argparse.RawDescriptionHelpFormatter,
+                  description="Freeform Resch-type origami tessellations (Tachi 2013).",
+                  epilog=_examples("""
+                      rigidfold examples
+                      rigidfold tessellate --example dome:n=8 --scale 0.8 -o dome.fold
+                      rigidfold info dome.fold
+                  """))
+    top.add_argument("--version", action="version", version=f"rigidfold {__version__}")
+    sub = top.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    fmt = argparse.RawDescriptionHelpFormatter
+
+    p = sub.add_parser("tessellate", formatter_class=fmt,
+                       help="generate the Resch-type tessellation of a surface (initial estimate)",
+                       description="Generate the star-tuck tessellation of a disk-shaped "
+                                   "polyhedral surface and write its initial 3D estimate "
+                                   "as FOLD.",
+                       epilog=_examples("""
+                           rigidfold tessellate dome.obj --scale 0.8 -o dome.fold
+                           rigidfold tessellate --example tri-tiling --scale 1 -o tri.fold
+                           rigidfold tessellate sphere.obj --cut seam.json -o sphere.fold
+                           rigidfold tessellate --example square-tiling:n=6 -o sq.fold
+                       """))
+    p.add_argument("surface", nargs="?", metavar="SURFACE",
+                   help="mesh file: OBJ, OFF, PLY, STL or GLB (polygon faces are kept)")
+    p.add_argument("--example", metavar="NAME[:k=v,...]",
+                   help="a bundled surface instead of a file (see `rigidfold examples`)")
+    p.add_argument("--cut", metavar="CUT.json",
+                   help="JSON list of [u, v] vertex pairs along which to open the mesh")
+    p.add_argument("--tuck", default="star", choices=["star"], help="tuck type (default star)")
+    p.add_argument("--scale", type=_positive_scale, default=0.8,
+                   help="shrink factor 0 < s <= 1 of the surface faces (default 0.8)")
+    p.add_argument("--depth-factor", type=_positive, default=1.0,
+                   help="multiplies the pivot depth l·cot(π/n) (default 1)")
+    p.add_argument("--digons", action="store_true",
+                   help="insert digons even where a two-colouring exists")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.fold")
+    p.add_argument("-q", "--quiet", action="store_true")
+    p.set_defaults(run=cmd_tessellate)
+
+    p = sub.add_parser("examples", formatter_class=fmt, help="list the bundled surfaces",
+                       description="List the bundled procedural surfaces, their parameters "
+                                   "and sizes at the default parameters.",
+                       epilog=_examples("""
+                           rigidfold examples
+                           rigidfold examples --json
+                       """))
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.set_defaults(run=cmd_examples)
+
+    p = sub.add_parser("info", formatter_class=fmt, help="summarise a FOLD file",
+                       description="Counts by role and assignment, angle-sum residuals, fold "
+                                   "angles and bounds of a FOLD pattern.",
+                       epilog=_examples("""
+                           rigidfold info tri.fold
+                           rigidfold info dome.fold --json info.json --plot dome.png
+                       """))
+    p.add_argument("fold", metavar="IN.fold")
+    p.add_argument("--frame", default=None,
+                   help="frame to read: an index, foldedForm or creasePattern (default top level)")
+    p.add_argument("--json", metavar="OUT.json", help="also write the summary as JSON")
+    p.add_argument("--plot", metavar="OUT.png", help="also render the pattern to a PNG")
+    p.add_argument("-q", "--quiet", action="store_true")
+    p.set_defaults(run=cmd_info)
+    return top
+
+
+def _frame_arg(value: str | None) -> int | str | None:
+    if value is None:
+        return None
+    return int(value) if value.lstrip("-").isdigit() else value
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "frame", None) is not None:
+        args.frame = _frame_arg(args.frame)
+    run: Callable[[argparse.Namespace], int] = args.run
+    try:
+        return run(args)
+    except InputError as err:
+        print(f"rigidfold {args.command}: error: {err}", file=sys.stderr)
+        return EXIT_INPUT
+    except FileNotFoundError as err:
+        print(f"rigidfold {args.command}: error: {err.filename}: no such file", file=sys.stderr)
+        return EXIT_INPUT
+    except IsADirectoryError as err:
+        print(f"rigidfold {args.command}: error: {err.filename}: is a directory",
+              file=sys.stderr)
+        return EXIT_INPUT
+    except PermissionError as err:
+        print(f"rigidfold {args.command}: error: {err.filename}: permission denied",
+              file=sys.stderr)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        print(f"rigidfold {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

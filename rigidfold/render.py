@@ -1,0 +1,64 @@
+"""Static pictures of a pattern (matplotlib, Agg): used by ``info --plot`` and reports."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .pattern import Pattern
+
+__all__ = ["render_pattern"]
+
+_ROLE_COLOUR = {"surface": "#d9d2c3", "tuck": "#7d8fa6"}
+_CREASE_COLOUR = {"M": "#ff0000", "V": "#0000ff", "B": "#000000", "C": "#00ff00"}
+
+
+def render_pattern(pattern: Pattern, path: str | Path, *, title: str | None = None,
+                   dpi: int = 120) -> None:
+    """Render the pattern in 3D (front view from above-left), written atomically as PNG.
+
+    Surface facets are light, tuck facets darker; mountain creases red, valley blue.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+
+    X = pattern.vertices_coords
+    fig = plt.figure(figsize=(8, 6))
+    ax = fig.add_subplot(projection="3d")
+    colours = [_ROLE_COLOUR.get(r, "#cccccc") for r in pattern.faces_role]
+    ax.add_collection3d(Poly3DCollection(X[pattern.faces_vertices], facecolors=colours,
+                                         edgecolors="none", alpha=0.9))
+    for letter, colour in _CREASE_COLOUR.items():
+        sel = pattern.edges_assignment == letter
+        if sel.any():
+            ax.add_collection3d(Line3DCollection(X[pattern.edges_vertices[sel]],
+                                                 colors=colour, linewidths=0.4))
+    lo, hi = X.min(axis=0), X.max(axis=0)
+    mid, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2, 1e-9)
+    ax.set_xlim(mid[0] - half, mid[0] + half)
+    ax.set_ylim(mid[1] - half, mid[1] + half)
+    ax.set_zlim(mid[2] - half, mid[2] + half)
+    ax.view_init(elev=35, azim=-60)
+    unit = pattern.meta.get("unit", "mm")
+    ax.set_xlabel(f"x [{unit}]")
+    ax.set_ylabel(f"y [{unit}]")
+    ax.set_zlabel(f"z [{unit}]")
+    if title:
+        ax.set_title(title)
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent or ".")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=dpi, format="png")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    finally:
+        plt.close(fig)

@@ -1,0 +1,38 @@
+"""Shared test helpers: where the shared corpus lives, and small meshes."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def shared_dir() -> Path:
+    """``../shared`` beside the checkout (CI has it too); RIGIDFOLD_SHARED overrides."""
+    env = os.environ.get("RIGIDFOLD_SHARED")
+    return Path(env) if env else ROOT.parent / "shared"
+
+
+@pytest.fixture(scope="session")
+def corpus() -> Path:
+    path = shared_dir() / "corpus"
+    if not path.is_dir():
+        pytest.skip(f"shared corpus not found at {path}")
+    return path
+
+
+def grid_triangles(n: int, m: int, rng: np.random.Generator | None = None, z: float = 0.0):
+    """An n x m grid of squares split into triangles, CCW from +z; optional random z."""
+    xs, ys = np.meshgrid(np.arange(n + 1, dtype=float), np.arange(m + 1, dtype=float))
+    V = np.stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)], axis=1)
+    if rng is not None:
+        V[:, 2] = z * rng.standard_normal(V.shape[0])
+    idx = np.arange((n + 1) * (m + 1)).reshape(m + 1, n + 1)
+    a, b = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel()
+    c, d = idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
+    F = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+    return V, F
