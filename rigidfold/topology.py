@@ -102,6 +102,8 @@ def half_edges(faces: IntArray, n_vertices: int, *, name: str = "faces_vertices"
         a shared edge in the same direction (inconsistent orientation).
     """
     faces = np.asarray(faces, dtype=np.int64)
+    if faces.size == 0:
+        raise InputError(f"{name} is empty: a mesh needs at least one face")
     if faces.ndim != 2 or faces.shape[1] < 3:
         raise InputError(f"{name} must be an (F, k) array with k >= 3, got shape {faces.shape}")
     deg = _face_degrees(faces)
