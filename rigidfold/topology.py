@@ -299,7 +299,8 @@ def boundary_loops(he: HalfEdges, n_vertices: int) -> list[IntArray]:
     loops = []
     for c in range(int(comp.max()) + 1):
         idx = np.flatnonzero(comp == c)
-        loops.append(orig[idx[np.argsort(pos[idx])]])
+        loop = orig[idx[np.argsort(pos[idx])]]
+        loops.append(np.roll(loop, -int(np.argmin(loop))))
     loops.sort(key=lambda L: int(L[0]))
     return loops
 
