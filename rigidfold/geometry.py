@@ -133,3 +133,89 @@ def vertex_normals(coords: FloatArray, faces: IntArray, n_vertices: int) -> Floa
     acc = np.zeros((n_vertices, 3))
     np.add.at(acc, faces[valid], vec[fidx])
     return _unit(acc)
+
+
+def sector_angle_gradients(coords: FloatArray, faces: IntArray) -> tuple[FloatArray, FloatArray]:
+    """Sector angles and their closed-form gradients.
+
+    Returns
+    -------
+    theta : (F, 3)
+        Angle at corner i of each triangle.
+    grad : (F, 3, 3, 3)
+        ``grad[f, i, j]`` is d theta[f, i] / d coords[faces[f, j]] (a 3-vector).
+
+    Notes
+    -----
+    At corner ``a`` with ``e1 = b - a``, ``e2 = c - a`` (``b``, ``c`` the next corners
+    CCW) and unit normal ``n``: ``d theta / d b = -(n x e1) / |e1|^2``,
+    ``d theta / d c = (n x e2) / |e2|^2`` and ``d theta / d a = -(d/db + d/dc)``
+    (translation invariance). Undefined for a degenerate triangle (n = 0 gives 0).
+    """
+    p = coords[faces]
+    n = face_normals(coords, faces)
+    e1 = np.roll(p, -1, axis=1) - p  # a -> b, per corner
+    e2 = np.roll(p, 1, axis=1) - p   # a -> c
+    theta = np.arctan2(np.linalg.norm(np.cross(e1, e2), axis=2), np.einsum("fij,fij->fi", e1, e2))
+    nn = n[:, None, :]
+    gb = -np.cross(nn, e1) / np.einsum("fij,fij->fi", e1, e1)[..., None]
+    gc = np.cross(nn, e2) / np.einsum("fij,fij->fi", e2, e2)[..., None]
+    F = faces.shape[0]
+    grad = np.zeros((F, 3, 3, 3))
+    i = np.arange(3)
+    grad[:, i, i] = -(gb + gc)
+    grad[:, i, (i + 1) % 3] = gb
+    grad[:, i, (i + 2) % 3] = gc
+    return theta, grad
+
+
+def fold_angle_gradients(coords: FloatArray, faces: IntArray, edges_vertices: IntArray,
+                         edges_faces: IntArray) -> tuple[FloatArray, IntArray, FloatArray]:
+    """Fold angles of interior edges and their closed-form gradients.
+
+    Returns
+    -------
+    rho : (Ei,)
+        Fold angles of the interior edges ``inner = edges_faces[:, 1] >= 0``, in order.
+    verts : (Ei, 4) int
+        ``u, v, a, b``: the edge (u -> v along the left face), the left face's third
+        vertex ``a`` and the right face's third vertex ``b``.
+    grad : (Ei, 4, 3)
+        d rho / d coords[verts].
+
+    Notes
+    -----
+    With ``h_a``, ``h_b`` the heights of the wing vertices over the edge and unit front
+    normals ``n0`` (left), ``n1`` (right), lifting a wing towards its front makes the fold
+    more of a valley: ``d rho / d a = n0 / h_a``, ``d rho / d b = n1 / h_b``. With the
+    feet ``t_a = (a - u).e / |e|^2`` (likewise ``t_b``), translation and rotation
+    invariance give ``d rho / d v = -(t_a d/da + t_b d/db)`` and
+    ``d rho / d u = -((1 - t_a) d/da + (1 - t_b) d/db)``.
+    """
+    inner = np.flatnonzero(edges_faces[:, 1] >= 0)
+    ev = edges_vertices[inner]
+    f0 = faces[edges_faces[inner, 0]]
+    f1 = faces[edges_faces[inner, 1]]
+    u, v = ev[:, 0], ev[:, 1]
+    a = f0.sum(1) - u - v
+    b = f1.sum(1) - u - v
+    X = coords
+    e = X[v] - X[u]
+    ee = np.einsum("ij,ij->i", e, e)
+    le = np.sqrt(ee)
+    c0 = np.cross(X[v] - X[u], X[a] - X[u])  # left face (u, v, a) normal * 2 area
+    c1 = np.cross(X[u] - X[v], X[b] - X[v])  # right face (v, u, b)
+    A0 = np.linalg.norm(c0, axis=1)
+    A1 = np.linalg.norm(c1, axis=1)
+    n0 = c0 / A0[:, None]
+    n1 = c1 / A1[:, None]
+    ehat = e / le[:, None]
+    rho = np.arctan2(np.einsum("ij,ij->i", np.cross(n1, n0), ehat), np.einsum("ij,ij->i", n0, n1))
+    ga = n0 * (le / A0)[:, None]  # n0 / h_a with h_a = |c0| / |e|
+    gb = n1 * (le / A1)[:, None]
+    ta = np.einsum("ij,ij->i", X[a] - X[u], e) / ee
+    tb = np.einsum("ij,ij->i", X[b] - X[u], e) / ee
+    gv = -(ta[:, None] * ga + tb[:, None] * gb)
+    gu = -((1 - ta)[:, None] * ga + (1 - tb)[:, None] * gb)
+    verts = np.stack([u, v, a, b], axis=1)
+    return rho, verts, np.stack([gu, gv, ga, gb], axis=1)

@@ -1,0 +1,481 @@
+"""Constraint families of the solver and their closed-form sparse Jacobians (METHOD.md §3).
+
+Each family is a pure function ``family(pattern, X, items) -> Residual`` of the vertex
+coordinates ``X`` (N, 3): the residual values of the chosen ``items`` (interior vertices,
+creases, foldline/vertex pairs, boundary runs) and their Jacobian with respect to the
+flattened coordinates ``X.ravel()`` (3N columns), assembled in one COO call from
+closed-form gradients (eq. 8: chain rule through sector and fold angles). Which items are
+*active* is decided separately (``active_*`` functions), so that a Jacobian can be checked
+against finite differences with the active set held fixed.
+
+Only the topology of ``pattern`` is used (faces, edges, assignments, rings); the
+coordinates are always the explicit ``X``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from . import geometry
+from .pattern import Pattern
+
+__all__ = [
+    "Residual",
+    "developability",
+    "fold_limit",
+    "active_fold_limit",
+    "cropped_fold_angles",
+    "flat_joins",
+    "pinned",
+    "boundary_turning",
+    "active_boundary_runs",
+]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+@dataclass(frozen=True, eq=False)
+class Residual:
+    """Values and Jacobian of one constraint family on its chosen items.
+
+    Attributes
+    ----------
+    name : str
+    items : (m,) or (m, k) int
+        What each row refers to (vertex, edge, (foldline, vertex) ...), for reports.
+    values : (m,) float
+    jacobian : (m, 3N) scipy.sparse.csr_matrix
+    """
+
+    name: str
+    items: NDArray
+    values: FloatArray
+    jacobian: sp.csr_matrix
+
+    @property
+    def size(self) -> int:
+        return int(self.values.size)
+
+
+def _coo(rows: IntArray, verts: IntArray, grads: FloatArray, m: int, n_vertices: int
+         ) -> sp.csr_matrix:
+    """Assemble d(row)/d(vertex) 3-vectors into an (m, 3N) sparse matrix in one call.
+
+    ``rows``, ``verts``: (k,) ints; ``grads``: (k, 3).
+    """
+    r = np.repeat(rows, 3)
+    c = (3 * verts[:, None] + np.arange(3)[None, :]).ravel()
+    return sp.coo_matrix((grads.ravel(), (r, c)), shape=(m, 3 * n_vertices)).tocsr()
+
+
+# ------------------------------------------------------------------ developability
+def developability(pattern: Pattern, X: FloatArray, vertices: IntArray | None = None
+                   ) -> Residual:
+    """Eq. 1: ``g_v = 2 pi - sum_i theta_{v,i}`` at interior vertices.
+
+    Parameters
+    ----------
+    vertices : (m,) int, optional
+        Interior vertices to include (default: all of ``pattern.interior_vertices``).
+    """
+    N = pattern.n_vertices
+    F = pattern.faces_vertices
+    if vertices is None:
+        vertices = pattern.interior_vertices
+    vertices = np.asarray(vertices, dtype=np.int64)
+    row_of = np.full(N, -1, dtype=np.int64)
+    row_of[vertices] = np.arange(vertices.size)
+    theta, grad = geometry.sector_angle_gradients(X, F)
+    m = vertices.size
+    values = 2.0 * np.pi - np.bincount(row_of[F.ravel()][row_of[F.ravel()] >= 0],
+                                       weights=theta.ravel()[row_of[F.ravel()] >= 0],
+                                       minlength=m)
+    fi = np.argwhere(row_of[F] >= 0)  # (k, 2): face, corner whose vertex is a row
+    f, i = fi[:, 0], fi[:, 1]
+    rows = np.repeat(row_of[F[f, i]], 3)
+    verts = F[f].ravel()
+    grads = -grad[f, i].reshape(-1, 3)
+    return Residual("developability", vertices, values, _coo(rows, verts, grads, m, N))
+
+
+# ------------------------------------------------------------------ fold limits
+def cropped_fold_angles(pattern: Pattern, X: FloatArray) -> FloatArray:
+    """Fold angles of all edges cropped by assignment (METHOD.md §3 item 3).
+
+    A valley is read in ``(-pi/2, 3pi/2]`` and a mountain in ``(-3pi/2, pi/2]``, so a
+    crease folded past ±pi keeps a continuous angle beyond its limit instead of wrapping
+    to the opposite sign. Other edges keep ``(-pi, pi]``.
+    """
+    rho = geometry.fold_angles(X, pattern.faces_vertices, pattern.edges_vertices,
+                               pattern.edges_faces)
+    a = pattern.edges_assignment
+    rho = np.where((a == "V") & (rho <= -np.pi / 2), rho + 2 * np.pi, rho)
+    rho = np.where((a == "M") & (rho > np.pi / 2), rho - 2 * np.pi, rho)
+    return rho
+
+
+def active_fold_limit(pattern: Pattern, X: FloatArray, rho_lim: float, margin: float = 0.0
+                      ) -> IntArray:
+    """Creases outside their valid range: valley ``[0, rho_lim]``, mountain ``[-rho_lim, 0]``.
+
+    ``margin`` (radians, >= 0) also activates creases within ``margin`` of a bound, so the
+    active set does not chatter at the bound.
+    """
+    rho = cropped_fold_angles(pattern, X)
+    a = pattern.edges_assignment
+    val = (a == "V") & ((rho > rho_lim - margin) | (rho < 0.0))
+    mnt = (a == "M") & ((rho < -rho_lim + margin) | (rho > 0.0))
+    return np.flatnonzero(val | mnt)
+
+
+def fold_limit(pattern: Pattern, X: FloatArray, edges: IntArray, rho_lim: float) -> Residual:
+    """Eqs. 3–4, the fold-angle limit with the height factor, on the given creases.
+
+    For each crease ``f = (r - r*) * hbar_p * hbar_q`` where ``r`` is the cropped fold angle,
+    ``r* = ±rho_lim`` when the crease is past its limit and ``0`` when it has the wrong
+    sign, and ``hbar = h / l = 1 / (cot theta_i + cot theta_j)`` for each of the two
+    triangles (its height over the edge relative to the edge length, from the triangle's
+    angles at the edge's ends).
+
+    Notes
+    -----
+    Our reading of eq. 3 (and a decision): the paper writes
+    ``(sin(|rho|/2) - sin(rho_lim/2)) hbar_p hbar_q``. Its zero set inside the cropped range
+    is the same, but ``sin(|rho|/2)`` turns back beyond pi, so a Newton step for a crease
+    folded past pi heads for ``2 pi - rho_lim`` (still invalid) instead of ``rho_lim``.
+    The cropped angle itself is monotone over the whole cropped range. The height factor
+    is kept: it makes the residual vanish smoothly for thin triangles, whose fold angle is
+    ill-defined (paper Fig. 8), and keeps the gradient bounded there.
+    ``d hbar = hbar^2 (csc^2 theta_i d theta_i + csc^2 theta_j d theta_j)``.
+    """
+    edges = np.asarray(edges, dtype=np.int64)
+    N = pattern.n_vertices
+    F = pattern.faces_vertices
+    ev = pattern.edges_vertices[edges]
+    ef = pattern.edges_faces[edges]
+    a_ = pattern.edges_assignment[edges]
+    rho_all, verts_all, grad_all = geometry.fold_angle_gradients(
+        X, F, pattern.edges_vertices, pattern.edges_faces)
+    inner_index = np.full(pattern.n_edges, -1, dtype=np.int64)
+    inner_index[np.flatnonzero(pattern.edges_faces[:, 1] >= 0)] = np.arange(rho_all.size)
+    k = inner_index[edges]
+    if (k < 0).any():
+        raise ValueError("fold_limit applies to interior edges only")
+    rho = rho_all[k]
+    rho = np.where((a_ == "V") & (rho <= -np.pi / 2), rho + 2 * np.pi, rho)
+    rho = np.where((a_ == "M") & (rho > np.pi / 2), rho - 2 * np.pi, rho)
+    target = np.where(a_ == "V", np.where(rho > rho_lim / 2, rho_lim, 0.0),
+                      np.where(rho < -rho_lim / 2, -rho_lim, 0.0))
+    theta, tgrad = geometry.sector_angle_gradients(X, F)
+    hbars = []
+    hgrads = []  # (m, 3 verts, 3) per triangle, with the vertex ids
+    hverts = []
+    for side in (0, 1):
+        f = ef[:, side]
+        tri = F[f]
+        # corners of the edge's two ends in this face
+        iu = np.argmax(tri == ev[:, [0]], axis=1)
+        iv = np.argmax(tri == ev[:, [1]], axis=1)
+        ti, tj = theta[f, iu], theta[f, iv]
+        hbar = 1.0 / (1.0 / np.tan(ti) + 1.0 / np.tan(tj))
+        gi = tgrad[f, iu]  # (m, 3 verts, 3)
+        gj = tgrad[f, iv]
+        dh = hbar[:, None, None] ** 2 * (gi / np.sin(ti)[:, None, None] ** 2 +
+                                         gj / np.sin(tj)[:, None, None] ** 2)
+        hbars.append(hbar)
+        hgrads.append(dh)
+        hverts.append(tri)
+    hp, hq = hbars
+    diff = rho - target
+    values = diff * hp * hq
+    m = edges.size
+    rows = np.concatenate([np.repeat(np.arange(m), 4), np.repeat(np.arange(m), 3),
+                           np.repeat(np.arange(m), 3)])
+    verts = np.concatenate([verts_all[k].ravel(), hverts[0].ravel(), hverts[1].ravel()])
+    grads = np.concatenate([
+        ((hp * hq)[:, None, None] * grad_all[k]).reshape(-1, 3),
+        ((diff * hq)[:, None, None] * hgrads[0]).reshape(-1, 3),
+        ((diff * hp)[:, None, None] * hgrads[1]).reshape(-1, 3),
+    ])
+    return Residual("fold_limit", edges, values, _coo(rows, verts, grads, m, N))
+
+
+# ------------------------------------------------------------------ rigid panels, pins
+def flat_joins(pattern: Pattern, X: FloatArray, edges: IntArray | None = None) -> Residual:
+    """``rho = 0`` on join (J) edges: triangulated polygons stay planar rigid panels."""
+    if edges is None:
+        edges = np.flatnonzero((pattern.edges_assignment == "J") &
+                               (pattern.edges_faces[:, 1] >= 0))
+    edges = np.asarray(edges, dtype=np.int64)
+    N = pattern.n_vertices
+    rho_all, verts_all, grad_all = geometry.fold_angle_gradients(
+        X, pattern.faces_vertices, pattern.edges_vertices, pattern.edges_faces)
+    inner_index = np.full(pattern.n_edges, -1, dtype=np.int64)
+    inner_index[np.flatnonzero(pattern.edges_faces[:, 1] >= 0)] = np.arange(rho_all.size)
+    k = inner_index[edges]
+    m = edges.size
+    return Residual("flat_joins", edges, rho_all[k],
+                    _coo(np.repeat(np.arange(m), 4), verts_all[k].ravel(),
+                         grad_all[k].reshape(-1, 3), m, N))
+
+
+def pinned(pattern: Pattern, X: FloatArray, vertices: IntArray, positions: FloatArray
+           ) -> Residual:
+    """``x_v - p_v = 0`` for pinned vertices (three rows each)."""
+    vertices = np.asarray(vertices, dtype=np.int64)
+    N = pattern.n_vertices
+    m = 3 * vertices.size
+    values = (X[vertices] - positions).ravel()
+    rows = np.arange(m)
+    cols = (3 * vertices[:, None] + np.arange(3)).ravel()
+    J = sp.coo_matrix((np.ones(m), (rows, cols)), shape=(m, 3 * N)).tocsr()
+    return Residual("pinned", np.repeat(vertices, 3), values, J)
+
+
+# ------------------------------------------------------------------ boundary
+def _boundary_corner_angles(pattern: Pattern, X: FloatArray, loop: IntArray
+                            ) -> tuple[FloatArray, IntArray, IntArray, IntArray]:
+    """Sum of sector angles at each vertex of a boundary loop, with the (face, corner)
+    pairs contributing to it (for the Jacobian)."""
+    F = pattern.faces_vertices
+    pos = np.full(pattern.n_vertices, -1, dtype=np.int64)
+    pos[loop] = np.arange(loop.size)
+    fi = np.argwhere(pos[F] >= 0)
+    theta = geometry.sector_angles(X, F)
+    sums = np.bincount(pos[F[fi[:, 0], fi[:, 1]]], weights=theta[fi[:, 0], fi[:, 1]],
+                       minlength=loop.size)
+    return sums, fi[:, 0], fi[:, 1], pos
+
+
+def boundary_turning(pattern: Pattern, X: FloatArray, runs: IntArray, loop_index: int = 0
+                     ) -> Residual:
+    """Eq. 2 on the given runs of the boundary loop: ``b_ij = sum_{v=i}^{j-1} tau_v + pi``.
+
+    ``tau_v = pi - sum theta_v`` is the turning angle at boundary vertex ``v`` walking the
+    loop counter-clockwise. ``runs`` is (m, 2): ``(i, j)`` positions along the loop, the run
+    covering the vertices ``i, i+1, ..., j-1`` (cyclically, ``j`` may exceed the loop length).
+    """
+    loop = pattern.boundary_loops[loop_index]
+    runs = np.asarray(runs, dtype=np.int64).reshape(-1, 2)
+    N = pattern.n_vertices
+    F = pattern.faces_vertices
+    B = loop.size
+    sums, f, i, pos = _boundary_corner_angles(pattern, X, loop)
+    tau = np.pi - sums
+    lengths = runs[:, 1] - runs[:, 0]
+    # membership of loop positions in each run, as a sparse (m, B) matrix
+    r = np.repeat(np.arange(runs.shape[0]), lengths)
+    starts = np.repeat(runs[:, 0], lengths)
+    offs = np.arange(lengths.sum()) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+    member = sp.coo_matrix((np.ones(r.size), (r, (starts + offs) % B)),
+                           shape=(runs.shape[0], B)).tocsr()
+    values = member @ tau + np.pi
+    # d tau_v = - sum d theta at v
+    _, tgrad = geometry.sector_angle_gradients(X, F)
+    dtau = _coo(np.repeat(pos[F[f, i]], 3), F[f].ravel(), -tgrad[f, i].reshape(-1, 3), B, N)
+    return Residual("boundary", runs, values, (member @ dtau).tocsr())
+
+
+def active_boundary_runs(pattern: Pattern, X: FloatArray, loop_index: int = 0,
+                         margin: float = 0.0) -> IntArray:
+    """Runs ``(i, j)`` of the boundary loop that violate eq. 2 (``b_ij < margin``).
+
+    For every start ``i`` only the most violated run is kept (the rest are implied once it
+    holds, to first order); runs are shorter than the loop. Vectorised over starts with
+    prefix sums: ``b_ij = S[j] - S[i] + pi`` with ``S`` the cumulative turning.
+    """
+    loop = pattern.boundary_loops[loop_index]
+    B = loop.size
+    sums, *_ = _boundary_corner_angles(pattern, X, loop)
+    tau = np.pi - sums
+    S = np.concatenate([[0.0], np.cumsum(np.concatenate([tau, tau]))])
+    # b[i, L] for run lengths L = 1 .. B-1, chunked to bound memory
+    out = []
+    L = np.arange(1, B)
+    chunk = max(1, 2_000_000 // max(B, 1))
+    for s0 in range(0, B, chunk):
+        i = np.arange(s0, min(B, s0 + chunk))
+        b = S[i[:, None] + L[None, :]] - S[i][:, None] + np.pi
+        k = np.argmin(b, axis=1)
+        worst = b[np.arange(i.size), k]
+        bad = worst < margin
+        out.append(np.stack([i[bad], i[bad] + L[k[bad]]], axis=1))
+    return np.concatenate(out) if out else np.zeros((0, 2), np.int64)
+
+
+# ------------------------------------------------------------------ vertex-adjacent facets
+@dataclass(frozen=True, eq=False)
+class DerivedFans:
+    """All (vertex, foldline) pairs at interior vertices and their derived-fan facets.
+
+    ``pairs_vertex``, ``pairs_o`` (P,): the vertex and the neighbour at the foldline's far
+    end; ``pairs_edge`` (P,): the foldline's edge index; ``pairs_degree`` (P,): n_v.
+    ``facets_pair``, ``facets_i``, ``facets_j`` (T,): each derived-fan facet (the pair it
+    belongs to and its two neighbour vertices, CCW), T = sum n_v (n_v - 1).
+    """
+
+    pairs_vertex: IntArray
+    pairs_o: IntArray
+    pairs_edge: IntArray
+    pairs_degree: IntArray
+    facets_pair: IntArray
+    facets_i: IntArray
+    facets_j: IntArray
+
+
+def derived_fans(pattern: Pattern) -> DerivedFans:
+    """Enumerate the derived fans of eqs. 5–7 (topology only, vectorised).
+
+    Around interior vertex v with CCW neighbours ``n_0 .. n_{d-1}`` (facet k is
+    ``(v, n_k, n_{k+1})``), the derived fan of foldline ``o`` drops facets ``o - 1`` and
+    ``o`` and adds the cap ``(n_{o-1}, n_{o+1})``: facets ``o+1 .. o+d-2`` and the cap.
+    """
+    from .pattern import edge_index
+
+    ptr, ring = pattern.vertex_rings
+    F = pattern.faces_vertices.ravel()
+    nxt_corner = (ring // 3) * 3 + (ring % 3 + 1) % 3
+    nbr = F[nxt_corner]  # neighbour n_k of each ring slot
+    inner = pattern.interior_vertices
+    deg = (ptr[1:] - ptr[:-1])[inner]
+    start = ptr[inner]
+    # pairs (v, o)
+    P = int(deg.sum())
+    pv = np.repeat(inner, deg)
+    pd = np.repeat(deg, deg)
+    pstart = np.repeat(start, deg)
+    po = np.arange(P) - np.repeat(np.cumsum(deg) - deg, deg)  # o in 0..d-1
+    o_vert = nbr[pstart + po]
+    pe = edge_index(pattern.edges_vertices, np.stack([pv, o_vert], 1), pattern.n_vertices)
+    # facets per pair: d - 1 of them
+    T_per = pd - 1
+    fp = np.repeat(np.arange(P), T_per)
+    t = np.arange(int(T_per.sum())) - np.repeat(np.cumsum(T_per) - T_per, T_per)
+    d_f = pd[fp]
+    o_f = po[fp]
+    s_f = pstart[fp]
+    is_cap = t == d_f - 2
+    k = (o_f + 1 + t) % d_f
+    i_slot = np.where(is_cap, (o_f - 1) % d_f, k)
+    j_slot = np.where(is_cap, (o_f + 1) % d_f, (k + 1) % d_f)
+    return DerivedFans(pv, o_vert, pe, pd, fp, nbr[s_f + i_slot], nbr[s_f + j_slot])
+
+
+def _unit_rows(v: FloatArray) -> tuple[FloatArray, FloatArray]:
+    n = np.linalg.norm(v, axis=1)
+    return v / n[:, None], n
+
+
+def foldline_windings(pattern: Pattern, X: FloatArray, fans: DerivedFans) -> FloatArray:
+    """``sum alpha / 2 pi`` for every (vertex, foldline) pair (eq. 5): about ±1 when the
+    foldline lies inside its derived fan, about 0 outside (when fan and foldline share an
+    open hemisphere)."""
+    v = X[fans.pairs_vertex[fans.facets_pair]]
+    o, _ = _unit_rows(X[fans.pairs_o[fans.facets_pair]] - v)
+    a, _ = _unit_rows(X[fans.facets_i] - v)
+    b, _ = _unit_rows(X[fans.facets_j] - v)
+    oa = np.cross(o, a)
+    ob = np.cross(o, b)
+    alpha = np.arctan2(np.einsum("ij,ij->i", np.cross(oa, ob), o), np.einsum("ij,ij->i", oa, ob))
+    return np.bincount(fans.facets_pair, weights=alpha, minlength=fans.pairs_vertex.size) / (2 * np.pi)
+
+
+def _angle_and_grad(a: FloatArray, b: FloatArray, ra: FloatArray, rb: FloatArray
+                    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Angle between unit vectors a, b (rows) and its gradients w.r.t. the *unnormalised*
+    spoke end points (lengths ra, rb); the centre's gradient is minus their sum."""
+    cosang = np.clip(np.einsum("ij,ij->i", a, b), -1.0, 1.0)
+    ang = np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.einsum("ij,ij->i", a, b))
+    s = np.sqrt(np.maximum(1.0 - cosang ** 2, 1e-300))
+    ga = -(b - cosang[:, None] * a) / (ra * s)[:, None]
+    gb = -(a - cosang[:, None] * b) / (rb * s)[:, None]
+    return ang, ga, gb
+
+
+def active_foldlines(pattern: Pattern, X: FloatArray, fans: DerivedFans, *,
+                     min_fold: float = 1e-9, developable_within: float = 0.1
+                     ) -> tuple[IntArray, IntArray]:
+    """Invalid (vertex, foldline) pairs of eqs. 5–7, and pairs that could not be judged.
+
+    A foldline is invalid if it is a valley (rho > 0) lying in front of its derived fan
+    (winding ~ +1), or a mountain (rho < 0) not in front of it. Creases with
+    ``|rho| < min_fold`` are not foldlines. The winding rule holds when the derived fan and
+    the foldline lie in one open hemisphere, which is so near a developable vertex; at a
+    vertex whose angle sum is further than ``developable_within`` from 2 pi the pair is
+    returned as *unjudged* instead (the solver restores developability first).
+
+    Returns
+    -------
+    invalid, unjudged : (k,) int
+        Indices into the pairs of ``fans``.
+    """
+    w = foldline_windings(pattern, X, fans)
+    rho = geometry.fold_angles(X, pattern.faces_vertices, pattern.edges_vertices,
+                               pattern.edges_faces)[fans.pairs_edge]
+    sums = geometry.angle_sums(X, pattern.faces_vertices, pattern.n_vertices)
+    near = np.abs(2 * np.pi - sums[fans.pairs_vertex]) <= developable_within
+    front = w > 0.5
+    bad = ((rho > min_fold) & front) | ((rho < -min_fold) & ~front)
+    return np.flatnonzero(bad & near), np.flatnonzero(bad & ~near)
+
+
+def vertex_adjacent(pattern: Pattern, X: FloatArray, fans: DerivedFans, pairs: IntArray
+                    ) -> Residual:
+    """Eqs. 6–7, the vertex-adjacent penalty on the given (vertex, foldline) pairs.
+
+    ``d_i = cos angle(v_i, v_j) - cos(angle(v_o, v_i) + angle(v_o, v_j))`` for each facet
+    ``(v_i, v_j)`` of the derived fan (>= 0 by the spherical triangle inequality, 0 when
+    ``v_o`` lies on that facet), and ``f_o = (n_v - 1) / sum_i 1 / d_i`` (harmonic mean): 0
+    when the foldline lies on a facet and growing as it sinks into one.
+    ``d f_o = f_o^2 / (n_v - 1) * sum_i d d_i / d_i^2``.
+
+    Limit (paper Fig. 10): a foldline that passes through two facets at once is still
+    measured by the nearest one only; the exact intersection check after solving is what
+    certifies the result.
+    """
+    pairs = np.asarray(pairs, dtype=np.int64)
+    N = pattern.n_vertices
+    m = pairs.size
+    if m == 0:
+        return Residual("vertex_adjacent", pairs, np.zeros(0), sp.csr_matrix((0, 3 * N)))
+    row_of = np.full(fans.pairs_vertex.size, -1, dtype=np.int64)
+    row_of[pairs] = np.arange(m)
+    sel = np.flatnonzero(row_of[fans.facets_pair] >= 0)
+    fp = fans.facets_pair[sel]
+    row = row_of[fp]
+    vc = fans.pairs_vertex[fp]
+    vo = fans.pairs_o[fp]
+    vi = fans.facets_i[sel]
+    vj = fans.facets_j[sel]
+    xo, ro = _unit_rows(X[vo] - X[vc])
+    xi, ri = _unit_rows(X[vi] - X[vc])
+    xj, rj = _unit_rows(X[vj] - X[vc])
+    cij = np.einsum("ij,ij->i", xi, xj)
+    # d cos angle(i, j) w.r.t. the end points
+    gci = (xj - cij[:, None] * xi) / ri[:, None]
+    gcj = (xi - cij[:, None] * xj) / rj[:, None]
+    A, gAo, gAi = _angle_and_grad(xo, xi, ro, ri)
+    B, gBo, gBj = _angle_and_grad(xo, xj, ro, rj)
+    s = np.sin(A + B)
+    d = cij - np.cos(A + B)
+    # d d / d (o, i, j): cos(A+B)' = -sin(A+B) (A' + B')
+    gdo = s[:, None] * (gAo + gBo)
+    gdi = gci + s[:, None] * gAi
+    gdj = gcj + s[:, None] * gBj
+    gdc = -(gdo + gdi + gdj)
+    d_safe = np.maximum(d, 1e-300)
+    inv_sum = np.bincount(row, weights=1.0 / d_safe, minlength=m)
+    nv1 = (fans.pairs_degree[pairs] - 1).astype(np.float64)
+    f = nv1 / inv_sum
+    coef = (f[row] ** 2 / nv1[row] / d_safe ** 2)[:, None]
+    rows = np.repeat(row, 4)
+    verts = np.stack([vc, vo, vi, vj], axis=1).ravel()
+    grads = np.stack([gdc, gdo, gdi, gdj], axis=1) * coef[:, None, :]
+    return Residual("vertex_adjacent", np.stack([fans.pairs_vertex[pairs],
+                                                 fans.pairs_edge[pairs]], 1), f,
+                    _coo(rows, verts, grads.reshape(-1, 3), m, N))
