@@ -33,10 +33,9 @@ def main() -> None:
     for target in TARGETS:
         s = surface_with_faces(target)
         F, N = s.faces.shape[0], s.vertices.shape[0]
-        repeat = 3 if target < 100_000 else 1
-        t_tess = best_time(lambda: tessellate(s, scale=0.8), repeat=repeat)
-        t_base = best_time(lambda: topology.half_edges(s.faces, N), repeat=repeat)
-        p = tessellate(s, scale=0.8)
+        p = tessellate(s, scale=0.8)  # warm-up: the first large allocation pays page faults
+        t_tess = best_time(lambda: tessellate(s, scale=0.8), repeat=3)
+        t_base = best_time(lambda: topology.half_edges(s.faces, N), repeat=3)
         rows.append({"input_faces": F, "pattern_vertices": p.n_vertices,
                      "pattern_faces": p.n_faces, "tessellate_s": t_tess,
                      "half_edges_s": t_base, "ratio_to_baseline": t_tess / t_base})

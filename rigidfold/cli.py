@@ -84,7 +84,9 @@ def pattern_summary(pattern) -> dict[str, Any]:
     """Everything ``rigidfold info`` reports, as JSON-ready plain data."""
     X = pattern.vertices_coords
     res = pattern.developability_residual
-    rho = pattern.fold_angles
+    from .constraints import cropped_fold_angles
+
+    rho = cropped_fold_angles(pattern, pattern.vertices_coords)
     a = pattern.edges_assignment
     creases = np.isin(a, ("M", "V"))
     valid = ((a == "V") & (rho >= 0)) | ((a == "M") & (rho <= 0))
@@ -106,6 +108,7 @@ def pattern_summary(pattern) -> dict[str, Any]:
             "min": float(np.degrees(rho.min())) if rho.size else 0.0,
             "max": float(np.degrees(rho.max())) if rho.size else 0.0,
             "creases_against_assignment": int((creases & ~valid).sum()),
+            "note": "creases read in their assignment's cropped range (METHOD.md §3)",
         },
         "bounds": {"min": X.min(axis=0).tolist(), "max": X.max(axis=0).tolist(),
                    "unit": pattern.meta.get("unit", "mm")},
@@ -263,7 +266,10 @@ def _frame_arg(value: str | None) -> int | str | None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as done:  # --help, --version, or a usage error (already printed)
+        return int(done.code or 0)
     if getattr(args, "frame", None) is not None:
         args.frame = _frame_arg(args.frame)
     run: Callable[[argparse.Namespace], int] = args.run

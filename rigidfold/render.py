@@ -40,10 +40,11 @@ def render_pattern(pattern: Pattern, path: str | Path, *, title: str | None = No
             ax.add_collection3d(Line3DCollection(X[pattern.edges_vertices[sel]],
                                                  colors=colour, linewidths=0.4))
     lo, hi = X.min(axis=0), X.max(axis=0)
-    mid, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2, 1e-9)
-    ax.set_xlim(mid[0] - half, mid[0] + half)
-    ax.set_ylim(mid[1] - half, mid[1] + half)
-    ax.set_zlim(mid[2] - half, mid[2] + half)
+    span = np.maximum(hi - lo, 1e-3 * max(float((hi - lo).max()), 1e-9))
+    ax.set_xlim(lo[0], lo[0] + span[0])
+    ax.set_ylim(lo[1], lo[1] + span[1])
+    ax.set_zlim(lo[2], lo[2] + span[2])
+    ax.set_box_aspect(span)  # true proportions
     ax.view_init(elev=35, azim=-60)
     unit = pattern.meta.get("unit", "mm")
     ax.set_xlabel(f"x [{unit}]")

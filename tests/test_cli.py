@@ -1,0 +1,135 @@
+"""The command line end to end: what a user types, what they get, and exit codes."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rigidfold.cli import main
+from rigidfold.fold import read_fold, read_pattern
+
+
+def run(args, capsys):
+    code = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_examples_lists_every_bundled_surface_with_sizes(capsys):
+    from rigidfold.examples import EXAMPLES, example
+
+    code, out, _ = run(["examples", "--json"], capsys)
+    assert code == 0
+    rows = json.loads(out)
+    assert [r["name"] for r in rows] == list(EXAMPLES)
+    for r in rows:
+        s = example(r["name"])
+        assert (r["vertices"], r["faces"]) == (s.n_vertices, s.n_faces)
+    code, out, _ = run(["examples"], capsys)
+    assert code == 0 and all(name in out for name in EXAMPLES)
+
+
+def test_tessellate_example_then_info(tmp_path, capsys):
+    out_fold = tmp_path / "tri.fold"
+    code, out, err = run(["tessellate", "--example", "tri-tiling", "--scale", "1", "-o", out_fold],
+                         capsys)
+    assert code == 0, err
+    doc = read_fold(out_fold)
+    assert doc.frame_classes(0)[0] == "foldedForm"
+    p = read_pattern(out_fold)
+    assert np.abs(p.developability_residual).max() < 1e-12  # exact at s = 1
+    info_json = tmp_path / "info.json"
+    png = tmp_path / "tri.png"
+    code, out, err = run(["info", out_fold, "--json", info_json, "--plot", png], capsys)
+    assert code == 0, err
+    info = json.loads(info_json.read_text())
+    assert info["faces"] == p.n_faces and info["euler_characteristic"] == 1
+    assert sum(info["edges_assignment"].values()) == p.n_edges
+    assert info["faces_role"]["surface"] == 96  # the default tri-tiling: 6 n^2, n = 4
+    assert info["angle_sum_residual_rad"]["max_abs"] < 1e-12
+    assert info["fold_angle_deg"]["creases_against_assignment"] == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "angle-sum residual" in out
+
+
+def test_tessellate_a_surface_file_keeps_its_quads(tmp_path, capsys):
+    obj = tmp_path / "quads.obj"
+    lines = [f"v {x} {y} {0.05 * (x * x - y * y)}" for y in range(4) for x in range(4)]
+    lines += [f"f {j * 4 + i + 1} {j * 4 + i + 2} {(j + 1) * 4 + i + 2} {(j + 1) * 4 + i + 1}"
+              for j in range(3) for i in range(3)]
+    obj.write_text("\n".join(lines) + "\n")
+    out_fold = tmp_path / "q.fold"
+    code, _, err = run(["tessellate", obj, "--scale", "0.8", "-o", out_fold], capsys)
+    assert code == 0, err
+    p = read_pattern(out_fold)
+    assert (p.faces_role == "surface").sum() == 9 * 2          # 9 quads, 2 triangles each
+    assert (p.edges_assignment == "J").sum() == 9              # one diagonal per quad
+    assert p.meta["generator"]["digons"] is True               # degree-4 vertices
+
+
+BAD_INPUTS = {
+    "nonmanifold.obj": ("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\n"
+                        "f 1 2 3\nf 2 1 4\nf 1 2 5\n", "not manifold"),
+    "closed.obj": ("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n"
+                   "f 1 3 2\nf 1 2 4\nf 2 3 4\nf 3 1 4\n", "cut"),
+    "degenerate.obj": ("v 0 0 0\nv 1 0 0\nv 2 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 4\n", "degenerate"),
+    "nan.obj": ("v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n", "finite"),
+    "empty.obj": ("", "empty"),
+    "notamesh.stl": (bytes(range(256)) * 3, "mesh"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD_INPUTS))
+def test_bad_surfaces_exit_2_with_one_line_and_no_output(name, tmp_path, capsys):
+    content, words = BAD_INPUTS[name]
+    path = tmp_path / name
+    path.write_bytes(content if isinstance(content, bytes) else content.encode())
+    out_fold = tmp_path / "out.fold"
+    code, out, err = run(["tessellate", path, "-o", out_fold], capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and name in lines[0] and words in lines[0].lower()
+    assert "Traceback" not in err
+    assert not out_fold.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]  # no temp file left
+
+
+@pytest.mark.parametrize("args, words", [
+    (["tessellate", "--example", "nosuch", "-o", "x.fold"], "nosuch"),
+    (["tessellate", "--example", "dome:n=-1", "-o", "x.fold"], "n"),
+    (["tessellate", "--example", "dome", "--scale", "1.5", "-o", "x.fold"], "scale"),
+    (["tessellate", "-o", "x.fold"], "--example"),
+    (["tessellate", "missing.obj", "-o", "x.fold"], "missing.obj"),
+    (["info", "missing.fold"], "missing.fold"),
+])
+def test_usage_errors_exit_2(args, words, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code = main(args)
+    err = capsys.readouterr().err
+    assert code == 2 and words in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x.fold").exists()
+
+
+def test_every_subcommand_has_help_with_examples(capsys):
+    for sub in ("tessellate", "examples", "info"):
+        assert main([sub, "--help"]) == 0
+        assert "examples:" in capsys.readouterr().out
+
+
+def test_console_script_runs_in_a_subprocess(tmp_path):
+    exe = Path(sys.executable).with_name("rigidfold")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "rigidfold"]
+    out = tmp_path / "w.fold"
+    r = subprocess.run(cmd + ["tessellate", "--example", "wavy", "-o", str(out), "--quiet"],
+                       capture_output=True, text=True, env={**os.environ, "PYTHONWARNINGS": ""})
+    assert r.returncode == 0, r.stderr
+    assert r.stdout == "" and out.exists()
+    r = subprocess.run(cmd + ["info", str(tmp_path / "nope.fold")], capture_output=True, text=True)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "nope.fold" in r.stderr
