@@ -1,0 +1,34 @@
+"""The core must import and run without the optional extras (DESIGN.md, STYLE.md 10)."""
+
+import subprocess
+import sys
+
+BLOCK = """
+import sys
+class Blocker:
+    def find_spec(self, name, path=None, target=None):
+        if name.split('.')[0] in ('mujoco', 'serial'):
+            raise ImportError(f'{name} is blocked for this test')
+sys.meta_path.insert(0, Blocker())
+import rigidfold, rigidfold.cli, rigidfold.tessellate, rigidfold.fold, rigidfold.mesh
+import rigidfold.examples, rigidfold.constraints, sim, rig
+from rigidfold.examples import example
+from rigidfold.tessellate import tessellate
+p = tessellate(example('tri-tiling:n=2'), scale=0.9)
+assert 'mujoco' not in sys.modules and 'serial' not in sys.modules
+print(p.n_faces)
+"""
+
+
+def test_core_runs_with_mujoco_and_pyserial_blocked():
+    r = subprocess.run([sys.executable, "-c", BLOCK], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert int(r.stdout) > 0
+
+
+def test_package_exports_only_the_core_type_and_stage_entry_points():
+    import rigidfold
+
+    assert set(rigidfold.__all__) <= {"Pattern", "tessellate", "solve", "develop", "fold_path",
+                                      "find_collisions", "load_surface", "read_fold",
+                                      "write_fold", "read_pattern"}
