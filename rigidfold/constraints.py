@@ -371,18 +371,58 @@ def _unit_rows(v: FloatArray) -> tuple[FloatArray, FloatArray]:
     return v / n[:, None], n
 
 
-def foldline_windings(pattern: Pattern, X: FloatArray, fans: DerivedFans) -> FloatArray:
-    """``sum alpha / 2 pi`` for every (vertex, foldline) pair (eq. 5): about ±1 when the
-    foldline lies inside its derived fan, about 0 outside (when fan and foldline share an
-    open hemisphere)."""
-    v = X[fans.pairs_vertex[fans.facets_pair]]
-    o, _ = _unit_rows(X[fans.pairs_o[fans.facets_pair]] - v)
-    a, _ = _unit_rows(X[fans.facets_i] - v)
-    b, _ = _unit_rows(X[fans.facets_j] - v)
-    oa = np.cross(o, a)
-    ob = np.cross(o, b)
-    alpha = np.arctan2(np.einsum("ij,ij->i", np.cross(oa, ob), o), np.einsum("ij,ij->i", oa, ob))
-    return np.bincount(fans.facets_pair, weights=alpha, minlength=fans.pairs_vertex.size) / (2 * np.pi)
+def _arcs_cross(a: FloatArray, b: FloatArray, c: FloatArray, d: FloatArray) -> NDArray[np.bool_]:
+    """Whether the minor great-circle arcs a-b and c-d (unit row vectors) cross."""
+    n1 = np.cross(a, b)
+    n2 = np.cross(c, d)
+    t = np.cross(n1, n2)
+    tn = np.linalg.norm(t, axis=1)
+    ok = tn > 1e-15
+    t = t / np.where(ok, tn, 1.0)[:, None]
+
+    def on_arc(x, y, n, q):  # q between x and y along the minor arc x -> y
+        return (np.einsum("ij,ij->i", np.cross(x, q), n) >= 0) & \
+               (np.einsum("ij,ij->i", np.cross(q, y), n) >= 0)
+
+    hit = (on_arc(a, b, n1, t) & on_arc(c, d, n2, t)) | \
+          (on_arc(a, b, n1, -t) & on_arc(c, d, n2, -t))
+    return hit & ok
+
+
+def foldlines_in_front(pattern: Pattern, X: FloatArray, fans: DerivedFans) -> NDArray[np.bool_]:
+    """For every (vertex, foldline) pair: does the foldline lie on the front side of its
+    derived fan? (eq. 5's inside/outside test, made orientation-aware.)
+
+    On the unit sphere around the vertex, the derived fan is a closed spherical polygon
+    oriented by the ring (CCW seen from the front), so its front region lies on its left.
+    A reference point ``r`` is placed just left of the cap arc's midpoint (inside the front
+    region), and the foldline direction ``o`` is in front iff the minor arc ``r -> o``
+    crosses the polygon an even number of times.
+
+    Notes
+    -----
+    Why not the literal eq. 5: ``sum alpha`` (the spherical angles at ``o``) counts how the
+    polygon winds around ``o`` *relative to the antipode* ``-o``. That tells front from
+    back only when the front region is the smaller one; at a corner of a surface polygon,
+    where the tucks hang behind two nearly flat faces, the front region is the larger one
+    and ``sum alpha`` is 0 for a perfectly valid mountain (measured on the initial
+    estimates: every surface-side mountain was misjudged). The crossing parity has no such
+    assumption and no hemisphere condition.
+    """
+    P = fans.pairs_vertex.size
+    v = X[fans.pairs_vertex]
+    o, _ = _unit_rows(X[fans.pairs_o] - v)
+    fv = X[fans.pairs_vertex[fans.facets_pair]]
+    a, _ = _unit_rows(X[fans.facets_i] - fv)
+    b, _ = _unit_rows(X[fans.facets_j] - fv)
+    # the cap is the last facet of every pair
+    last = np.cumsum(fans.pairs_degree - 1) - 1
+    ca, cb = a[last], b[last]
+    mid, _ = _unit_rows(ca + cb)
+    left, _ = _unit_rows(np.cross(ca, cb))
+    r, _ = _unit_rows(mid + 1e-4 * left)
+    crossings = _arcs_cross(r[fans.facets_pair], o[fans.facets_pair], a, b)
+    return np.bincount(fans.facets_pair, weights=crossings, minlength=P) % 2 == 0
 
 
 def _angle_and_grad(a: FloatArray, b: FloatArray, ra: FloatArray, rb: FloatArray
@@ -397,29 +437,48 @@ def _angle_and_grad(a: FloatArray, b: FloatArray, ra: FloatArray, rb: FloatArray
     return ang, ga, gb
 
 
+def removed_wedge_angles(X: FloatArray, fans: DerivedFans) -> FloatArray:
+    """Sum of the two sector angles at the vertex of the facets a derived fan removes
+    (the angle between the cap's two spokes, measured through the foldline)."""
+    v = X[fans.pairs_vertex]
+    o, _ = _unit_rows(X[fans.pairs_o] - v)
+    last = np.cumsum(fans.pairs_degree - 1) - 1
+    a, _ = _unit_rows(X[fans.facets_i[last]] - v)
+    b, _ = _unit_rows(X[fans.facets_j[last]] - v)
+    ang = lambda x, y: np.arctan2(np.linalg.norm(np.cross(x, y), axis=1),  # noqa: E731
+                                  np.einsum("ij,ij->i", x, y))
+    return ang(a, o) + ang(o, b)
+
+
 def active_foldlines(pattern: Pattern, X: FloatArray, fans: DerivedFans, *,
-                     min_fold: float = 1e-9, developable_within: float = 0.1
-                     ) -> tuple[IntArray, IntArray]:
+                     min_fold: float = 1e-9, developable_within: float = 0.1,
+                     cap_margin: float = 0.1) -> tuple[IntArray, IntArray]:
     """Invalid (vertex, foldline) pairs of eqs. 5–7, and pairs that could not be judged.
 
-    A foldline is invalid if it is a valley (rho > 0) lying in front of its derived fan
-    (winding ~ +1), or a mountain (rho < 0) not in front of it. Creases with
-    ``|rho| < min_fold`` are not foldlines. The winding rule holds when the derived fan and
-    the foldline lie in one open hemisphere, which is so near a developable vertex; at a
-    vertex whose angle sum is further than ``developable_within`` from 2 pi the pair is
-    returned as *unjudged* instead (the solver restores developability first).
+    A foldline is invalid if it is a valley (rho > 0) lying in front of its derived fan, or
+    a mountain (rho < 0) behind it (:func:`foldlines_in_front`). Creases with
+    ``|rho| < min_fold`` are not foldlines. Far from developable the fan can wrap so that
+    front and back stop meaning much; at a vertex whose angle sum is further than
+    ``developable_within`` from 2 pi the pair is returned as *unjudged* instead (the solver
+    restores developability first). Likewise when the two facets the derived fan removes
+    span more than ``pi - cap_margin`` at the vertex: the cap then closes the fan the other
+    way round (over the remaining facets) and the test means nothing. This happens at
+    every corner of a surface polygon, where the vertex's own star triangles meet at
+    right angles. Unjudged pairs are left to the exact penetration test after solving.
 
     Returns
     -------
     invalid, unjudged : (k,) int
         Indices into the pairs of ``fans``.
     """
-    w = foldline_windings(pattern, X, fans)
+    front = foldlines_in_front(pattern, X, fans)
+    wedge = removed_wedge_angles(X, fans)
     rho = geometry.fold_angles(X, pattern.faces_vertices, pattern.edges_vertices,
                                pattern.edges_faces)[fans.pairs_edge]
     sums = geometry.angle_sums(X, pattern.faces_vertices, pattern.n_vertices)
     near = np.abs(2 * np.pi - sums[fans.pairs_vertex]) <= developable_within
-    front = w > 0.5
+    # the cap closes the derived fan only when the two removed facets span less than pi
+    near &= wedge < np.pi - cap_margin
     bad = ((rho > min_fold) & front) | ((rho < -min_fold) & ~front)
     return np.flatnonzero(bad & near), np.flatnonzero(bad & ~near)
 
@@ -479,3 +538,77 @@ def vertex_adjacent(pattern: Pattern, X: FloatArray, fans: DerivedFans, pairs: I
     return Residual("vertex_adjacent", np.stack([fans.pairs_vertex[pairs],
                                                  fans.pairs_edge[pairs]], 1), f,
                     _coo(rows, verts, grads.reshape(-1, 3), m, N))
+
+
+# ------------------------------------------------------------------ global separation
+def separation(pattern: Pattern, X: FloatArray, items: IntArray, delta: float) -> Residual:
+    """Separation of penetrating facets: ``h(k; a, b, c) - delta = 0`` for each item.
+
+    ``items`` is (m, 4): a vertex ``k`` and a triangle ``(a, b, c)`` ordered so that ``k``
+    belongs on the positive side of its plane; ``h = (x_k - x_a) . n`` is the signed
+    distance with ``n = (x_b - x_a) x (x_c - x_a) / |.|``. This is our constraint for
+    *global* intersections, which the paper's local constraints cannot prevent: for a
+    penetrating pair the solver picks the vertex that pokes least deeply through the other
+    facet's plane and asks it to lie ``delta`` on the other side.
+
+    Gradient: with ``V = (x_k - x_a) . (e1 x e2)`` and ``A2 = |e1 x e2|``, ``h = V / A2``;
+    ``dV/dk = e1 x e2``, ``dV/db = e2 x r``, ``dV/dc = r x e1``; ``dA2/db = e2 x n``,
+    ``dA2/dc = n x e1``; the ``a`` terms follow from translation invariance.
+    """
+    items = np.asarray(items, dtype=np.int64).reshape(-1, 4)
+    N = pattern.n_vertices
+    k, a, b, c = items.T
+    r = X[k] - X[a]
+    e1 = X[b] - X[a]
+    e2 = X[c] - X[a]
+    cr = np.cross(e1, e2)
+    A2 = np.linalg.norm(cr, axis=1)
+    n = cr / A2[:, None]
+    V = np.einsum("ij,ij->i", r, cr)
+    h = V / A2
+    dVk, dVb, dVc = cr, np.cross(e2, r), np.cross(r, e1)
+    dAb, dAc = np.cross(e2, n), np.cross(n, e1)
+    gk = dVk / A2[:, None]
+    gb = dVb / A2[:, None] - (V / A2 ** 2)[:, None] * dAb
+    gc = dVc / A2[:, None] - (V / A2 ** 2)[:, None] * dAc
+    ga = -(gk + gb + gc)
+    m = items.shape[0]
+    rows = np.repeat(np.arange(m), 4)
+    verts = np.stack([k, a, b, c], axis=1).ravel()
+    grads = np.stack([gk, ga, gb, gc], axis=1).reshape(-1, 3)
+    return Residual("separation", items, h - delta, _coo(rows, verts, grads, m, N))
+
+
+def separation_items(X: FloatArray, faces: IntArray, pairs: IntArray) -> IntArray:
+    """For each penetrating facet pair, the (vertex, oriented triangle) to separate.
+
+    For both ways round (vertices of one facet against the other's plane) take the vertex
+    alone on its side (not shared by the two facets) with the smallest distance to the
+    plane; of the two candidates keep the shallower. The triangle is oriented so that the
+    vertex belongs on its positive side (the side of the other vertices).
+    """
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    out = []
+    for s, t in ((0, 1), (1, 0)):
+        P = faces[pairs[:, s]]          # plane triangle
+        Q = faces[pairs[:, t]]          # its vertices are tested
+        n = np.cross(X[P[:, 1]] - X[P[:, 0]], X[P[:, 2]] - X[P[:, 0]])
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        d = np.einsum("ijk,ik->ij", X[Q] - X[P[:, [0]]], n)
+        shared = (Q[:, :, None] == P[:, None, :]).any(axis=2)
+        d = np.where(shared, 0.0, d)
+        sgn = np.sign(d)
+        pos = (sgn > 0).sum(1)
+        neg = (sgn < 0).sum(1)
+        minority = np.where(pos <= neg, 1.0, -1.0)  # the side with fewer vertices
+        cand = (sgn == minority[:, None]) & ~shared
+        depth = np.where(cand, np.abs(d), np.inf)
+        j = np.argmin(depth, axis=1)
+        rows = np.arange(pairs.shape[0])
+        k = Q[rows, j]
+        # the vertex should move to the majority side: positive after orienting
+        flip = minority > 0  # it sits on + but belongs on -: flip the triangle
+        tri = np.where(flip[:, None], P[:, [0, 2, 1]], P)
+        out.append((depth[rows, j], np.column_stack([k, tri])))
+    pick = out[0][0] <= out[1][0]
+    return np.where(pick[:, None], out[0][1], out[1][1]).astype(np.int64)
