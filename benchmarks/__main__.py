@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib
 import sys
 
-BENCHES = ["bench_tessellate"]
+BENCHES = ["bench_tessellate", "bench_intersect"]
 
 
 def main(argv: list[str]) -> int:
