@@ -6,12 +6,28 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 DEMO   := build/demo
 
-.PHONY: demo test test-all bench clean
+# The least-norm solver's fast backend (rigidfold/linalg.py): CHOLMOD through scikit-sparse,
+# built against Debian's SuiteSparse, on Debian's OpenBLAS (4x faster supernodal factors
+# than the reference BLAS). Installed as root when apt-get exists; otherwise, or if the
+# build fails, rigidfold uses scipy's SuperLU (about 4x slower at 100k vertices).
+DEB_PACKAGES := libsuitesparse-dev libopenblas0-pthread
+
+.PHONY: venv demo test test-all bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[dev]'
+	@if command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ]; then \
+	  dpkg -s $(DEB_PACKAGES) >/dev/null 2>&1 || \
+	  { apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
+	    apt-get install -y -qq $(DEB_PACKAGES) >/dev/null; } || \
+	  echo "note: apt-get install $(DEB_PACKAGES) failed"; \
+	fi
+	@$(PY) -m pip install --quiet -e '.[cholmod]' >$(VENV)/cholmod-install.log 2>&1 || \
+	  echo "note: scikit-sparse did not install (needs libsuitesparse-dev; log in $(VENV)/cholmod-install.log)"
+	@$(PY) -c "from rigidfold.linalg import available_backends as a; b = a(); \
+	  print('least-norm backend:', b[0], '(installed:', ', '.join(b) + ')')"
 	touch $(STAMP)
 
 venv: $(STAMP)
