@@ -65,6 +65,63 @@ def cmd_tessellate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_design(args: argparse.Namespace) -> int:
+    from .fold import write_fold
+    from .progress import TerminalProgress
+    from .solve import SolveOptions, solve
+    from .tessellate import tessellate
+
+    options = SolveOptions(fold_limit=args.fold_limit, fit_weight=args.fit_weight,
+                           max_iterations=args.max_iterations, max_seconds=args.max_seconds,
+                           fit=not args.no_fit)
+    surface = _load_surface(args)
+    initial = tessellate(surface, tuck=args.tuck, scale=args.scale,
+                         depth_factor=args.depth_factor, digons=True if args.digons else None)
+    with TerminalProgress("design", enabled=not args.quiet) as bar:
+        result = solve(initial, options, progress=bar)
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    solved = result.pattern.replace(meta={**result.pattern.meta,
+                                          "solve": {"status": result.status.value,
+                                                    "message": result.message}})
+    write_fold(out / "pattern.fold", solved, frame_classes=("foldedForm",),
+               frames=[(initial, ("foldedForm", "rigidfold:initialEstimate"),
+                        "initial estimate (before solving)")],
+               title=("solved folded form" if result.success
+                      else f"NOT VALID ({result.status.value}): {result.message}"))
+    report = result.to_json()
+    report["input"] = {"surface": str(args.surface or args.example),
+                       "tuck": args.tuck, "scale": args.scale,
+                       "depth_factor": args.depth_factor,
+                       "pattern": {"vertices": initial.n_vertices, "faces": initial.n_faces,
+                                   "edges": initial.n_edges}}
+    _write_text_atomic(out / "solve.json", json.dumps(report, indent=2, default=_json_default)
+                       + "\n")
+    _write_text_atomic(out / "folded.obj", _obj_text(result.pattern))
+    if not args.quiet:
+        r = result
+        print(f"{out}/: {r.status.value} after {r.nit} iterations; "
+              f"Hausdorff distance to the target {r.hausdorff:.3g} "
+              f"{r.pattern.meta.get('unit', 'mm')}; {r.message}")
+    return EXIT_OK if result.success else EXIT_INVALID
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+
+def _obj_text(pattern) -> str:
+    """The folded form as OBJ text (through trimesh), keeping vertex order."""
+    import trimesh
+
+    mesh = trimesh.Trimesh(pattern.vertices_coords, pattern.faces_vertices, process=False)
+    return mesh.export(file_type="obj")
+
+
 def cmd_examples(args: argparse.Namespace) -> int:
     from .examples import list_examples
 
@@ -178,6 +235,30 @@ def _positive_scale(text: str) -> float:
     return v
 
 
+def _angle(text: str) -> float:
+    """An angle: ``170deg``, ``170°``, ``2.9rad`` or a plain number of degrees -> radians."""
+    t = text.strip().lower()
+    try:
+        if t.endswith("rad"):
+            return float(t[:-3])
+        for suffix in ("deg", "°"):
+            if t.endswith(suffix):
+                return math.radians(float(t[: -len(suffix)]))
+        return math.radians(float(t))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an angle: {text!r} (e.g. 170deg)") from None
+
+
+def _fraction(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (0.0 <= v <= 1.0):
+        raise argparse.ArgumentTypeError(f"must lie in [0, 1], got {text}")
+    return v
+
+
 def _positive(text: str) -> float:
     try:
         v = float(text)
@@ -186,6 +267,22 @@ def _positive(text: str) -> float:
     if not (v > 0.0 and math.isfinite(v)):
         raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
     return v
+
+
+def _surface_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("surface", nargs="?", metavar="SURFACE",
+                   help="mesh file: OBJ, OFF, PLY, STL or GLB (polygon faces are kept)")
+    p.add_argument("--example", metavar="NAME[:k=v,...]",
+                   help="a bundled surface instead of a file (see `rigidfold examples`)")
+    p.add_argument("--cut", metavar="CUT.json",
+                   help="JSON list of [u, v] vertex pairs along which to open the mesh")
+    p.add_argument("--tuck", default="star", choices=["star"], help="tuck type (default star)")
+    p.add_argument("--scale", type=_positive_scale, default=0.8,
+                   help="shrink factor 0 < s <= 1 of the surface faces (default 0.8)")
+    p.add_argument("--depth-factor", type=_positive, default=1.0,
+                   help="multiplies the pivot depth l·cot(π/n) (default 1)")
+    p.add_argument("--digons", action="store_true",
+                   help="insert digons even where a two-colouring exists")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -214,22 +311,35 @@ def build_parser() -> argparse.ArgumentParser:
                            rigidfold tessellate sphere.obj --cut seam.json -o sphere.fold
                            rigidfold tessellate --example square-tiling:n=6 -o sq.fold
                        """))
-    p.add_argument("surface", nargs="?", metavar="SURFACE",
-                   help="mesh file: OBJ, OFF, PLY, STL or GLB (polygon faces are kept)")
-    p.add_argument("--example", metavar="NAME[:k=v,...]",
-                   help="a bundled surface instead of a file (see `rigidfold examples`)")
-    p.add_argument("--cut", metavar="CUT.json",
-                   help="JSON list of [u, v] vertex pairs along which to open the mesh")
-    p.add_argument("--tuck", default="star", choices=["star"], help="tuck type (default star)")
-    p.add_argument("--scale", type=_positive_scale, default=0.8,
-                   help="shrink factor 0 < s <= 1 of the surface faces (default 0.8)")
-    p.add_argument("--depth-factor", type=_positive, default=1.0,
-                   help="multiplies the pivot depth l·cot(π/n) (default 1)")
-    p.add_argument("--digons", action="store_true",
-                   help="insert digons even where a two-colouring exists")
+    _surface_args(p)
     p.add_argument("-o", "--output", required=True, metavar="OUT.fold")
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(run=cmd_tessellate)
+
+    p = sub.add_parser("design", formatter_class=fmt,
+                       help="tessellate and solve: a valid folded form near the surface",
+                       description="Tessellate a surface, then solve for a developable, "
+                                   "non-intersecting folded form within the fold limits, "
+                                   "fitted to the surface. Writes DIR/pattern.fold (solved "
+                                   "folded form; the initial estimate as a frame), "
+                                   "DIR/solve.json and DIR/folded.obj. Exit 3 when the "
+                                   "solve does not converge (outputs still written).",
+                       epilog=_examples("""
+                           rigidfold design dome.obj --scale 0.8 --fold-limit 170deg -o build/dome
+                           rigidfold design --example saddle -o build/saddle
+                           rigidfold design --example quad-saddle --fit-weight 0.2 -o build/q
+                       """))
+    _surface_args(p)
+    p.add_argument("--fold-limit", type=_angle, default=math.pi, metavar="ANGLE",
+                   help="largest |fold angle|, e.g. 170deg for metal (default 180deg)")
+    p.add_argument("--fit-weight", type=_fraction, default=0.5, metavar="W",
+                   help="w in [0, 1]: 0 fits along the normal only, 1 in every direction")
+    p.add_argument("--no-fit", action="store_true", help="skip the fitting phase")
+    p.add_argument("--max-iterations", type=int, default=300)
+    p.add_argument("--max-seconds", type=_positive, default=600.0)
+    p.add_argument("-o", "--output", required=True, metavar="DIR")
+    p.add_argument("-q", "--quiet", action="store_true")
+    p.set_defaults(run=cmd_design)
 
     p = sub.add_parser("examples", formatter_class=fmt, help="list the bundled surfaces",
                        description="List the bundled procedural surfaces, their parameters "

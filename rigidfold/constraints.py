@@ -396,8 +396,10 @@ def foldlines_in_front(pattern: Pattern, X: FloatArray, fans: DerivedFans) -> ND
     On the unit sphere around the vertex, the derived fan is a closed spherical polygon
     oriented by the ring (CCW seen from the front), so its front region lies on its left.
     A reference point ``r`` is placed just left of the cap arc's midpoint (inside the front
-    region), and the foldline direction ``o`` is in front iff the minor arc ``r -> o``
-    crosses the polygon an even number of times.
+    region), and the foldline direction ``o`` is in front iff the signed crossings of the
+    minor arc ``r -> o`` with the polygon sum to zero (the same winding as ``r``). Signed
+    rather than parity, because tucks folded nearly flat make the polygon double back on
+    itself.
 
     Notes
     -----
@@ -421,8 +423,14 @@ def foldlines_in_front(pattern: Pattern, X: FloatArray, fans: DerivedFans) -> ND
     mid, _ = _unit_rows(ca + cb)
     left, _ = _unit_rows(np.cross(ca, cb))
     r, _ = _unit_rows(mid + 1e-4 * left)
-    crossings = _arcs_cross(r[fans.facets_pair], o[fans.facets_pair], a, b)
-    return np.bincount(fans.facets_pair, weights=crossings, minlength=P) % 2 == 0
+    ro = o[fans.facets_pair]
+    crossings = _arcs_cross(r[fans.facets_pair], ro, a, b)
+    # signed: +1 where the path leaves an arc's front (left) side, -1 where it enters it;
+    # a tuck folded flat puts two arcs on top of each other with opposite senses, and
+    # their crossings cancel instead of flipping a parity
+    sense = np.where(np.einsum("ij,ij->i", np.cross(a, b), ro) < 0, 1.0, -1.0)
+    total = np.bincount(fans.facets_pair, weights=crossings * sense, minlength=P)
+    return np.abs(total) < 0.5
 
 
 def _angle_and_grad(a: FloatArray, b: FloatArray, ra: FloatArray, rb: FloatArray
@@ -464,7 +472,12 @@ def active_foldlines(pattern: Pattern, X: FloatArray, fans: DerivedFans, *,
     span more than ``pi - cap_margin`` at the vertex: the cap then closes the fan the other
     way round (over the remaining facets) and the test means nothing. This happens at
     every corner of a surface polygon, where the vertex's own star triangles meet at
-    right angles. Unjudged pairs are left to the exact penetration test after solving.
+    right angles. And when a crease at the vertex is folded to within ``cap_margin`` of
+    ±pi (a tuck folded nearly flat, as digon tucks are): the fan then doubles back on
+    itself on the sphere and front and back are ill-conditioned (measured: every flagged
+    pair of a solved digon dome was such a vertex, and none of them penetrated).
+    Unjudged pairs are left to the exact penetration test after solving, whose
+    penetrating pairs the solver separates.
 
     Returns
     -------
@@ -479,6 +492,10 @@ def active_foldlines(pattern: Pattern, X: FloatArray, fans: DerivedFans, *,
     near = np.abs(2 * np.pi - sums[fans.pairs_vertex]) <= developable_within
     # the cap closes the derived fan only when the two removed facets span less than pi
     near &= wedge < np.pi - cap_margin
+    # a crease folded nearly flat makes the fan double back on itself on the sphere
+    vmax = np.zeros(pattern.n_vertices)
+    np.maximum.at(vmax, fans.pairs_vertex, np.abs(rho))
+    near &= vmax[fans.pairs_vertex] < np.pi - cap_margin
     bad = ((rho > min_fold) & front) | ((rho < -min_fold) & ~front)
     return np.flatnonzero(bad & near), np.flatnonzero(bad & ~near)
 
@@ -527,11 +544,17 @@ def vertex_adjacent(pattern: Pattern, X: FloatArray, fans: DerivedFans, pairs: I
     gdi = gci + s[:, None] * gAi
     gdj = gcj + s[:, None] * gBj
     gdc = -(gdo + gdi + gdj)
-    d_safe = np.maximum(d, 1e-300)
-    inv_sum = np.bincount(row, weights=1.0 / d_safe, minlength=m)
+    # harmonic mean computed through ratios to the row's smallest d, so that a foldline
+    # lying exactly on a facet (d = 0) gives f = 0 and a finite gradient:
+    # f = (n-1) d_min / S and f^2 / ((n-1) d_i^2) = (n-1) q_i^2 / S^2, q = d_min / d
+    d = np.maximum(d, 0.0)
+    dmin = np.full(m, np.inf)
+    np.minimum.at(dmin, row, d)
+    q = np.where(d <= dmin[row], 1.0, dmin[row] / np.where(d > 0, d, 1.0))
+    S = np.bincount(row, weights=q, minlength=m)
     nv1 = (fans.pairs_degree[pairs] - 1).astype(np.float64)
-    f = nv1 / inv_sum
-    coef = (f[row] ** 2 / nv1[row] / d_safe ** 2)[:, None]
+    f = nv1 * dmin / S
+    coef = (nv1[row] * q ** 2 / S[row] ** 2)[:, None]
     rows = np.repeat(row, 4)
     verts = np.stack([vc, vo, vi, vj], axis=1).ravel()
     grads = np.stack([gdc, gdo, gdi, gdj], axis=1) * coef[:, None, :]

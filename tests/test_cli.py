@@ -118,7 +118,7 @@ def test_usage_errors_exit_2(args, words, tmp_path, capsys, monkeypatch):
 
 
 def test_every_subcommand_has_help_with_examples(capsys):
-    for sub in ("tessellate", "examples", "info"):
+    for sub in ("tessellate", "design", "examples", "info"):
         assert main([sub, "--help"]) == 0
         assert "examples:" in capsys.readouterr().out
 
@@ -133,3 +133,55 @@ def test_console_script_runs_in_a_subprocess(tmp_path):
     assert r.stdout == "" and out.exists()
     r = subprocess.run(cmd + ["info", str(tmp_path / "nope.fold")], capture_output=True, text=True)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "nope.fold" in r.stderr
+
+
+def test_design_writes_the_solved_form_report_and_obj(tmp_path, capsys):
+    import trimesh
+
+    from rigidfold import intersect
+
+    out = tmp_path / "saddle"
+    code, stdout, err = run(["design", "--example", "saddle", "--fold-limit", "170deg",
+                             "-o", out], capsys)
+    assert code == 0, err
+    doc = read_fold(out / "pattern.fold")
+    assert doc.frame_classes(0) == ("foldedForm",)
+    assert "rigidfold:initialEstimate" in doc.frame_classes(1)
+    solved = read_pattern(out / "pattern.fold")
+    initial = read_pattern(out / "pattern.fold", frame=1)
+    assert np.array_equal(solved.faces_vertices, initial.faces_vertices)
+    assert np.abs(solved.developability_residual).max() < 1e-10
+    assert np.abs(initial.developability_residual).max() > 0.1
+    assert not intersect.find_intersections(solved).collides
+    report = json.loads((out / "solve.json").read_text())
+    assert report["status"] == "converged" and report["success"] is True
+    assert report["options"]["fold_limit"] == pytest.approx(np.radians(170))
+    assert report["hausdorff_to_target"] > 0 and report["intersections"]["penetrating"] == 0
+    mesh = trimesh.load(out / "folded.obj", process=False, maintain_order=True)
+    assert mesh.faces.shape == solved.faces_vertices.shape
+    assert np.allclose(mesh.vertices, solved.vertices_coords, atol=1e-6)
+    assert "converged" in stdout
+
+
+def test_design_that_cannot_converge_exits_3_and_still_writes_marked_outputs(tmp_path, capsys):
+    out = tmp_path / "bell"
+    code, stdout, err = run(["design", "--example", "bell:c=2", "--scale", "0.2",
+                             "--max-seconds", "60", "-o", out], capsys)
+    assert code == 3
+    report = json.loads((out / "solve.json").read_text())
+    assert report["success"] is False and report["status"] != "converged"
+    assert "around (" in report["message"]
+    doc = read_fold(out / "pattern.fold")
+    assert doc.metadata["file_title"].startswith("NOT VALID")
+    assert (out / "folded.obj").exists()
+
+
+@pytest.mark.parametrize("args, words", [
+    (["design", "--example", "saddle", "--fold-limit", "abc", "-o", "d"], "angle"),
+    (["design", "--example", "saddle", "--fit-weight", "2", "-o", "d"], "[0, 1]"),
+])
+def test_design_rejects_bad_options(args, words, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(args) == 2
+    assert words in capsys.readouterr().err
+    assert not (tmp_path / "d").exists()

@@ -1,0 +1,118 @@
+"""The constraint solver end to end: valid, fitted, honest about failure (issue 3)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from rigidfold import intersect
+from rigidfold.constraints import cropped_fold_angles
+from rigidfold.examples import example
+from rigidfold.solve import SolveOptions, Status, solve
+from rigidfold.tessellate import tessellate
+
+# Surface vertices must end within this fraction of the target surface's mean edge length
+# of their targets (Hausdorff distance). Measured: 0.9-1.7 % for two-coloured surfaces,
+# about 7 % for digon tessellations (whose tucks are deeper).
+FIT_FRACTION = 0.1
+
+
+def assert_valid(surface, result, rho_lim=np.pi):
+    p = result.pattern
+    assert result.status is Status.CONVERGED, result.message
+    assert result.success
+    # developable: every interior angle sum is 2 pi
+    assert np.abs(p.developability_residual).max() < 1e-10
+    # every crease inside its M/V range and within the limit (read in its cropped range)
+    rho = cropped_fold_angles(p, p.vertices_coords)
+    a = p.edges_assignment
+    slack = 1e-9
+    assert (rho[a == "V"] >= -slack).all() and (rho[a == "V"] <= rho_lim + slack).all()
+    assert (rho[a == "M"] <= slack).all() and (rho[a == "M"] >= -rho_lim - slack).all()
+    # rigid panels stay planar
+    assert np.abs(p.fold_angles[a == "J"]).max(initial=0.0) < 1e-9
+    # no intersecting facets: the exact test, not the solver's own penalties
+    contacts = intersect.find_intersections(p)
+    assert not contacts.collides, contacts.counts()
+    assert result.intersections["penetrating"] == 0
+    # fitted: near the target surface
+    assert result.hausdorff < FIT_FRACTION * surface.mean_edge_length
+
+
+@pytest.mark.parametrize("spec, digons", [("saddle", None), ("dome", None), ("bell", None),
+                                          ("wavy", None), ("quad-saddle", None),
+                                          ("saddle:n=13", None), ("tri-tiling", True)])
+def test_bundled_surfaces_solve_to_valid_fitted_sheets(spec, digons):
+    surface = example(spec)
+    assert surface.n_faces >= 96
+    initial = tessellate(surface, scale=0.8, digons=digons)
+    assert np.abs(initial.developability_residual).max() > 0.3  # far from developable
+    result = solve(initial)
+    assert_valid(surface, result)
+    assert result.history[-1]["residual"]["developability"] < 1e-10
+    # the fitting phase improved on the first feasible state
+    fit0 = next(h["fitness"] for h in result.history if h["phase"] == "newton")
+    assert result.fitness < fit0
+
+
+def test_saddle_with_more_than_a_thousand_faces():
+    surface = example("saddle:n=13")
+    assert surface.n_faces >= 1000
+    assert_valid(surface, solve(tessellate(surface, scale=0.8)))
+
+
+def test_fold_limit_for_metal_holds_every_crease_at_or_below_it():
+    surface = example("dome")
+    lim = np.radians(160.0)
+    result = solve(tessellate(surface, scale=0.8), SolveOptions(fold_limit=lim))
+    assert_valid(surface, result, rho_lim=lim)
+    assert result.history[-1]["active"]["fold_limit"] > 0  # the limit did bind
+    rho = np.abs(cropped_fold_angles(result.pattern, result.x))
+    assert rho.max() == pytest.approx(lim, abs=1e-8)
+
+
+def test_resolving_a_solved_pattern_changes_nothing():
+    result = solve(tessellate(example("saddle"), scale=0.8))
+    again = solve(result.pattern)
+    assert again.success
+    assert np.abs(again.x - result.x).max() < 1e-9 * example("saddle").mean_edge_length
+
+
+def test_far_from_developable_ends_not_converged_and_says_where():
+    # a tall bump at a tiny scale: the tucks cannot close (paper Fig. 15)
+    initial = tessellate(example("bell:c=2"), scale=0.2)
+    result = solve(initial, SolveOptions(max_seconds=60))
+    assert result.status in (Status.NOT_CONVERGED, Status.INVALID, Status.ITERATION_LIMIT)
+    assert not result.success
+    assert result.violations or result.intersections["penetrating"]
+    assert "around (" in result.message
+    json.dumps(result.to_json())  # the report serialises
+
+
+def test_iteration_cap_is_an_answer():
+    result = solve(tessellate(example("saddle"), scale=0.8), SolveOptions(max_iterations=2))
+    assert result.status is Status.ITERATION_LIMIT and not result.success
+    assert result.nit == 2
+
+
+def test_solve_result_serialises_with_history_per_family():
+    result = solve(tessellate(example("wavy"), scale=0.85))
+    doc = json.loads(json.dumps(result.to_json()))
+    assert doc["status"] == "converged" and doc["iterations"] == result.nit
+    assert {"developability"} <= set(doc["history"][0]["residual"])
+    assert doc["hausdorff_to_target"] == pytest.approx(result.hausdorff)
+    # quadratic convergence of the first Newton phase: each residual at most ~ the square
+    dev = [h["residual"]["developability"] for h in doc["history"]
+           if h["phase"] == "developability"]
+    assert dev[-1] < 1e-10 and len(dev) <= 8
+
+
+def test_bad_options():
+    from rigidfold.errors import InputError
+
+    with pytest.raises(InputError, match="fold limit"):
+        SolveOptions(fold_limit=0.0)
+    with pytest.raises(InputError, match="fit weight"):
+        SolveOptions(fit_weight=1.5)
