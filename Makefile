@@ -35,8 +35,9 @@ venv: $(STAMP)
 demo: $(STAMP)
 	mkdir -p $(DEMO)
 	$(VENV)/bin/rigidfold examples
-	$(VENV)/bin/rigidfold tessellate --example dome:n=6 --scale 0.8 -o $(DEMO)/dome.fold
-	$(VENV)/bin/rigidfold info $(DEMO)/dome.fold --json $(DEMO)/info.json --plot $(DEMO)/dome.png
+	$(VENV)/bin/rigidfold tessellate --example dome:n=6 --scale 0.8 -o $(DEMO)/initial.fold
+	$(VENV)/bin/rigidfold design --example dome:n=6 --scale 0.8 --fold-limit 170deg -o $(DEMO)
+	$(VENV)/bin/rigidfold info $(DEMO)/pattern.fold --json $(DEMO)/info.json --plot $(DEMO)/folded.png
 	@echo "demo written to $(DEMO)/"
 
 test: $(STAMP)

@@ -38,11 +38,16 @@ def pattern_with_vertices(target: int):
 
 
 def newton_only(p):
+    """The solve on the same residuals least_squares gets (no fitting, no exact
+    intersection check), activation checks and verification included; best of 2."""
     opts = SolveOptions(fit=False, check_intersections=False)
-    t0 = time.perf_counter()
-    r = solve(p, opts)
-    total = time.perf_counter() - t0
-    return r, total
+    best = None
+    for _ in range(2):
+        t0 = time.perf_counter()
+        r = solve(p, opts)
+        total = time.perf_counter() - t0
+        best = total if best is None else min(best, total)
+    return r, best
 
 
 def least_squares_run(p, max_seconds: float):
@@ -66,9 +71,27 @@ def least_squares_run(p, max_seconds: float):
 
 
 def one_factorisation(p):
-    C = cons.developability(p, p.vertices_coords).jacobian
-    t = best_time(lambda: linalg.least_norm(C), repeat=3, min_time=0.0)
-    return t
+    """A bare numeric factorisation of C C^T (analysis reused), and one complete Newton
+    iteration of the solver on the same system: residual + Jacobian assembly,
+    factorisation, least-norm solve, one line-search evaluation."""
+    from rigidfold.solve import _Active, _System
+
+    X = p.vertices_coords
+    sysm, act = _System(p, SolveOptions(), None), _Active()
+    with linalg.single_threaded_numpy_blas():
+        g, C, _ = sysm.evaluate(X, act)
+        first = linalg.least_norm(C)
+        t_factor = best_time(lambda: linalg.least_norm(C, previous=first), repeat=3,
+                             min_time=0.0)
+
+        def iteration():
+            g, C, _ = sysm.evaluate(X, act)
+            f = linalg.least_norm(C, previous=first)
+            dx = f.step(g).reshape(X.shape)
+            sysm.residual(X - dx, act)
+
+        t_iter = best_time(iteration, repeat=3, min_time=0.0)
+    return t_factor, t_iter
 
 
 def main() -> None:
@@ -77,12 +100,12 @@ def main() -> None:
         p = pattern_with_vertices(target)
         r, total = newton_only(p)
         newton_its = [h for h in r.history if h["phase"] == "developability" and h["alpha"] > 0]
-        per_it = total / max(len(newton_its), 1)
+        t_factor, t_iter = one_factorisation(p)
         row = {"pattern_vertices": p.n_vertices, "newton_iterations": len(newton_its),
-               "newton_total_s": total, "per_iteration_s": per_it,
+               "newton_total_s": total, "per_iteration_s": t_iter,
                "final_residual": r.history[-1]["residual"]["developability"],
-               "factorisation_s": one_factorisation(p)}
-        row["per_iteration_over_factorisation"] = per_it / row["factorisation_s"]
+               "factorisation_s": t_factor,
+               "per_iteration_over_factorisation": t_iter / t_factor}
         if target <= 10_000:
             res, nfev, dt = least_squares_run(p, 600)
             row.update({"least_squares_s": dt, "least_squares_nfev": nfev,

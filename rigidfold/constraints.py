@@ -103,6 +103,19 @@ def developability(pattern: Pattern, X: FloatArray, vertices: IntArray | None = 
     return Residual("developability", vertices, values, _coo(rows, verts, grads, m, N))
 
 
+def developability_values(pattern: Pattern, X: FloatArray) -> FloatArray:
+    """The values of :func:`developability` on all interior vertices, without the
+    Jacobian (for line searches)."""
+    sums = geometry.angle_sums(X, pattern.faces_vertices, pattern.n_vertices)
+    return 2.0 * np.pi - sums[pattern.interior_vertices]
+
+
+def fold_angles_of(pattern: Pattern, X: FloatArray, edges: IntArray) -> FloatArray:
+    """Fold angles of the given edges at ``X`` (the values of :func:`flat_joins`)."""
+    return geometry.fold_angles(X, pattern.faces_vertices, pattern.edges_vertices,
+                                pattern.edges_faces)[edges]
+
+
 # ------------------------------------------------------------------ fold limits
 def cropped_fold_angles(pattern: Pattern, X: FloatArray) -> FloatArray:
     """Fold angles of all edges cropped by assignment (METHOD.md §3 item 3).
@@ -373,23 +386,24 @@ def _unit_rows(v: FloatArray) -> tuple[FloatArray, FloatArray]:
 
 def _arcs_cross(a: FloatArray, b: FloatArray, c: FloatArray, d: FloatArray) -> NDArray[np.bool_]:
     """Whether the minor great-circle arcs a-b and c-d (unit row vectors) cross."""
-    n1 = np.cross(a, b)
-    n2 = np.cross(c, d)
-    t = np.cross(n1, n2)
+    n1 = geometry.cross(a, b)
+    n2 = geometry.cross(c, d)
+    t = geometry.cross(n1, n2)
     tn = np.linalg.norm(t, axis=1)
     ok = tn > 1e-15
     t = t / np.where(ok, tn, 1.0)[:, None]
 
     def on_arc(x, y, n, q):  # q between x and y along the minor arc x -> y
-        return (np.einsum("ij,ij->i", np.cross(x, q), n) >= 0) & \
-               (np.einsum("ij,ij->i", np.cross(q, y), n) >= 0)
+        return (np.einsum("ij,ij->i", geometry.cross(x, q), n) >= 0) & \
+               (np.einsum("ij,ij->i", geometry.cross(q, y), n) >= 0)
 
     hit = (on_arc(a, b, n1, t) & on_arc(c, d, n2, t)) | \
           (on_arc(a, b, n1, -t) & on_arc(c, d, n2, -t))
     return hit & ok
 
 
-def foldlines_in_front(pattern: Pattern, X: FloatArray, fans: DerivedFans) -> NDArray[np.bool_]:
+def foldlines_in_front(pattern: Pattern, X: FloatArray, fans: DerivedFans,
+                       pairs: IntArray | None = None) -> NDArray[np.bool_]:
     """For every (vertex, foldline) pair: does the foldline lie on the front side of its
     derived fan? (eq. 5's inside/outside test, made orientation-aware.)
 
@@ -412,24 +426,31 @@ def foldlines_in_front(pattern: Pattern, X: FloatArray, fans: DerivedFans) -> ND
     assumption and no hemisphere condition.
     """
     P = fans.pairs_vertex.size
-    v = X[fans.pairs_vertex]
-    o, _ = _unit_rows(X[fans.pairs_o] - v)
-    fv = X[fans.pairs_vertex[fans.facets_pair]]
-    a, _ = _unit_rows(X[fans.facets_i] - fv)
-    b, _ = _unit_rows(X[fans.facets_j] - fv)
+    if pairs is None:
+        pairs = np.arange(P)
+    pairs = np.asarray(pairs, dtype=np.int64)
+    row_of = np.full(P, -1, dtype=np.int64)
+    row_of[pairs] = np.arange(pairs.size)
+    sel = np.flatnonzero(row_of[fans.facets_pair] >= 0)
+    fp = row_of[fans.facets_pair[sel]]
+    v = X[fans.pairs_vertex[pairs]]
+    o, _ = _unit_rows(X[fans.pairs_o[pairs]] - v)
+    fv = v[fp]
+    a, _ = _unit_rows(X[fans.facets_i[sel]] - fv)
+    b, _ = _unit_rows(X[fans.facets_j[sel]] - fv)
     # the cap is the last facet of every pair
-    last = np.cumsum(fans.pairs_degree - 1) - 1
+    last = np.cumsum(fans.pairs_degree[pairs] - 1) - 1
     ca, cb = a[last], b[last]
     mid, _ = _unit_rows(ca + cb)
-    left, _ = _unit_rows(np.cross(ca, cb))
+    left, _ = _unit_rows(geometry.cross(ca, cb))
     r, _ = _unit_rows(mid + 1e-4 * left)
-    ro = o[fans.facets_pair]
-    crossings = _arcs_cross(r[fans.facets_pair], ro, a, b)
+    ro = o[fp]
+    crossings = _arcs_cross(r[fp], ro, a, b)
     # signed: +1 where the path leaves an arc's front (left) side, -1 where it enters it;
     # a tuck folded flat puts two arcs on top of each other with opposite senses, and
     # their crossings cancel instead of flipping a parity
-    sense = np.where(np.einsum("ij,ij->i", np.cross(a, b), ro) < 0, 1.0, -1.0)
-    total = np.bincount(fans.facets_pair, weights=crossings * sense, minlength=P)
+    sense = np.where(np.einsum("ij,ij->i", geometry.cross(a, b), ro) < 0, 1.0, -1.0)
+    total = np.bincount(fp, weights=crossings * sense, minlength=pairs.size)
     return np.abs(total) < 0.5
 
 
@@ -438,7 +459,7 @@ def _angle_and_grad(a: FloatArray, b: FloatArray, ra: FloatArray, rb: FloatArray
     """Angle between unit vectors a, b (rows) and its gradients w.r.t. the *unnormalised*
     spoke end points (lengths ra, rb); the centre's gradient is minus their sum."""
     cosang = np.clip(np.einsum("ij,ij->i", a, b), -1.0, 1.0)
-    ang = np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.einsum("ij,ij->i", a, b))
+    ang = np.arctan2(np.linalg.norm(geometry.cross(a, b), axis=1), np.einsum("ij,ij->i", a, b))
     s = np.sqrt(np.maximum(1.0 - cosang ** 2, 1e-300))
     ga = -(b - cosang[:, None] * a) / (ra * s)[:, None]
     gb = -(a - cosang[:, None] * b) / (rb * s)[:, None]
@@ -453,7 +474,7 @@ def removed_wedge_angles(X: FloatArray, fans: DerivedFans) -> FloatArray:
     last = np.cumsum(fans.pairs_degree - 1) - 1
     a, _ = _unit_rows(X[fans.facets_i[last]] - v)
     b, _ = _unit_rows(X[fans.facets_j[last]] - v)
-    ang = lambda x, y: np.arctan2(np.linalg.norm(np.cross(x, y), axis=1),  # noqa: E731
+    ang = lambda x, y: np.arctan2(np.linalg.norm(geometry.cross(x, y), axis=1),  # noqa: E731
                                   np.einsum("ij,ij->i", x, y))
     return ang(a, o) + ang(o, b)
 
@@ -482,9 +503,9 @@ def active_foldlines(pattern: Pattern, X: FloatArray, fans: DerivedFans, *,
     Returns
     -------
     invalid, unjudged : (k,) int
-        Indices into the pairs of ``fans``.
+        Indices into the pairs of ``fans``: the invalid foldlines, and the foldlines the
+        test cannot judge (see above; not tested at all).
     """
-    front = foldlines_in_front(pattern, X, fans)
     wedge = removed_wedge_angles(X, fans)
     rho = geometry.fold_angles(X, pattern.faces_vertices, pattern.edges_vertices,
                                pattern.edges_faces)[fans.pairs_edge]
@@ -496,8 +517,12 @@ def active_foldlines(pattern: Pattern, X: FloatArray, fans: DerivedFans, *,
     vmax = np.zeros(pattern.n_vertices)
     np.maximum.at(vmax, fans.pairs_vertex, np.abs(rho))
     near &= vmax[fans.pairs_vertex] < np.pi - cap_margin
-    bad = ((rho > min_fold) & front) | ((rho < -min_fold) & ~front)
-    return np.flatnonzero(bad & near), np.flatnonzero(bad & ~near)
+    folded = np.abs(rho) > min_fold
+    front = np.zeros(rho.size, dtype=bool)
+    todo = np.flatnonzero(folded & near)
+    front[todo] = foldlines_in_front(pattern, X, fans, todo)
+    bad = folded & near & np.where(rho > 0, front, ~front)
+    return np.flatnonzero(bad), np.flatnonzero(folded & ~near)
 
 
 def vertex_adjacent(pattern: Pattern, X: FloatArray, fans: DerivedFans, pairs: IntArray
@@ -584,13 +609,13 @@ def separation(pattern: Pattern, X: FloatArray, items: IntArray, delta: float) -
     r = X[k] - X[a]
     e1 = X[b] - X[a]
     e2 = X[c] - X[a]
-    cr = np.cross(e1, e2)
+    cr = geometry.cross(e1, e2)
     A2 = np.linalg.norm(cr, axis=1)
     n = cr / A2[:, None]
     V = np.einsum("ij,ij->i", r, cr)
     h = V / A2
-    dVk, dVb, dVc = cr, np.cross(e2, r), np.cross(r, e1)
-    dAb, dAc = np.cross(e2, n), np.cross(n, e1)
+    dVk, dVb, dVc = cr, geometry.cross(e2, r), geometry.cross(r, e1)
+    dAb, dAc = geometry.cross(e2, n), geometry.cross(n, e1)
     gk = dVk / A2[:, None]
     gb = dVb / A2[:, None] - (V / A2 ** 2)[:, None] * dAb
     gc = dVc / A2[:, None] - (V / A2 ** 2)[:, None] * dAc
@@ -615,7 +640,7 @@ def separation_items(X: FloatArray, faces: IntArray, pairs: IntArray) -> IntArra
     for s, t in ((0, 1), (1, 0)):
         P = faces[pairs[:, s]]          # plane triangle
         Q = faces[pairs[:, t]]          # its vertices are tested
-        n = np.cross(X[P[:, 1]] - X[P[:, 0]], X[P[:, 2]] - X[P[:, 0]])
+        n = geometry.cross(X[P[:, 1]] - X[P[:, 0]], X[P[:, 2]] - X[P[:, 0]])
         n /= np.linalg.norm(n, axis=1, keepdims=True)
         d = np.einsum("ijk,ik->ij", X[Q] - X[P[:, [0]]], n)
         shared = (Q[:, :, None] == P[:, None, :]).any(axis=2)

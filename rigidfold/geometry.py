@@ -29,6 +29,16 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 
+def cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Row-wise cross product of (..., 3) arrays; several times faster than ``np.cross``
+    on the long arrays of a mesh (no axis juggling)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
 def _unit(v: FloatArray) -> FloatArray:
     n = np.linalg.norm(v, axis=-1, keepdims=True)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -43,13 +53,13 @@ def face_normals(coords: FloatArray, faces: IntArray) -> FloatArray:
     array([[0., 0., 1.]])
     """
     p = coords[faces]
-    return _unit(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
+    return _unit(cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]))
 
 
 def face_areas(coords: FloatArray, faces: IntArray) -> FloatArray:
     """Triangle areas, shape (F,)."""
     p = coords[faces]
-    return 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    return 0.5 * np.linalg.norm(cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
 
 
 def sector_angles(coords: FloatArray, faces: IntArray) -> FloatArray:
@@ -65,7 +75,7 @@ def sector_angles(coords: FloatArray, faces: IntArray) -> FloatArray:
     p = coords[faces]
     a = np.roll(p, -1, axis=1) - p  # to the next corner
     b = np.roll(p, 1, axis=1) - p   # to the previous corner
-    return np.arctan2(np.linalg.norm(np.cross(a, b), axis=2), np.einsum("fij,fij->fi", a, b))
+    return np.arctan2(np.linalg.norm(cross(a, b), axis=2), np.einsum("fij,fij->fi", a, b))
 
 
 def fold_angles(coords: FloatArray, faces: IntArray, edges_vertices: IntArray,
@@ -89,7 +99,7 @@ def fold_angles(coords: FloatArray, faces: IntArray, edges_vertices: IntArray,
     n0 = n[edges_faces[inner, 0]]
     n1 = n[edges_faces[inner, 1]]
     e = _unit(coords[edges_vertices[inner, 1]] - coords[edges_vertices[inner, 0]])
-    rho[inner] = np.arctan2(np.einsum("ij,ij->i", np.cross(n1, n0), e),
+    rho[inner] = np.arctan2(np.einsum("ij,ij->i", cross(n1, n0), e),
                             np.einsum("ij,ij->i", n0, n1))
     return rho
 
@@ -114,7 +124,7 @@ def polygon_normals(coords: FloatArray, faces: IntArray) -> tuple[FloatArray, Fl
     nxt_idx = np.where(k + 1 < deg[:, None], k + 1, 0)
     cur = coords[np.where(valid, faces, 0)]
     nxt = coords[np.take_along_axis(np.where(valid, faces, 0), nxt_idx, axis=1)]
-    cr = np.cross(cur, nxt) * valid[..., None]
+    cr = cross(cur, nxt) * valid[..., None]
     vec = 0.5 * cr.sum(axis=1)
     area = np.linalg.norm(vec, axis=1)
     return _unit(vec), area
@@ -156,10 +166,10 @@ def sector_angle_gradients(coords: FloatArray, faces: IntArray) -> tuple[FloatAr
     n = face_normals(coords, faces)
     e1 = np.roll(p, -1, axis=1) - p  # a -> b, per corner
     e2 = np.roll(p, 1, axis=1) - p   # a -> c
-    theta = np.arctan2(np.linalg.norm(np.cross(e1, e2), axis=2), np.einsum("fij,fij->fi", e1, e2))
+    theta = np.arctan2(np.linalg.norm(cross(e1, e2), axis=2), np.einsum("fij,fij->fi", e1, e2))
     nn = n[:, None, :]
-    gb = -np.cross(nn, e1) / np.einsum("fij,fij->fi", e1, e1)[..., None]
-    gc = np.cross(nn, e2) / np.einsum("fij,fij->fi", e2, e2)[..., None]
+    gb = -cross(nn, e1) / np.einsum("fij,fij->fi", e1, e1)[..., None]
+    gc = cross(nn, e2) / np.einsum("fij,fij->fi", e2, e2)[..., None]
     F = faces.shape[0]
     grad = np.zeros((F, 3, 3, 3))
     i = np.arange(3)
@@ -203,14 +213,14 @@ def fold_angle_gradients(coords: FloatArray, faces: IntArray, edges_vertices: In
     e = X[v] - X[u]
     ee = np.einsum("ij,ij->i", e, e)
     le = np.sqrt(ee)
-    c0 = np.cross(X[v] - X[u], X[a] - X[u])  # left face (u, v, a) normal * 2 area
-    c1 = np.cross(X[u] - X[v], X[b] - X[v])  # right face (v, u, b)
+    c0 = cross(X[v] - X[u], X[a] - X[u])  # left face (u, v, a) normal * 2 area
+    c1 = cross(X[u] - X[v], X[b] - X[v])  # right face (v, u, b)
     A0 = np.linalg.norm(c0, axis=1)
     A1 = np.linalg.norm(c1, axis=1)
     n0 = c0 / A0[:, None]
     n1 = c1 / A1[:, None]
     ehat = e / le[:, None]
-    rho = np.arctan2(np.einsum("ij,ij->i", np.cross(n1, n0), ehat), np.einsum("ij,ij->i", n0, n1))
+    rho = np.arctan2(np.einsum("ij,ij->i", cross(n1, n0), ehat), np.einsum("ij,ij->i", n0, n1))
     ga = n0 * (le / A0)[:, None]  # n0 / h_a with h_a = |c0| / |e|
     gb = n1 * (le / A1)[:, None]
     ta = np.einsum("ij,ij->i", X[a] - X[u], e) / ee

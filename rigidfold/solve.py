@@ -280,11 +280,14 @@ class _System:
         self.pins = pins
         self.L = float(pattern.edge_lengths.mean())
 
-    def families(self, X: FloatArray, act: _Active) -> list[cons.Residual]:
+    def families(self, X: FloatArray, act: _Active, equalities: bool = True
+                 ) -> list[cons.Residual]:
         p, o = self.p, self.opts
-        fam = [cons.developability(p, X)]
-        if self.joins.size:
-            fam.append(cons.flat_joins(p, X, self.joins))
+        fam = []
+        if equalities:
+            fam.append(cons.developability(p, X))
+            if self.joins.size:
+                fam.append(cons.flat_joins(p, X, self.joins))
         if act.fold.size:
             fam.append(cons.fold_limit(p, X, act.fold, o.fold_limit))
         if act.foldlines.size:
@@ -304,7 +307,14 @@ class _System:
         return g, C, fam
 
     def residual(self, X: FloatArray, act: _Active) -> FloatArray:
-        return np.concatenate([f.values for f in self.families(X, act)])
+        """The stacked residual alone (line search): the two big families without their
+        Jacobians, the small active families as they are."""
+        p = self.p
+        parts = [cons.developability_values(p, X)]
+        if self.joins.size:
+            parts.append(cons.fold_angles_of(p, X, self.joins))
+        parts += [f.values for f in self.families(X, act, equalities=False)]
+        return np.concatenate(parts)
 
     def update_active(self, X: FloatArray, act: _Active) -> bool:
         """Add newly violated items to the active sets; True if anything was added."""
@@ -407,6 +417,7 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress) -> SolveResult:
     nit = 0
     status: Status | None = None
     factor = None
+    linear_status = None
 
     def log(phase: str, fam, step: float, alpha: float) -> dict[str, Any]:
         rec = {"iteration": nit, "phase": phase,
@@ -414,7 +425,8 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress) -> SolveResult:
                "norm": float(np.sqrt(sum(float(f.values @ f.values) for f in fam))),
                "step": step, "alpha": alpha,
                "fitness": fitness(pattern, X, o.fit_weight, normals)[0],
-               "active": act.sizes(), "seconds": time.perf_counter() - t0}
+               "active": act.sizes(), "linear": linear_status,
+               "seconds": time.perf_counter() - t0}
         history.append(rec)
         if progress is not None:
             progress(rec)
@@ -435,19 +447,24 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress) -> SolveResult:
         inequality constraints are judged on a nearly developable sheet rather than on
         the wild intermediate states of the first steps from the shrunk estimate.
         """
-        nonlocal X, nit, status, factor
+        nonlocal X, nit, status, factor, linear_status
         stall = 0
         for _ in range(max_steps):
             g, C, fam = sysm.evaluate(X, act)
             gmax = float(np.abs(g).max()) if g.size else 0.0
             # inequalities are judged only on nearly feasible states: the intermediate
             # states of a long step would activate constraints that hold at the solution
-            if inequalities and gmax < o.activation_tol and sysm.update_active(X, act):
+            judged = inequalities and gmax < o.activation_tol
+            grew = judged and sysm.update_active(X, act)
+            if grew:
                 g, C, fam = sysm.evaluate(X, act)
                 gmax = float(np.abs(g).max()) if g.size else 0.0
             if gmax < o.tol:
-                # converged for this active set; does the result activate anything new?
-                if not inequalities or not sysm.update_active(X, act):
+                # converged for this active set, and nothing new is violated at X
+                if not inequalities or (judged and not grew):
+                    log(phase, fam, 0.0, 0.0)
+                    return True
+                if not sysm.update_active(X, act):
                     log(phase, fam, 0.0, 0.0)
                     return True
                 continue
@@ -457,7 +474,10 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress) -> SolveResult:
                 log(phase, fam, 0.0, 0.0)
                 return False
             factor = linalg.least_norm(C, previous=factor)
-            dx = factor.step(g).reshape(X.shape)
+            lin = factor.solve(g)
+            linear_status = lin.status.name
+            dx = lin.x.reshape(X.shape)  # an INACCURATE step is still tried: the line
+            # search rejects it if it does not reduce |g|, and the history records it
             phi0 = float(g @ g)
             alpha = 1.0
             while True:
