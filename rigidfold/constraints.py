@@ -627,36 +627,51 @@ def separation(pattern: Pattern, X: FloatArray, items: IntArray, delta: float) -
     return Residual("separation", items, h - delta, _coo(rows, verts, grads, m, N))
 
 
-def separation_items(X: FloatArray, faces: IntArray, pairs: IntArray) -> IntArray:
+def separation_items(X: FloatArray, faces: IntArray, pairs: IntArray,
+                     reference: FloatArray | None = None) -> IntArray:
     """For each penetrating facet pair, the (vertex, oriented triangle) to separate.
 
-    For both ways round (vertices of one facet against the other's plane) take the vertex
-    alone on its side (not shared by the two facets) with the smallest distance to the
-    plane; of the two candidates keep the shallower. The triangle is oriented so that the
-    vertex belongs on its positive side (the side of the other vertices).
+    Candidates are the vertices of each facet that are not shared with the other,
+    measured against the other facet's plane. With a ``reference`` state (the same sheet
+    before it penetrated — the solver passes its initial estimate) a candidate that has
+    crossed the plane since then is sent back to the side it had there, the shallowest
+    such crossing first. Without one (or when no candidate crossed), the vertex that is
+    alone on its side of the plane and pokes least deeply is sent to the other side. The
+    triangle is oriented so that the vertex belongs on its positive side.
     """
     pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
-    out = []
+    R = X if reference is None else reference
+    best_depth = np.full(pairs.shape[0], np.inf)
+    best = np.zeros((pairs.shape[0], 4), dtype=np.int64)
+    rows = np.arange(pairs.shape[0])
     for s, t in ((0, 1), (1, 0)):
         P = faces[pairs[:, s]]          # plane triangle
         Q = faces[pairs[:, t]]          # its vertices are tested
-        n = geometry.cross(X[P[:, 1]] - X[P[:, 0]], X[P[:, 2]] - X[P[:, 0]])
-        n /= np.linalg.norm(n, axis=1, keepdims=True)
-        d = np.einsum("ijk,ik->ij", X[Q] - X[P[:, [0]]], n)
+
+        def signed(Y):
+            n = geometry.cross(Y[P[:, 1]] - Y[P[:, 0]], Y[P[:, 2]] - Y[P[:, 0]])
+            n /= np.linalg.norm(n, axis=1, keepdims=True)
+            return np.einsum("ijk,ik->ij", Y[Q] - Y[P[:, [0]]], n)
+
         shared = (Q[:, :, None] == P[:, None, :]).any(axis=2)
-        d = np.where(shared, 0.0, d)
+        d = np.where(shared, 0.0, signed(X))
+        d0 = np.where(shared, 0.0, signed(R))
         sgn = np.sign(d)
         pos = (sgn > 0).sum(1)
         neg = (sgn < 0).sum(1)
         minority = np.where(pos <= neg, 1.0, -1.0)  # the side with fewer vertices
-        cand = (sgn == minority[:, None]) & ~shared
+        lone = (sgn == minority[:, None]) & ~shared
+        crossed = (np.sign(d0) == -sgn) & (sgn != 0) & ~shared
+        use_crossed = crossed.any(axis=1)
+        cand = np.where(use_crossed[:, None], crossed, lone)
+        # the side the vertex must go to: back to the reference side, or the majority
+        goal = np.where(use_crossed[:, None], np.sign(d0), -minority[:, None])
         depth = np.where(cand, np.abs(d), np.inf)
         j = np.argmin(depth, axis=1)
-        rows = np.arange(pairs.shape[0])
         k = Q[rows, j]
-        # the vertex should move to the majority side: positive after orienting
-        flip = minority > 0  # it sits on + but belongs on -: flip the triangle
+        flip = goal[rows, j] < 0
         tri = np.where(flip[:, None], P[:, [0, 2, 1]], P)
-        out.append((depth[rows, j], np.column_stack([k, tri])))
-    pick = out[0][0] <= out[1][0]
-    return np.where(pick[:, None], out[0][1], out[1][1]).astype(np.int64)
+        better = depth[rows, j] < best_depth
+        best_depth = np.where(better, depth[rows, j], best_depth)
+        best = np.where(better[:, None], np.column_stack([k, tri]), best)
+    return best.astype(np.int64)

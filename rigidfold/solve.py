@@ -381,6 +381,7 @@ def _max_by_family(fam: list[cons.Residual]) -> dict[str, float]:
 
 def solve(pattern: Pattern, options: SolveOptions | None = None, *,
           pins: tuple[NDArray, NDArray] | None = None,
+          reference: FloatArray | None = None,
           progress: Callable[[dict[str, Any]], None] | None = None) -> SolveResult:
     """Solve ``pattern`` (an initial estimate) for a valid folded form near its targets.
 
@@ -392,6 +393,10 @@ def solve(pattern: Pattern, options: SolveOptions | None = None, *,
     options : SolveOptions
     pins : (vertices, positions), optional
         Vertices held at given positions.
+    reference : (N, 3) float, optional
+        A state of the same sheet free of global penetration, whose sides decide which
+        way penetrating facets are separated (default: the input coordinates — the
+        generator's initial estimate hangs every tuck behind the surface).
     progress : callable, optional
         Called with each iteration's history record.
 
@@ -402,10 +407,12 @@ def solve(pattern: Pattern, options: SolveOptions | None = None, *,
     from . import linalg
 
     with linalg.single_threaded_numpy_blas():  # numpy's BLAS threads fight CHOLMOD's
-        return _solve(pattern, options or SolveOptions(), pins, progress)
+        return _solve(pattern, options or SolveOptions(), pins, progress,
+                      pattern.vertices_coords if reference is None
+                      else np.asarray(reference, dtype=np.float64))
 
 
-def _solve(pattern: Pattern, o: SolveOptions, pins, progress) -> SolveResult:
+def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference) -> SolveResult:
     from . import linalg
 
     t0 = time.perf_counter()
@@ -510,7 +517,7 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress) -> SolveResult:
             pen = c.pairs[(c.kind == intersect.ContactKind.PENETRATING) & (c.shared < 2)]
             if pen.size == 0:
                 return True
-            items = cons.separation_items(X, pattern.faces_vertices, pen)
+            items = cons.separation_items(X, pattern.faces_vertices, pen, reference)
             have = {tuple(r) for r in act.separations.tolist()}
             add = np.array([r for r in items.tolist() if tuple(r) not in have], np.int64)
             if add.size == 0:

@@ -116,3 +116,39 @@ def test_bad_options():
         SolveOptions(fold_limit=0.0)
     with pytest.raises(InputError, match="fit weight"):
         SolveOptions(fit_weight=1.5)
+
+
+def folded_strip(rho1: float, rho2: float):
+    """Three unit squares in a row, folded by valleys rho1, rho2 about x = 1 and x = 2
+    (each square two triangles with a J diagonal). No interior vertex: developable."""
+    from rigidfold.pattern import Pattern
+
+    nodes, pos, ang = [np.zeros(2)], np.zeros(2), 0.0
+    for rho in (0.0, rho1, rho2):
+        ang += rho
+        pos = pos + np.array([np.cos(ang), np.sin(ang)])
+        nodes.append(pos)
+    V = np.array([[x, y, z] for x, z in nodes for y in (0.0, 1.0)])
+    F = [f for k in range(3) for f in ([2 * k, 2 * k + 2, 2 * k + 3],
+                                       [2 * k, 2 * k + 3, 2 * k + 1])]
+    return Pattern.from_faces(V, F, assignment={(2, 3): "V", (4, 5): "V"},
+                              default_assignment="J")
+
+
+def test_a_global_penetration_is_separated():
+    """Folded 170° twice, the third square passes through the first (non-adjacent facets
+    the local constraints cannot see); the separation constraint, with the sides of an
+    unpenetrated state of the same strip, resolves it."""
+    bent = folded_strip(np.radians(170), np.radians(170))
+    before = intersect.find_intersections(bent)
+    assert len(before.penetrating) > 0
+    assert (before.shared[before.kind == intersect.ContactKind.PENETRATING] == 0).all()
+    reference = folded_strip(np.radians(120), np.radians(120)).vertices_coords
+    assert not intersect.find_intersections(bent.with_coords(reference)).collides
+    result = solve(bent, SolveOptions(fit=False), reference=reference)
+    assert result.status is Status.CONVERGED, result.message
+    assert result.history[-1]["active"]["separation"] > 0
+    assert not intersect.find_intersections(result.pattern).collides
+    # the squares stay planar panels (edge lengths are free in this method: only
+    # developability, limits and intersections constrain the shape)
+    assert np.abs(result.pattern.fold_angles[bent.edges_assignment == "J"]).max() < 1e-9
