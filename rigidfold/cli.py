@@ -210,18 +210,9 @@ def _print_info(info: dict[str, Any]) -> None:
 
 
 def _write_text_atomic(path: str | Path, text: str) -> None:
-    import os
-    import tempfile
+    from .atomic import write_text_atomic
 
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or ".")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_text_atomic(path, text)
 
 
 # ---------------------------------------------------------------------- parser
