@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib
 import sys
 
-BENCHES = ["bench_tessellate", "bench_intersect", "bench_linalg", "bench_solve"]
+BENCHES = ["bench_tessellate", "bench_intersect", "bench_linalg", "bench_solve", "bench_svg"]
 
 
 def main(argv: list[str]) -> int:

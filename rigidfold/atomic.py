@@ -9,13 +9,14 @@ temporary file is removed and an existing target is left untouched.
 from __future__ import annotations
 
 import contextlib
+import io
 import os
 import secrets
 import stat
 from pathlib import Path
 from typing import Iterator
 
-__all__ = ["atomic_path", "write_text_atomic", "write_bytes_atomic"]
+__all__ = ["atomic_path", "write_text_atomic", "write_bytes_atomic", "write_text"]
 
 
 def _temporary_next_to(path: Path, suffix: str) -> tuple[int, Path]:
@@ -72,3 +73,18 @@ def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> None:
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
             fh.write(data)
+
+
+def write_text(stream_or_path, text: str) -> None:
+    """Write ``text`` to a text or binary stream as it is, or to a path atomically.
+
+    A binary stream (``open(..., "wb")``, ``io.BytesIO``) gets UTF-8 bytes.
+    """
+    if hasattr(stream_or_path, "write"):
+        mode = getattr(stream_or_path, "mode", "")
+        binary = isinstance(stream_or_path, (io.RawIOBase, io.BufferedIOBase)) or (
+            not isinstance(stream_or_path, io.TextIOBase) and isinstance(mode, str)
+            and "b" in mode)
+        stream_or_path.write(text.encode("utf-8") if binary else text)
+        return
+    write_text_atomic(stream_or_path, text)

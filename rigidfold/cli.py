@@ -122,6 +122,12 @@ def _obj_text(pattern) -> str:
     return mesh.export(file_type="obj")
 
 
+def cmd_import(args: argparse.Namespace) -> int:
+    from .svg import cmd_import as run
+
+    return run(args)
+
+
 def cmd_examples(args: argparse.Namespace) -> int:
     from .examples import list_examples
 
@@ -332,6 +338,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(run=cmd_design)
 
+    p = sub.add_parser("import", formatter_class=fmt,
+                       help="convert an Origami Simulator SVG crease pattern to FOLD",
+                       description="Read an SVG crease pattern (Origami Simulator colours: "
+                                   "mountain red, valley blue, border black, cut green, facet "
+                                   "yellow, undriven magenta; fold angle = opacity x 180°), "
+                                   "split crossing lines, rebuild and triangulate the faces, "
+                                   "and write a FOLD creasePattern in mm.",
+                       epilog=_examples("""
+                           rigidfold import miura-ori.svg -o miura.fold
+                           rigidfold import drawing.svg --unit-mm 0.5 --snap 2e-4 -o cp.fold
+                           rigidfold import sheet.svg --ignore-unknown -o cp.fold
+                       """))
+    p.add_argument("svg", metavar="IN.svg")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.fold")
+    p.add_argument("--unit-mm", type=_positive, default=None, metavar="MM",
+                   help="millimetres per SVG user unit (default: width/height and viewBox; "
+                        "1px = 25.4/96 mm)")
+    p.add_argument("--snap", type=_positive, default=None, metavar="REL",
+                   help="snapping distance / drawing diagonal (default 1e-4; 1e-9 for files "
+                        "written by rigidfold)")
+    p.add_argument("--ignore-unknown", action="store_true",
+                   help="skip strokes of unknown colour (listed as warnings) instead of failing")
+    p.add_argument("-q", "--quiet", action="store_true")
+    p.set_defaults(run=cmd_import)
+
     p = sub.add_parser("examples", formatter_class=fmt, help="list the bundled surfaces",
                        description="List the bundled procedural surfaces, their parameters "
                                    "and sizes at the default parameters.",
@@ -390,6 +421,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"rigidfold {args.command}: error: {err.filename}: permission denied",
               file=sys.stderr)
         return EXIT_INPUT
+    except BrokenPipeError:  # stdout closed early (`rigidfold info x.fold | head`)
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except KeyboardInterrupt:
         print(f"rigidfold {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -55,7 +55,6 @@ Decisions (the rest of the code base relies on these)
 from __future__ import annotations
 
 import copy
-import io
 import json
 import logging
 import os
@@ -68,6 +67,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import geometry, topology
+from .atomic import write_text
 from .errors import InputError
 from .pattern import ASSIGNMENTS, ROLES, Pattern, edge_index
 
@@ -860,9 +860,21 @@ def _check_finite_coords(X: NDArray, name: str) -> None:
 
 def _fold_dict(pattern: Pattern, *, frames: Sequence[tuple[Any, Any, str | None]] = (),
                   frame_classes: str | Iterable[str] = ("foldedForm",),
-                  title: str | None = None, creator: str = "rigidfold") -> dict[str, Any]:
+                  title: str | None = None, creator: str = "rigidfold",
+                  fold_angles_deg: Any = None) -> dict[str, Any]:
     """The FOLD dictionary :func:`write_fold` writes (JSON-native values only)."""
     classes = _classes(frame_classes, "frame_classes")
+    if fold_angles_deg is None:
+        angles = np.degrees(pattern.fold_angles)
+    else:
+        angles = np.asarray(fold_angles_deg, dtype=np.float64)
+        if angles.shape != (pattern.n_edges,):
+            raise InputError(f"fold_angles_deg has shape {angles.shape}, expected "
+                             f"({pattern.n_edges},): one angle per edge")
+        bad = np.flatnonzero(~np.isfinite(angles) | (np.abs(angles) > 180.0))
+        if bad.size:
+            raise InputError(f"fold_angles_deg[{bad[0]}] is {angles[bad[0]]}: a fold angle "
+                             "is a finite number of degrees in [-180, 180]")
     X = np.asarray(pattern.vertices_coords, dtype=np.float64)
     _check_finite_coords(X, "vertices_coords")
     doc: dict[str, Any] = {"file_spec": FILE_SPEC, "file_creator": str(creator),
@@ -890,7 +902,7 @@ def _fold_dict(pattern: Pattern, *, frames: Sequence[tuple[Any, Any, str | None]
         "edges_vertices": pattern.edges_vertices.tolist(),
         "edges_faces": [r if r[1] >= 0 else r[:1] for r in pattern.edges_faces.tolist()],
         "edges_assignment": pattern.edges_assignment.tolist(),
-        "edges_foldAngle": np.degrees(pattern.fold_angles).tolist(),
+        "edges_foldAngle": angles.tolist(),
         "rigidfold:faces_role": pattern.faces_role.tolist(),
         "rigidfold:vertices_target": target.tolist(),
         "rigidfold:meta": meta,
@@ -920,7 +932,8 @@ def _fold_dict(pattern: Pattern, *, frames: Sequence[tuple[Any, Any, str | None]
 def write_fold(stream_or_path: PathOrStream, pattern: Pattern, *,
                frames: Sequence[tuple[Any, Any, str | None]] = (),
                frame_classes: str | Iterable[str] = ("foldedForm",),
-               title: str | None = None, creator: str = "rigidfold") -> None:
+               title: str | None = None, creator: str = "rigidfold",
+               fold_angles_deg: Any = None) -> None:
     """Write a pattern (and further states of it) as a FOLD 1.2 file.
 
     Parameters
@@ -933,8 +946,8 @@ def write_fold(stream_or_path: PathOrStream, pattern: Pattern, *,
         The top-level frame: ``vertices_coords`` (3D, or 2D for a flat frame whose classes
         include ``"creasePattern"``), ``faces_vertices``, ``edges_vertices``,
         ``edges_faces`` (``[f]`` on the boundary), ``edges_assignment``,
-        ``edges_foldAngle`` (``numpy.degrees(pattern.fold_angles)``, valley > 0),
-        ``frame_unit`` (``meta["unit"]``, default ``"mm"``), ``rigidfold:faces_role``,
+        ``edges_foldAngle`` (``numpy.degrees(pattern.fold_angles)``, valley > 0, unless
+        ``fold_angles_deg`` is given), ``frame_unit`` (``meta["unit"]``, default ``"mm"``), ``rigidfold:faces_role``,
         ``rigidfold:vertices_target`` (``null`` where NaN), ``rigidfold:meta``.
     frames : sequence of (coords or Pattern, classes, title)
         Further states of the same sheet: (N, 3) or (N, 2) coordinates, or a Pattern
@@ -948,6 +961,9 @@ def write_fold(stream_or_path: PathOrStream, pattern: Pattern, *,
         ``file_title``.
     creator : str
         ``file_creator``.
+    fold_angles_deg : (E,) float, optional
+        The top level's ``edges_foldAngle`` instead of the pattern's own: a flat crease
+        pattern's *target* angles (an imported SVG's, or the folded form's).
 
     Raises
     ------
@@ -972,19 +988,8 @@ def write_fold(stream_or_path: PathOrStream, pattern: Pattern, *,
     True
     """
     text = _encode_frame(_fold_dict(pattern, frames=frames, frame_classes=frame_classes,
-                                       title=title, creator=creator), 0) + "\n"
-    if hasattr(stream_or_path, "write"):
-        mode = getattr(stream_or_path, "mode", "")
-        binary = isinstance(stream_or_path, (io.RawIOBase, io.BufferedIOBase)) or (
-            not isinstance(stream_or_path, io.TextIOBase) and isinstance(mode, str)
-            and "b" in mode)
-        stream_or_path.write(text.encode("utf-8") if binary else text)
-        return
-    _write_atomic(os.fspath(stream_or_path), text)
+                                       title=title, creator=creator,
+                                       fold_angles_deg=fold_angles_deg), 0) + "\n"
+    write_text(stream_or_path, text)
 
 
-def _write_atomic(path: str, text: str) -> None:
-    """Write ``text`` to ``path`` atomically (see :mod:`rigidfold.atomic`)."""
-    from .atomic import write_text_atomic
-
-    write_text_atomic(path, text)
