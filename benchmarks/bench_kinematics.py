@@ -1,0 +1,100 @@
+"""Rigid folding path steps on Miura-ori sheets (rigidfold.kinematics).
+
+For Miura sheets of about 1k and 10k triangles (parallelograms split by J diagonals,
+held rigid), folded from flat towards ±180° by assignment: accepted path steps per
+second (each step: projected drive, predictor, least-norm Newton corrector, sign and
+fold-limit checks, and the positions rebuilt for the isometry check), with and without
+the position rebuild. The baseline in the same run is one least-norm factorisation of
+the same loop-closure Jacobian at a folded state (``least_norm(C, previous=...)``, the
+analysis reused): ``step/factor`` is how many factorisations one step costs. Also the
+pieces: one Jacobian evaluation (loop products, twists, CSR assembly) and one position
+rebuild (spanning tree, pointer doubling).
+
+Run: ``python -m benchmarks bench_kinematics`` (about a minute).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from rigidfold import kinematics as K
+from rigidfold import linalg
+from rigidfold.pattern import Pattern
+
+from .common import best_time, print_table, write_results
+
+#: (m, n) parallelograms: 2 m n triangles, about 1k and 10k
+SIZES = ((22, 22), (71, 71))
+STEPS = 40
+
+
+def miura(m: int, n: int, gamma_deg: float = 60.0) -> Pattern:
+    """The m × n Miura crease pattern of tests/test_kinematics.py, vectorised: rows
+    straight, columns zigzag; zigzag column i has sign (-1)^i, the horizontal segment
+    at (i, j) sign -(-1)^i on even rows and (-1)^i on odd rows; J diagonals."""
+    d = 1.0 / np.tan(np.radians(gamma_deg))
+    i, j = np.meshgrid(np.arange(m + 1), np.arange(n + 1), indexing="ij")
+    xy = np.stack([(i + (j % 2) * d).ravel(), j.ravel()], axis=1).astype(float)
+    idx = i * (n + 1) + j
+    p00, p10 = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel()
+    p11, p01 = idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
+    faces = np.concatenate([np.stack([p00, p10, p11], 1), np.stack([p00, p11, p01], 1)])
+    z = np.where(i % 2 == 0, 1, -1)
+    h_sign = np.where(j % 2 == 0, -z, z)[:-1, :]            # segments (i, j)-(i+1, j)
+    h = np.stack([idx[:-1, :].ravel(), idx[1:, :].ravel()], 1)
+    v = np.stack([idx[:, :-1].ravel(), idx[:, 1:].ravel()], 1)
+    pairs = np.concatenate([h, v, np.stack([p00, p11], 1)])
+    letters = np.concatenate([np.where(h_sign.ravel() > 0, "V", "M"),
+                              np.where(z[:, :-1].ravel() > 0, "V", "M"),
+                              np.full(p00.size, "J")])
+    return Pattern.from_faces(xy, faces, assignment=(pairs, letters))
+
+
+def bench(m: int, n: int) -> dict:
+    p = miura(m, n)
+    opts = K.FoldOptions(max_steps=STEPS, compute_dof=False, monitor_rank=False)
+    t0 = time.perf_counter()
+    path = K.fold_path(p, to=1.0, options=opts)
+    with_coords = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    bare = K.fold_path(p, to=1.0, options=K.FoldOptions(
+        max_steps=STEPS, compute_dof=False, monitor_rank=False, record_coords=False))
+    without = time.perf_counter() - t0
+    L = K.linkage(p)
+    rho = path.fold_angles[-1]
+    _, C, _ = L.evaluate(rho)
+    with linalg.single_threaded_numpy_blas():
+        ln = linalg.least_norm(C)
+        factor = best_time(lambda: linalg.least_norm(C, previous=ln))
+        evaluate = best_time(lambda: L.evaluate(rho))
+        tree = K._face_tree(p, None)
+        delta = rho - p.fold_angles
+        place = best_time(lambda: K._place(p, tree, delta))
+    step = with_coords / path.nit
+    facs = sum(r["factorisations"] for r in path.log) / path.nit
+    return {"faces": p.n_faces, "rows": C.shape[0], "cols": C.shape[1],
+            "steps": path.nit, "rejected": path.rejected,
+            "final_max_deg": float(np.degrees(np.abs(rho).max())),
+            "steps_per_s": 1.0 / step, "steps_per_s_no_coords": bare.nit / without,
+            "step_s": step, "factor_s": factor, "step/factor": step / factor,
+            "factorisations_per_step": facs, "evaluate_s": evaluate, "rebuild_s": place,
+            "max_loop_residual": path.max_loop_residual,
+            "max_isometry_error": path.max_isometry_error}
+
+
+def main() -> None:
+    rows = [bench(m, n) for m, n in SIZES]
+    print_table(f"fold_path on Miura sheets from flat ({STEPS} steps at most)", rows,
+                ["faces", "rows", "cols", "steps", "rejected", "final_max_deg",
+                 "steps_per_s", "steps_per_s_no_coords", "step_s", "factor_s",
+                 "step/factor", "factorisations_per_step", "evaluate_s", "rebuild_s",
+                 "max_loop_residual", "max_isometry_error"])
+    out = write_results("kinematics", rows, {"steps_cap": STEPS,
+                                             "backends": list(linalg.available_backends())})
+    print(f"written {out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1599 @@
+"""Rigid-origami kinematics in fold-angle space and path integration (METHOD.md §5).
+
+A triangulated disk folds rigidly when every facet moves as a rigid body and the facets
+stay hinged along their shared edges. Following Tachi ("Simulation of Rigid Origami",
+2009), the state is the vector ``rho`` of fold angles of the interior edges, and the
+only constraints are the loop closures at the interior vertices: going once around a
+vertex, the ordered product of the rotations about its creases by their fold angles is
+the identity. On a disk (simply connected) these vertex loops generate every loop of the
+face-adjacency graph, so they are also sufficient: the facets can then be placed by
+composing hinge rotations over any spanning tree of faces (:func:`fold_coords`).
+
+Public functions, one per concept:
+
+- :func:`linkage` — the per-vertex data (developed crease directions, closing angles,
+  which edges are variables) built once per pattern; its methods evaluate the loop
+  matrices, the residual vector and the sparse Jacobian.
+- :func:`loop_residual` — how far each vertex loop is from closing, for a pattern or
+  given fold angles.
+- :func:`fold_coords` — vertex coordinates from fold angles, by a spanning tree of faces.
+- :func:`degrees_of_freedom` — the rank of the loop-closure Jacobian at a state.
+- :func:`fold_path` — a continuous rigid motion towards target fold angles (folded →
+  flat, flat → folded), returned as a :class:`FoldPath`.
+
+Conventions
+-----------
+Those of :mod:`rigidfold.pattern`: faces CCW from the front, fold angle ``rho`` valley
+> 0 in ``[-pi, pi]``, radians and the pattern's length unit. Fold angles are passed as
+full ``(E,)`` arrays indexed like ``edges_vertices`` (boundary entries are ignored);
+internally the variables are the *free* interior edges.
+
+Loop closure (the formulation, Tachi 2009 §3; our notation)
+------------------------------------------------------------
+Around interior vertex ``v`` take its one-ring CCW from the front (``vertex_rings``):
+faces ``f_0 .. f_{n-1}``, face ``f_k`` spanning the sector from crease ``k`` to crease
+``k + 1`` with sector angle ``theta_k`` (crease ``k`` lies between ``f_{k-1}`` and
+``f_k``). Developed into the plane of ``f_0``, crease ``k`` has direction
+``u_k = (cos phi_k, sin phi_k, 0)``, ``phi_k = theta_0 + ... + theta_{k-1}``. Holding
+``f_{k-1}`` fixed, a valley fold lifts ``f_k`` towards the front, which is a positive
+(right-handed) rotation about ``u_k``: ``T_k = T_{k-1} R(u_k, rho_k)``. Going once around,
+
+    Q_v = R(u_0, rho_0) R(u_1, rho_1) ... R(u_{n-1}, rho_{n-1}) R_z(Theta_v) = I,
+
+``Theta_v = sum_k theta_k``. The last factor closes the development: it is the identity
+for a developable vertex (``Theta = 2 pi``), and with it the condition holds *exactly*
+for any polyhedral vertex, developable or not (it is the product of the frame changes
+around the loop, Belcastro–Hull), so the folded state of any triangulated disk satisfies
+its own loop closures to rounding — the tests check exactly that. The sector angles are
+the same in every rigid state, so they may be taken from any state of the pattern.
+
+Residual: ``r_v = vee(Q_v - Q_v^T) / 2`` (3 components per vertex, the rotation vector to
+first order). Jacobian: ``dQ_v / d rho_k = hat(w_k) Q_v`` with the *twist*
+``w_k = R(u_0, rho_0) ... R(u_{k-1}, rho_{k-1}) u_k`` (crease ``k``'s direction carried
+by the preceding rotations), so ``d r_v / d rho_k = (tr(Q_v) I - Q_v) w_k / 2``, which is
+exactly the twist on the constraint manifold (``Q_v = I``). We use this exact derivative
+(quadratic Newton convergence off the manifold) rather than the twist alone. The matrix
+is ``3 V_in × n_free``, assembled in one vectorised pass into a CSR pattern computed once.
+The loop residual reported everywhere is ``max |Q_v - I|`` (entry-wise), which unlike
+``r_v`` also sees the spurious roots ``Q_v = `` rotation by pi.
+
+Decisions
+---------
+- **J edges are eliminated**, not constrained: an edge whose assignment is in
+  ``held`` (default ``"J"``) is no variable; it keeps its fold angle of the start state
+  (0 for a panel's triangulation; a warped FOLD polygon keeps its small warp) and its
+  rotation enters the loop products as a constant. The Jacobian then has one column per
+  free crease and its null space is the motion space directly; no extra rows to be
+  redundant with the loop rows. Creases that become flat while unfolding are held the
+  same way (see :func:`fold_path`).
+- **Positions** are rebuilt from the *start state* as reference (its coordinates and
+  measured fold angles): each face's rigid transform is its tree parent's composed with
+  the rotation about their shared edge by the change of its fold angle. The tree is a
+  breadth-first tree from a central face (a double BFS sweep: the middle of a longest
+  shortest path), which halves the depth over a corner root and so the accumulated
+  rounding. Transforms are composed by *pointer doubling* (each face jumps to its
+  ancestor's ancestor, ``ceil(log2 depth)`` vectorised rounds over all faces) instead of
+  one round per BFS level: the same products, ~8 numpy rounds instead of a few hundred
+  at 10k faces. Each vertex is placed at the mean of the positions its faces give it; the
+  spread between them is zero when the loops close.
+- **Degrees of freedom**: ``n_free - rank`` of the Jacobian. Dense SVD when the matrix is
+  small (≤ 250k entries; ``rank = #{sigma > rtol sigma_max}``, default ``rtol = 1e-8``;
+  0.6 s at 1100 × 1200 with BLAS on one thread, where the projection count took 0.1 s). Otherwise the null space is counted directly:
+  ``(I - C⁺C) Z`` for a Gaussian block ``Z`` through the least-norm factorisation, whose
+  singular values are O(1) for null directions and rounding otherwise (the block is
+  doubled until oversampled by 8). The dependent-pivot count of the factorisation of
+  ``C Cᵀ`` was tried and rejected: on a Miura sheet (3 V_in rows, many exactly dependent)
+  it gave DOF −1 and 0 where SVD gives 1. The flat state
+  is singular (the rows for rotation about the normal vanish there), so DOF is meaningful
+  at a generic *folded* state: ``E_in - 3 V_in`` generically, ``E_o - 3`` for a
+  triangulated disk, 1 for a Miura sheet with its J diagonals held.
+- **Leaving the flat state** (a bifurcation): the tangent directions there form a cone
+  (the normal-rotation constraints are quadratic), and a projected drive either stalls
+  or leaves on another branch. We take the first step along the target drive projected
+  on the first-order motions (``null J(0)``), scaled to ``start_angle`` and signed by the
+  assignment, then let the corrector bring it onto the constraints; a landing whose
+  creases disagree with their M/V assignment is rejected and retried smaller, and if all
+  fail the path stops with :attr:`FoldStatus.BLOCKED` naming the creases. See
+  :func:`fold_path` for the whole step control.
+- Sign rule along the path: a mountain (valley) crease that has the right sign may not
+  cross zero. Steps are cut short before a crease would reach zero; one that arrives at
+  zero while the pattern is still folded elsewhere is *held flat* from then on (it is a
+  legitimate rigid motion, and the only way to continue without flipping it).
+
+>>> import numpy as np
+>>> from rigidfold.pattern import Pattern
+>>> t = np.radians([0, 70, 120, 230])    # sectors 70°, 50°, 110°, 130°: flat-foldable
+>>> xy = np.vstack([[0, 0], np.c_[np.cos(t), np.sin(t)]])
+>>> cp = Pattern.from_faces(xy, [[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 4, 1]],
+...                         assignment={(0, 1): "V", (0, 2): "M", (0, 3): "V", (0, 4): "V"})
+>>> path = fold_path(cp, to=0.5)
+>>> path.status.name, bool(path.loop_residual.max() < 1e-9)
+('CLOSEST', True)
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
+from scipy.sparse import csgraph
+
+from .errors import InputError
+from .linalg import (LeastNorm, LeastNormTolerances, least_norm,
+                     single_threaded_numpy_blas)
+from .pattern import Pattern
+
+__all__ = [
+    "Linkage",
+    "linkage",
+    "loop_residual",
+    "fold_coords",
+    "DegreesOfFreedom",
+    "degrees_of_freedom",
+    "FoldOptions",
+    "FoldStatus",
+    "FoldEvent",
+    "FoldPath",
+    "fold_path",
+]
+
+log = logging.getLogger(__name__)
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+HeldSpec = str | ArrayLike
+
+
+# ============================================================================ input checks
+def _check_foldable(pattern: Pattern) -> None:
+    """Raise InputError unless the pattern is a non-degenerate triangulated disk."""
+    if pattern.n_faces == 0:
+        raise InputError("the pattern has no faces: there is nothing to fold")
+    F = pattern.n_faces
+    inner = pattern.edges_faces[:, 1] >= 0
+    ef = pattern.edges_faces[inner]
+    graph = sp.coo_matrix((np.ones(ef.shape[0]), (ef[:, 0], ef[:, 1])), shape=(F, F))
+    ncomp, labels = csgraph.connected_components(graph, directed=False)
+    if ncomp > 1:
+        sizes = np.bincount(labels)
+        raise InputError(f"the pattern is not a disk: its faces form {ncomp} pieces joined "
+                         f"by no edge (sizes {sorted(sizes.tolist(), reverse=True)[:5]}); "
+                         "fold each piece separately")
+    chi = pattern.euler_characteristic
+    loops = len(pattern.boundary_loops)
+    if chi != 1 or loops != 1:
+        raise InputError(f"the pattern is not a disk: Euler characteristic {chi} and "
+                         f"{loops} boundary loop(s), expected 1 and 1 (a closed or holed "
+                         "sheet has loops that no vertex closes: cut it to a disk first)")
+    scale = float(np.mean(pattern.edge_lengths)) if pattern.n_edges else 1.0
+    bad = np.flatnonzero(pattern.face_areas <= 1e-14 * scale * scale)
+    if bad.size:
+        raise InputError(f"faces_vertices[{bad[0]}] has no area "
+                         f"({pattern.face_areas[bad[0]]:.3g} {pattern.meta.get('unit', 'mm')}²): "
+                         f"its fold angles are undefined ({bad.size} degenerate face(s))")
+
+
+def _held_mask(pattern: Pattern, held: HeldSpec) -> BoolArray:
+    """(E,) mask of interior edges that are no variables."""
+    inner = pattern.edges_faces[:, 1] >= 0
+    if isinstance(held, str):
+        unknown = set(held) - set("MVFUJ")
+        if unknown:
+            raise InputError(f"held must be assignment letters among M, V, F, U, J, got "
+                             f"{held!r}")
+        mask = np.isin(pattern.edges_assignment, list(held)) if held else \
+            np.zeros(pattern.n_edges, dtype=bool)
+    else:
+        mask = np.asarray(held)
+        if mask.dtype != bool or mask.shape != (pattern.n_edges,):
+            raise InputError(f"held must be assignment letters or an ({pattern.n_edges},) "
+                             f"bool mask, got {mask.dtype} array of shape {mask.shape}")
+    return mask & inner
+
+
+def _angles(pattern: Pattern, rho: ArrayLike | None, name: str) -> FloatArray:
+    """A full (E,) fold-angle array, checked; the pattern's own when ``rho`` is None."""
+    if rho is None:
+        return np.array(pattern.fold_angles, dtype=np.float64)
+    a = np.asarray(rho, dtype=np.float64)
+    if a.shape != (pattern.n_edges,):
+        raise InputError(f"{name} must have shape ({pattern.n_edges},) (one per edge), got "
+                         f"{a.shape}")
+    bad = np.flatnonzero(~np.isfinite(a))
+    if bad.size:
+        raise InputError(f"{name}[{bad[0]}] is not finite: {a[bad[0]]}")
+    return a
+
+
+# ============================================================================ linkage
+@dataclass(frozen=True, eq=False)
+class Linkage:
+    """The loop-closure system of a pattern: one spherical linkage per interior vertex.
+
+    Build it with :func:`linkage`. Vertex data are padded to the largest degree ``D``.
+
+    Attributes
+    ----------
+    pattern : Pattern
+        The pattern (its sector angles define the development).
+    vertices : (Vi,) int
+        Interior vertices, in the order of the residual rows (3 rows each).
+    ring_edges : (Vi, D) int
+        Crease ``k`` of each vertex (CCW from the front), ``-1`` as padding.
+    phi : (Vi, D) float
+        Developed direction of crease ``k`` in the plane of the vertex's first facet,
+        radians.
+    closing : (Vi,) float
+        Sum of the sector angles (``2 pi`` at a developable vertex).
+    free : (E,) bool
+        Which edges are variables (interior and not held).
+    free_edges : (n,) int
+        Edge index of each variable, in column order.
+    columns : (E,) int
+        Column of each edge, ``-1`` where not a variable.
+    """
+
+    pattern: Pattern
+    vertices: IntArray
+    ring_edges: IntArray
+    phi: FloatArray
+    closing: FloatArray
+    free: BoolArray
+    free_edges: IntArray
+    columns: IntArray
+    _csr_order: IntArray = field(repr=False)
+    _csr_indices: IntArray = field(repr=False)
+    _csr_indptr: IntArray = field(repr=False)
+    _entry_mask: BoolArray = field(repr=False)
+
+    @property
+    def n_variables(self) -> int:
+        return int(self.free_edges.size)
+
+    @property
+    def n_constraints(self) -> int:
+        return 3 * int(self.vertices.size)
+
+    @property
+    def defect(self) -> FloatArray:
+        """(Vi,) angular defect ``2 pi - sum theta`` (0 where developable)."""
+        return 2.0 * np.pi - self.closing
+
+    def full(self, x: FloatArray, rho: FloatArray) -> FloatArray:
+        """The (E,) fold angles ``rho`` with the variables replaced by ``x``."""
+        out = np.array(rho, dtype=np.float64, copy=True)
+        out[self.free_edges] = x
+        return out
+
+    def loop_matrices(self, rho: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Loop products and twists at full fold angles ``rho`` (E,).
+
+        Returns
+        -------
+        Q : (Vi, 3, 3)
+            ``Q_v`` (the identity where the loop closes).
+        twists : (Vi, D, 3)
+            ``w_k``: crease ``k``'s developed direction carried by the rotations of the
+            creases before it (zero on padding).
+        """
+        Vi, D = self.ring_edges.shape
+        W = np.broadcast_to(np.eye(3), (Vi, 3, 3)).copy()
+        twists = np.zeros((Vi, D, 3))
+        for k in range(D):  # loop over the degree, vectorised over vertices
+            e = self.ring_edges[:, k]
+            on = e >= 0
+            c, s = np.cos(self.phi[:, k]), np.sin(self.phi[:, k])
+            ang = np.where(on, rho[np.where(on, e, 0)], 0.0)
+            u = np.stack([c, s, np.zeros(Vi)], axis=1)
+            twists[:, k] = np.einsum("vij,vj->vi", W, u) * on[:, None]
+            W = W @ _rotations_in_plane(c, s, ang)
+        Cz, Sz = np.cos(self.closing), np.sin(self.closing)
+        Rz = np.zeros((Vi, 3, 3))
+        Rz[:, 0, 0], Rz[:, 0, 1], Rz[:, 1, 0], Rz[:, 1, 1], Rz[:, 2, 2] = Cz, -Sz, Sz, Cz, 1.0
+        return W @ Rz, twists
+
+    def residual(self, rho: FloatArray) -> FloatArray:
+        """(3 Vi,) ``vee(Q_v - Q_v^T) / 2`` stacked per vertex."""
+        Q, _ = self.loop_matrices(rho)
+        return _vee_skew(Q).ravel()
+
+    def evaluate(self, rho: FloatArray) -> tuple[FloatArray, sp.csr_matrix, float]:
+        """Residual vector (3 Vi,), Jacobian (3 Vi × n, CSR, fixed pattern) and the loop
+        residual ``max |Q - I|`` at full fold angles ``rho``."""
+        Q, tw = self.loop_matrices(rho)
+        g = _vee_skew(Q).ravel()
+        tr = np.trace(Q, axis1=1, axis2=2)
+        # d r / d rho_k = (tr Q I - Q) w_k / 2
+        M = 0.5 * (tr[:, None, None] * np.eye(3) - Q)
+        cols = np.einsum("vij,vkj->vki", M, tw)            # (Vi, D, 3)
+        vals = cols.transpose(0, 2, 1)[self._entry_mask]   # row-major (v, i, k)
+        C = sp.csr_matrix((vals[self._csr_order], self._csr_indices, self._csr_indptr),
+                          shape=(self.n_constraints, self.n_variables))
+        return g, C, _closure_error(Q)
+
+
+def _rotations_in_plane(c: FloatArray, s: FloatArray, ang: FloatArray) -> FloatArray:
+    """Rotations (V, 3, 3) about the unit vectors ``(c, s, 0)`` by ``ang`` (Rodrigues)."""
+    ca, sa = np.cos(ang), np.sin(ang)
+    t = 1.0 - ca
+    R = np.empty((c.size, 3, 3))
+    R[:, 0, 0] = ca + t * c * c
+    R[:, 0, 1] = t * c * s
+    R[:, 0, 2] = sa * s
+    R[:, 1, 0] = t * c * s
+    R[:, 1, 1] = ca + t * s * s
+    R[:, 1, 2] = -sa * c
+    R[:, 2, 0] = -sa * s
+    R[:, 2, 1] = sa * c
+    R[:, 2, 2] = ca
+    return R
+
+
+def _vee_skew(Q: FloatArray) -> FloatArray:
+    return 0.5 * np.stack([Q[:, 2, 1] - Q[:, 1, 2], Q[:, 0, 2] - Q[:, 2, 0],
+                           Q[:, 1, 0] - Q[:, 0, 1]], axis=1)
+
+
+def _closure_error(Q: FloatArray) -> float:
+    if Q.shape[0] == 0:
+        return 0.0
+    return float(np.abs(Q - np.eye(3)).max())
+
+
+def linkage(pattern: Pattern, *, held: HeldSpec = "J") -> Linkage:
+    """The loop-closure system of ``pattern`` (see the module notes).
+
+    Parameters
+    ----------
+    pattern : Pattern
+        A triangulated disk; its coordinates (any rigid state) give the sector angles.
+    held : str or (E,) bool array
+        Edges that are no variables: assignment letters (default ``"J"``: the
+        triangulation of rigid panels) or a mask. Held edges keep whatever fold angle
+        the caller passes for them.
+
+    Returns
+    -------
+    Linkage
+
+    Raises
+    ------
+    InputError
+        No faces, not a disk, a degenerate face, or a bad ``held``.
+    """
+    _check_foldable(pattern)
+    held_mask = _held_mask(pattern, held)
+    inner = pattern.edges_faces[:, 1] >= 0
+    free = inner & ~held_mask
+    free_edges = np.flatnonzero(free)
+    columns = np.full(pattern.n_edges, -1, dtype=np.int64)
+    columns[free_edges] = np.arange(free_edges.size)
+
+    ptr, ring = pattern.vertex_rings
+    iv = pattern.interior_vertices
+    deg = ptr[iv + 1] - ptr[iv]
+    D = int(deg.max()) if iv.size else 0
+    slot = np.arange(D)[None, :]
+    on = slot < deg[:, None]
+    corners = np.where(on, ring[np.minimum(ptr[iv][:, None] + slot, ring.size - 1)], -1)
+    f, i = corners // 3, corners % 3
+    theta = np.where(on, pattern.sector_angles[f, i], 0.0)
+    ring_edges = np.where(on, pattern.faces_edges[f, i], -1)
+    phi = np.cumsum(theta, axis=1) - theta
+    closing = theta.sum(axis=1)
+
+    # CSR pattern of the Jacobian: rows 3 v + i, column of ring edge k (if free)
+    Vi = iv.size
+    col = np.where(ring_edges >= 0, columns[np.maximum(ring_edges, 0)], -1)
+    entry = np.broadcast_to((col >= 0)[:, None, :], (Vi, 3, D))
+    rows = np.broadcast_to((3 * np.arange(Vi))[:, None, None] + np.arange(3)[None, :, None],
+                           (Vi, 3, D))[entry]
+    cols = np.broadcast_to(col[:, None, :], (Vi, 3, D))[entry]
+    order = np.lexsort((cols, rows))
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=3 * Vi))])
+    return Linkage(pattern, iv, ring_edges, phi, closing, free, free_edges, columns,
+                   order, cols[order].astype(np.int32), indptr.astype(np.int32),
+                   np.ascontiguousarray(entry))
+
+
+def loop_residual(pattern: Pattern, fold_angles: ArrayLike | None = None) -> FloatArray:
+    """How far each interior vertex's loop is from closing: ``max |Q_v - I|``.
+
+    Parameters
+    ----------
+    pattern : Pattern
+        Its sector angles define the development.
+    fold_angles : (E,) float, optional
+        Radians, valley > 0; default the pattern's own (which close to rounding).
+
+    Returns
+    -------
+    (len(pattern.interior_vertices),) float
+        Entry-wise max of ``Q_v - I`` per vertex (about the rotation angle left over).
+
+    >>> import numpy as np
+    >>> from rigidfold.pattern import Pattern
+    >>> X = [[0, 0, 0.3], [1, 0, 0], [0, 1, 0.1], [-1, 0, 0.2], [0, -1, 0]]
+    >>> p = Pattern.from_faces(X, [[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 4, 1]])
+    >>> bool(loop_residual(p).max() < 1e-14)
+    True
+    """
+    L = linkage(pattern, held="")
+    rho = _angles(pattern, fold_angles, "fold_angles")
+    Q, _ = L.loop_matrices(rho)
+    return np.abs(Q - np.eye(3)).max(axis=(1, 2)) if Q.shape[0] else np.zeros(0)
+
+
+# ============================================================================ positions
+@dataclass(frozen=True, eq=False)
+class _FaceTree:
+    """A breadth-first spanning tree of faces and the hinge of each tree edge, in the
+    reference state."""
+
+    root: int
+    parent: IntArray       # (F,), root's is itself
+    edge: IntArray         # (F,) edge to the parent, -1 at the root
+    sign: FloatArray       # (F,) +1 if the face is the edge's left face, -1 if right
+    point: FloatArray      # (F, 3) a point of the hinge (reference coords)
+    axis: FloatArray       # (F, 3) unit hinge direction along edges_vertices
+    depth: int
+
+
+def _face_graph(pattern: Pattern) -> sp.csr_matrix:
+    inner = np.flatnonzero(pattern.edges_faces[:, 1] >= 0)
+    a, b = pattern.edges_faces[inner, 0], pattern.edges_faces[inner, 1]
+    F = pattern.n_faces
+    return sp.csr_matrix((np.concatenate([inner, inner]) + 1,
+                          (np.concatenate([a, b]), np.concatenate([b, a]))), shape=(F, F))
+
+
+def _bfs(graph: sp.csr_matrix, root: int) -> tuple[IntArray, IntArray]:
+    order, pred = csgraph.breadth_first_order(graph, root, directed=False,
+                                              return_predecessors=True)
+    return order, pred
+
+
+def _depths(pred: IntArray, root: int) -> IntArray:
+    """Depth of every node of a tree given by predecessors (pointer doubling)."""
+    parent = np.where(pred < 0, root, pred).astype(np.int64)
+    parent[root] = root
+    depth = (np.arange(parent.size) != root).astype(np.int64)
+    anc = parent.copy()
+    while True:
+        more = anc != root
+        if not more.any():
+            return depth
+        depth = depth + np.where(more, depth[anc], 0)
+        anc = anc[anc]
+
+
+def _central_face(graph: sp.csr_matrix) -> int:
+    order, pred = _bfs(graph, 0)
+    a = int(order[np.argmax(_depths(pred, 0)[order])])
+    order, pred = _bfs(graph, a)
+    depth = _depths(pred, a)
+    b = int(np.argmax(depth))
+    node = b
+    for _ in range(int(depth[b]) // 2):
+        node = int(pred[node])
+    return node
+
+
+def _face_tree(pattern: Pattern, root: int | None) -> _FaceTree:
+    graph = _face_graph(pattern)
+    F = pattern.n_faces
+    if root is None:
+        root = _central_face(graph)
+    elif not 0 <= root < F:
+        raise InputError(f"root_face {root} is not a face (there are {F})")
+    _, pred = _bfs(graph, root)
+    parent = np.where(pred < 0, root, pred).astype(np.int64)
+    parent[root] = root
+    faces = np.arange(F)
+    edge = np.full(F, -1, dtype=np.int64)
+    child = faces != root
+    edge[child] = np.asarray(graph[faces[child], parent[child]]).ravel().astype(np.int64) - 1
+    X = pattern.vertices_coords
+    ev = pattern.edges_vertices[np.maximum(edge, 0)]
+    p, q = X[ev[:, 0]], X[ev[:, 1]]
+    axis = q - p
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    sign = np.where(pattern.edges_faces[np.maximum(edge, 0), 0] == faces, 1.0, -1.0)
+    depth = int(_depths(pred, root).max())
+    return _FaceTree(root, parent, edge, sign, p, axis, depth)
+
+
+def _rotations_about(axis: FloatArray, ang: FloatArray) -> FloatArray:
+    """Rotations (F, 3, 3) about unit ``axis`` (F, 3) by ``ang`` (F,) (Rodrigues)."""
+    ca, sa = np.cos(ang), np.sin(ang)
+    x, y, z = axis[:, 0], axis[:, 1], axis[:, 2]
+    t = 1.0 - ca
+    R = np.empty((axis.shape[0], 3, 3))
+    R[:, 0, 0] = ca + t * x * x
+    R[:, 0, 1] = t * x * y - sa * z
+    R[:, 0, 2] = t * x * z + sa * y
+    R[:, 1, 0] = t * x * y + sa * z
+    R[:, 1, 1] = ca + t * y * y
+    R[:, 1, 2] = t * y * z - sa * x
+    R[:, 2, 0] = t * x * z - sa * y
+    R[:, 2, 1] = t * y * z + sa * x
+    R[:, 2, 2] = ca + t * z * z
+    return R
+
+
+def _place(pattern: Pattern, tree: _FaceTree, delta: FloatArray
+           ) -> tuple[FloatArray, float]:
+    """Coordinates (N, 3) for fold-angle changes ``delta`` (E,) from the reference state,
+    and the largest spread between the positions a vertex gets from its faces."""
+    F = pattern.n_faces
+    ang = np.where(tree.edge >= 0, tree.sign * delta[np.maximum(tree.edge, 0)], 0.0)
+    R = _rotations_about(tree.axis, ang)
+    t = tree.point - np.einsum("fij,fj->fi", R, tree.point)   # x -> R (x - p) + p
+    anc = tree.parent.copy()
+    # A_f = T_anc^-1 o T_f; jump: A_f <- A_anc o A_f, anc <- anc(anc)
+    while (anc != tree.root).any():
+        Ra, ta = R[anc], t[anc]
+        t = np.einsum("fij,fj->fi", Ra, t) + ta
+        R = Ra @ R
+        anc = anc[anc]
+    X = pattern.vertices_coords
+    fv = pattern.faces_vertices
+    pos = np.einsum("fij,fkj->fki", R, X[fv]) + t[:, None, :]     # (F, 3, 3)
+    N = pattern.n_vertices
+    count = np.bincount(fv.ravel(), minlength=N).astype(np.float64)
+    acc = np.stack([np.bincount(fv.ravel(), weights=pos[..., c].ravel(), minlength=N)
+                    for c in range(3)], axis=1)
+    used = count > 0
+    out = X.copy()
+    out[used] = acc[used] / count[used, None]
+    spread = float(np.linalg.norm(pos - out[fv], axis=2).max()) if F else 0.0
+    return out, spread
+
+
+def fold_coords(pattern: Pattern, fold_angles: ArrayLike, *,
+                root_face: int | None = None) -> FloatArray:
+    """Vertex coordinates of the rigid state with the given fold angles.
+
+    Parameters
+    ----------
+    pattern : Pattern
+        The reference state (a flat crease pattern or any folded state): its
+        coordinates and its measured fold angles.
+    fold_angles : (E,) float
+        Fold angles of the new state, radians, valley > 0 (boundary entries ignored).
+    root_face : int, optional
+        The face that stays where it is in the reference state (default: a central face).
+
+    Returns
+    -------
+    (N, 3) float
+        Coordinates in the pattern's unit. Every face is moved rigidly; when the loops
+        close (:func:`loop_residual`) the faces agree on their shared vertices and every
+        edge keeps its length.
+
+    Notes
+    -----
+    Over a breadth-first tree of faces, a face's transform is its parent's composed with
+    the rotation about their shared edge (through its reference position) by the change
+    of that edge's fold angle, positive for the edge's left face (valley > 0: the left
+    face turns its front towards the right one). Composition by pointer doubling.
+
+    >>> import numpy as np
+    >>> from rigidfold.pattern import Pattern
+    >>> sq = Pattern.from_faces([[0, 0], [1, 0], [1, 1], [0, 1]], [[0, 1, 2], [0, 2, 3]])
+    >>> rho = np.where(sq.edges_faces[:, 1] >= 0, np.pi / 2, 0.0)   # fold the diagonal
+    >>> X = fold_coords(sq, rho, root_face=0)
+    >>> bool(np.isclose(Pattern.with_coords(sq, X).fold_angles.max(), np.pi / 2))
+    True
+    """
+    _check_foldable(pattern)
+    rho = _angles(pattern, fold_angles, "fold_angles")
+    tree = _face_tree(pattern, root_face)
+    X, _ = _place(pattern, tree, rho - pattern.fold_angles)
+    return X
+
+
+def _isometry_error(pattern: Pattern, X: FloatArray) -> float:
+    ev = pattern.edges_vertices
+    L = np.linalg.norm(X[ev[:, 1]] - X[ev[:, 0]], axis=1)
+    L0 = pattern.edge_lengths
+    return float(np.max(np.abs(L - L0) / L0)) if L0.size else 0.0
+
+
+# ============================================================================ DOF
+@dataclass(frozen=True)
+class DegreesOfFreedom:
+    """The numerical rank of the loop-closure Jacobian at one state.
+
+    Attributes
+    ----------
+    dof : int
+        ``n_variables - rank``: the dimension of the first-order motion space.
+    rank : int
+    n_variables, n_constraints : int
+        Free creases (columns) and ``3 V_in`` (rows).
+    method : str
+        ``"svd"`` or ``"projection"`` (see the module notes).
+    rtol : float
+        The tolerance the rank was judged with: relative to ``sigma_max`` (``"svd"``), or
+        absolute on the projected Gaussian block (``"projection"``).
+    smallest_kept, largest_dropped : float
+        The smallest singular value counted and the largest not counted (over
+        ``sigma_max`` for ``"svd"``): the gap that justifies the integer.
+    flat : bool
+        The state is the flat state (singular: its DOF is larger than a folded state's).
+    """
+
+    dof: int
+    rank: int
+    n_variables: int
+    n_constraints: int
+    method: str
+    rtol: float
+    smallest_kept: float
+    largest_dropped: float
+    flat: bool
+
+    def to_json(self) -> dict[str, Any]:
+        return {k: (None if isinstance(v, float) and not np.isfinite(v) else v)
+                for k, v in self.__dict__.items()}
+
+
+def _dof_from(L: Linkage, rho: FloatArray, rtol: float, method: str,
+              dense_limit: int, C: sp.csr_matrix | None = None,
+              ln: LeastNorm | None = None) -> DegreesOfFreedom:
+    if C is None:
+        _, C, _ = L.evaluate(rho)
+    m, n = C.shape
+    flat = bool(np.abs(rho[L.free_edges]).max(initial=0.0) == 0.0)
+    if method == "auto":
+        method = "svd" if m * n <= dense_limit else "projection"
+    if method not in ("svd", "projection"):
+        raise InputError(f"method must be 'auto', 'svd' or 'projection', got {method!r}")
+    if n == 0 or m == 0:
+        return DegreesOfFreedom(n, 0, n, m, method, rtol, np.nan, np.nan, flat)
+    if method == "svd":
+        with single_threaded_numpy_blas():
+            s = np.linalg.svd(C.toarray(), compute_uv=False)
+        smax = s[0]
+        keep = s > rtol * smax
+        rank = int(keep.sum())
+        kept = float(s[keep].min() / smax) if rank else np.nan
+        dropped = s[~keep]
+        dropped = float(dropped.max() / smax) if dropped.size else 0.0
+        return DegreesOfFreedom(n - rank, rank, n, m, "svd", rtol, kept, dropped, flat)
+    # projection: P = I - C+ C is a projector onto null(C), so P Z for a Gaussian block
+    # Z (n x k, k > dof) has exactly dof singular values of order 1 and the rest at
+    # the projection's rounding; oversample by >= 8 and double k until it is enough.
+    ln = ln if ln is not None else least_norm(C)
+    rng = np.random.default_rng(0)
+    k = min(n, 16)
+    while True:
+        Z = rng.standard_normal((n, k))
+        PZ = np.stack([ln.project(Z[:, j]) for j in range(k)], axis=1)
+        with single_threaded_numpy_blas():
+            s = np.linalg.svd(PZ, compute_uv=False)
+        keep = s > _PROJECTION_TOL
+        dof = int(keep.sum())
+        if dof <= k - 8 or k == n:
+            break
+        k = min(2 * k, n)
+    kept = float(s[keep].min()) if dof else np.nan
+    dropped = float(s[~keep].max()) if (~keep).any() else 0.0
+    return DegreesOfFreedom(dof, n - dof, n, m, "projection", _PROJECTION_TOL, kept,
+                            dropped, flat)
+
+
+_PROJECTION_TOL = 1e-4
+"""Singular values of ``(I - C+ C) Z`` (standard Gaussian Z) above this count as null
+directions: those are O(1) (at least ~0.2 with the oversampling used), the rest are the
+projection's rounding (~1e-10 and below at a folded state)."""
+
+
+def degrees_of_freedom(pattern: Pattern, fold_angles: ArrayLike | None = None, *,
+                       held: HeldSpec = "J", rtol: float = 1e-8, method: str = "auto",
+                       dense_limit: int = 250_000) -> DegreesOfFreedom:
+    """Degrees of freedom of the rigid motion at a state (rank of the loop Jacobian).
+
+    Parameters
+    ----------
+    pattern : Pattern
+        A triangulated disk (its coordinates give the sector angles).
+    fold_angles : (E,) float, optional
+        The state; default the pattern's own.
+    held : str or (E,) bool
+        Edges held at their angle (default the J edges: rigid panels).
+    rtol : float
+        Singular values below ``rtol * sigma_max`` count as zero (``"svd"``).
+    method : {"auto", "svd", "projection"}
+        ``"auto"``: dense SVD when rows × columns ≤ ``dense_limit``, else the null space
+        counted through the sparse least-norm factorisation (see the module notes).
+
+    Returns
+    -------
+    DegreesOfFreedom
+        ``dof`` is ``E_in - 3 V_in`` for a generic state when the loops are independent,
+        ``E_o - 3`` for a triangulated disk (E_o boundary edges), 1 for a Miura sheet with
+        rigid quads; larger at the flat state, which is singular.
+
+    >>> import numpy as np
+    >>> from rigidfold.pattern import Pattern
+    >>> X = [[0, 0, 0.3], [1, 0, 0], [0, 1, 0.1], [-1, 0, 0.2], [0, -1, 0]]
+    >>> p = Pattern.from_faces(X, [[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 4, 1]])
+    >>> degrees_of_freedom(p).dof     # E_o - 3 = 4 - 3
+    1
+    """
+    L = linkage(pattern, held=held)
+    rho = _angles(pattern, fold_angles, "fold_angles")
+    return _dof_from(L, rho, rtol, method, dense_limit)
+
+
+# ============================================================================ path
+class FoldStatus(enum.Enum):
+    """How a :func:`fold_path` ended. Every keyframe of the path is a valid rigid state
+    whatever the status."""
+
+    #: The target fold angles were reached (for the flat target: snapped to exactly 0).
+    REACHED = "reached"
+    #: The target is not a rigid state: the path stopped where the projected drive
+    #: vanishes, the reachable state closest to the target (locally).
+    CLOSEST = "closest"
+    #: A crease reached the fold limit and the drive pushes it further.
+    FOLD_LIMIT = "fold limit"
+    #: Going on would flip a crease against its assignment (or no branch out of the flat
+    #: state matches the assignment).
+    BLOCKED = "blocked"
+    #: The corrector failed at every step size down to the minimum: a singular state.
+    STALLED = "stalled"
+    #: ``max_steps`` accepted steps.
+    STEP_LIMIT = "step limit"
+
+
+@dataclass(frozen=True)
+class FoldEvent:
+    """Something that happened along the path.
+
+    Attributes
+    ----------
+    kind : str
+        ``"branch"`` (left the flat state), ``"flat"`` (snapped onto the flat state),
+        ``"held"`` (creases became flat and are held there), ``"rank"`` (the rank of the
+        Jacobian changed: a possible bifurcation), ``"turn"`` (the path direction turned
+        by more than 90°), ``"limit"`` / ``"blocked"`` / ``"stalled"`` (where it ended).
+    keyframe : int
+        Index of the keyframe it happened at (the state after it).
+    fraction : float
+        Path fraction there (see :attr:`FoldPath.fraction`).
+    edges : tuple of int
+        Edges concerned (may be empty).
+    message : str
+    """
+
+    kind: str
+    keyframe: int
+    fraction: float
+    edges: tuple[int, ...]
+    message: str
+
+    def to_json(self) -> dict[str, Any]:
+        return {"kind": self.kind, "keyframe": self.keyframe, "fraction": self.fraction,
+                "edges": list(self.edges), "message": self.message}
+
+
+@dataclass(frozen=True)
+class FoldOptions:
+    """Step control and tolerances of :func:`fold_path` (radians, relative errors).
+
+    Attributes
+    ----------
+    held : str
+        Assignments held at their start angle (default ``"J"``: rigid panels).
+    stiff : str
+        Assignments that are variables but *stiff*: the least-norm metric weights their
+        angles by ``stiffness`` (columns of the Jacobian scaled by ``1 / stiffness``), so
+        the corrector and the projected drive move them only as much as closure forces,
+        and the drive pulls them back to their target (0 for J). Use ``held="",
+        stiff="J"`` for a drawn pattern whose panels are not exactly rigid-foldable (a
+        Miura whose coordinates miss Kawasaki's condition by 1e-5): its panels then warp
+        slightly instead of locking the mechanism; the warp is the J edges' fold angles.
+    stiffness : float
+        The weight of stiff edges (> 1).
+    fold_limit : float
+        Largest |fold angle| allowed (pi for paper).
+    limit_tol : float
+        The path stops (FOLD_LIMIT) when a crease pushed outwards is within this of the
+        limit.
+    target_tol : float
+        ``max |rho - target|`` that counts as reached.
+    stationary_tol : float
+        The path stops (CLOSEST) when the projected drive is below this fraction of the
+        drive.
+    loop_tol : float
+        Largest loop residual ``max |Q - I|`` accepted at a step.
+    isometry_tol : float
+        Largest relative edge-length error accepted at a step (the rebuilt coordinates).
+    newton_tol : float
+        The corrector stops early below this loop residual.
+    max_newton : int
+        Corrector iterations per step.
+    step, max_step, min_step : float
+        Initial, largest and smallest trust radius: ``max |d rho|`` of a predictor step.
+    grow, shrink : float
+        Trust-radius factors after an easy step (the corrector converged on one
+        factorisation) / a rejected one.
+    damping : float
+        A step changes no angle by more than ``damping * max |rho|``: near the flat state
+        (singular) the steps shrink with the angles, so the approach is geometric.
+    event_fraction : float
+        A step covers at most this fraction of the way to a crease's zero crossing or
+        fold limit (the approach to such an event is geometric).
+    snap_angle : float
+        Towards the flat target, the state is snapped to exactly 0 once ``max |rho|`` is
+        below this (exact for a developable pattern; must be ≫ sqrt(defect)).
+    start_angle : float
+        ``max |rho|`` of the first step out of the flat state.
+    start_tol : float
+        Largest loop residual of given start angles that the corrector may polish;
+        beyond it the start state is an input error.
+    sign_tol : float
+        Absolute slack of the assignment-sign test.
+    hold_rtol : float
+        A crease whose angle falls below ``hold_rtol * max |rho|`` on its way to zero
+        (while the pattern is still folded) is held flat from then on.
+    progress_window, progress_rtol : int, float
+        The path stops (CLOSEST) when ``progress_window`` accepted steps lowered the
+        distance to the target by less than ``progress_rtol`` of itself (a creep in a
+        badly conditioned, e.g. stiff, metric).
+    max_steps : int
+        Cap on accepted steps.
+    record_coords : bool
+        Rebuild and keep the coordinates of every keyframe (the isometry check needs
+        them; without it the isometry error is not measured).
+    compute_dof : bool
+        Compute :attr:`FoldPath.dof` at a folded keyframe.
+    monitor_rank : bool
+        Check the Jacobian's rank (dense SVD) at every step and report changes (event
+        ``"rank"``) — only while rows × columns ≤ ``monitor_limit``, since each check is an
+        SVD. Larger patterns rely on the corrector: a singular state shows up as rejected
+        steps and, at worst, STALLED.
+    monitor_limit : int
+    root_face : int or None
+        Face that stays in place (default: a central face).
+    """
+
+    held: str = "J"
+    stiff: str = ""
+    stiffness: float = 1e3
+    fold_limit: float = np.pi
+    limit_tol: float = 1e-3
+    target_tol: float = 1e-9
+    stationary_tol: float = 1e-7
+    loop_tol: float = 1e-10
+    isometry_tol: float = 1e-10
+    newton_tol: float = 1e-13
+    max_newton: int = 10
+    step: float = 0.05
+    max_step: float = 0.2
+    min_step: float = 1e-10
+    grow: float = 1.5
+    shrink: float = 0.5
+    damping: float = 0.5
+    event_fraction: float = 0.9
+    snap_angle: float = 1e-4
+    start_angle: float = 1e-2
+    start_tol: float = 1e-6
+    sign_tol: float = 1e-12
+    hold_rtol: float = 1e-7
+    progress_window: int = 20
+    progress_rtol: float = 1e-6
+    max_steps: int = 10_000
+    record_coords: bool = True
+    compute_dof: bool = True
+    monitor_rank: bool = True
+    monitor_limit: int = 40_000
+    root_face: int | None = None
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.fold_limit <= np.pi:
+            raise InputError(f"fold_limit must lie in (0, pi], got {self.fold_limit}")
+        if not 0.0 < self.min_step <= self.step <= self.max_step:
+            raise InputError("need 0 < min_step <= step <= max_step, got "
+                             f"{self.min_step}, {self.step}, {self.max_step}")
+        if not (0.0 < self.damping and 0.0 < self.event_fraction < 1.0
+                and self.grow >= 1.0 and 0.0 < self.shrink < 1.0):
+            raise InputError("need damping > 0, 0 < event_fraction < 1, grow >= 1 and "
+                             "0 < shrink < 1")
+        if not self.stiffness >= 1.0:
+            raise InputError(f"stiffness must be >= 1, got {self.stiffness}")
+        if self.max_steps < 1 or self.max_newton < 1:
+            raise InputError("max_steps and max_newton must be at least 1")
+
+
+@dataclass(frozen=True, eq=False)
+class FoldPath:
+    """A rigid folding motion: keyframes of fold angles and coordinates.
+
+    Attributes
+    ----------
+    pattern : Pattern
+        The reference (start) pattern; keyframe ``k`` is ``pattern.with_coords(coords[k])``
+        (see :meth:`frame`).
+    fold_angles : (K, E) float
+        Fold angles of every keyframe (radians, valley > 0; boundary 0). Keyframe 0 is
+        the start state, then one per accepted step.
+    coords : (K, N, 3) float or None
+        Their vertex coordinates (None when ``record_coords`` was off).
+    fraction : (K,) float
+        Progress ``1 - |rho - target| / |rho_start - target|`` (2-norm over the free
+        creases), 0 at the start, 1 at the target; non-decreasing up to the corrector.
+    loop_residual : (K,) float
+        ``max_v max |Q_v - I|`` per keyframe.
+    isometry_error : (K,) float
+        Largest relative edge-length error of the rebuilt coordinates (NaN without them).
+    target : (E,) float
+        The target fold angles.
+    status : FoldStatus
+    message : str
+        What happened; where it stopped and why when it did not reach the target.
+    nit : int
+        Accepted steps (``K - 1``).
+    rejected : int
+        Predictor–corrector attempts rejected (step halved).
+    events : tuple of FoldEvent
+    held : (E,) bool
+        Edges held at the end (the J edges plus creases that became flat).
+    dof : DegreesOfFreedom or None
+        At a folded keyframe (the flat state is singular).
+    log : tuple of dict
+        Per accepted step: step length, what limited it, corrector iterations and
+        factorisations, residuals, fraction, time.
+    """
+
+    pattern: Pattern
+    fold_angles: FloatArray
+    coords: FloatArray | None
+    fraction: FloatArray
+    loop_residual: FloatArray
+    isometry_error: FloatArray
+    target: FloatArray
+    status: FoldStatus
+    message: str
+    nit: int
+    rejected: int
+    events: tuple[FoldEvent, ...]
+    held: BoolArray
+    dof: DegreesOfFreedom | None
+    log: tuple[dict[str, Any], ...]
+
+    def __post_init__(self) -> None:
+        for name in ("fold_angles", "coords", "fraction", "loop_residual",
+                     "isometry_error", "target", "held"):
+            a = getattr(self, name)
+            if a is not None:
+                a.setflags(write=False)
+
+    @property
+    def success(self) -> bool:
+        """The path ended at the target, or at the reachable state closest to it."""
+        return self.status in (FoldStatus.REACHED, FoldStatus.CLOSEST)
+
+    @property
+    def n_keyframes(self) -> int:
+        return int(self.fold_angles.shape[0])
+
+    @property
+    def max_loop_residual(self) -> float:
+        return float(self.loop_residual.max())
+
+    @property
+    def max_isometry_error(self) -> float:
+        return float(np.nanmax(self.isometry_error)) if self.coords is not None else np.nan
+
+    def frame(self, k: int) -> Pattern:
+        """Keyframe ``k`` as a pattern (same topology, its coordinates)."""
+        if self.coords is None:
+            raise InputError("this path was computed with record_coords=False: rebuild "
+                             "the coordinates with fold_coords(path.pattern, "
+                             "path.fold_angles[k])")
+        return self.pattern.with_coords(self.coords[k])
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-ready summary (no per-keyframe arrays)."""
+        return {"status": self.status.value, "success": self.success,
+                "message": self.message, "steps": self.nit, "rejected": self.rejected,
+                "keyframes": self.n_keyframes, "final_fraction": float(self.fraction[-1]),
+                "max_loop_residual": self.max_loop_residual,
+                "max_isometry_error": (None if self.coords is None
+                                       else self.max_isometry_error),
+                "dof": None if self.dof is None else self.dof.dof,
+                "events": [e.to_json() for e in self.events]}
+
+
+_STEP_TOLERANCES = LeastNormTolerances(btol=1e-7, atol=1e-7, lstsq_tol=1e-7)
+"""Least-norm tolerances of the path's steps. A Newton step need not be exact to 1e-10:
+a relative error of 1e-7 still converges (linearly, at that rate) to the same
+``newton_tol``, and the predictor is corrected anyway. With the default 1e-10, the
+redundant rows of a Miura sheet made every right-hand side "inconsistent" at rounding
+level and sent it through deflation: 12 triangular solves per step instead of 2 (the
+10k-face Miura step went from 0.43 s to 0.17 s; benchmarks/bench_kinematics.py)."""
+
+
+class _Stop(Exception):
+    def __init__(self, status: FoldStatus, message: str, edges: Sequence[int] = ()) -> None:
+        super().__init__(message)
+        self.status = status
+        self.message = message
+        self.edges = tuple(int(e) for e in edges)
+
+
+def _edge_names(pattern: Pattern, edges: Sequence[int], limit: int = 4) -> str:
+    ev, a = pattern.edges_vertices, pattern.edges_assignment
+    parts = [f"{int(e)} ({a[e]} {ev[e, 0]}-{ev[e, 1]})" for e in list(edges)[:limit]]
+    more = len(edges) - limit
+    return ", ".join(parts) + (f" and {more} more" if more > 0 else "")
+
+
+class _Integrator:
+    """The state of one :func:`fold_path` run (internal)."""
+
+    def __init__(self, pattern: Pattern, o: FoldOptions, rho_start: FloatArray,
+                 target: FloatArray, progress: Callable[[dict[str, Any]], None] | None
+                 ) -> None:
+        self.pattern, self.o, self.progress = pattern, o, progress
+        self.held0 = _held_mask(pattern, o.held)
+        self.stiff = _held_mask(pattern, o.stiff) & ~self.held0
+        self.L = linkage(pattern, held=self.held0)
+        self.scale = self._scale()
+        self.tree = _face_tree(pattern, o.root_face) if o.record_coords else None
+        self.reference = np.array(pattern.fold_angles)
+        self.target = target
+        a = pattern.edges_assignment
+        self.sign = np.where(a == "V", 1.0, np.where(a == "M", -1.0, 0.0))
+        self.rho = rho_start.copy()
+        self.start = rho_start.copy()
+        self.ln: LeastNorm | None = None
+        self.h = o.step
+        self.rejected = 0
+        self.frames: list[FloatArray] = []
+        self.coords: list[FloatArray] = []
+        self.loops: list[float] = []
+        self.isos: list[float] = []
+        self.fracs: list[float] = []
+        self.events: list[FoldEvent] = []
+        self.log: list[dict[str, Any]] = []
+        self.last_rank: int | None = None
+        self.last_tangent: FloatArray | None = None
+        self.turning = False
+        self.objectives: list[float] = []
+        self.checked: tuple[FloatArray, FloatArray, float] | None = None
+        self.held_at: int = -1
+        self.t0 = time.perf_counter()
+        self.dist0 = self._distance(rho_start)
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def x(self) -> FloatArray:
+        return self.rho[self.L.free_edges]
+
+    def _distance(self, rho: FloatArray) -> float:
+        free = self.L.free
+        return float(np.linalg.norm((rho - self.target)[free]))
+
+    def fraction(self, rho: FloatArray) -> float:
+        if self.dist0 == 0.0:
+            return 1.0
+        return float(np.clip(1.0 - self._distance(rho) / self.dist0, 0.0, 1.0))
+
+    def event(self, kind: str, message: str, edges: Sequence[int] = ()) -> None:
+        k = max(len(self.frames) - 1, 0)
+        self.events.append(FoldEvent(kind, k, self.fraction(self.rho),
+                                     tuple(int(e) for e in edges), message))
+        log.debug("fold_path event %s at keyframe %d: %s", kind, k, message)
+
+    def _scale(self) -> FloatArray:
+        """(n,) column scale: ``1 / stiffness`` for stiff edges, else 1 (the metric)."""
+        return np.where(self.stiff[self.L.free_edges], 1.0 / self.o.stiffness, 1.0)
+
+    def factor(self, C: sp.csr_matrix) -> LeastNorm:
+        """Factorise ``C S`` (S the column scale) for steps ``S (C S)⁺ g`` and
+        projections ``S P(C S) S⁻¹ d``: least norm in the metric ``S⁻²``."""
+        if self.stiff.any():
+            C = C.copy()
+            C.data *= self.scale[C.indices]
+        self.ln = least_norm(C, previous=self.ln, tolerances=_STEP_TOLERANCES)
+        return self.ln
+
+    def changed_recently(self, window: int) -> bool:
+        """Whether the variables changed (creases held) within the last steps."""
+        return self.held_at >= len(self.objectives) - window - 1
+
+    def objective(self, rho: FloatArray) -> float:
+        """``|S⁻¹ (rho - target)|²`` over the variables: what the projected drive
+        decreases (the metric of the least-norm steps)."""
+        free = self.L.free_edges
+        return float(np.square((rho - self.target)[free] / self.scale).sum())
+
+    def project(self, d: FloatArray) -> FloatArray:
+        return self.scale * self.ln.project(d / self.scale)
+
+    def hold(self, edges: IntArray) -> None:
+        """Hold ``edges`` flat from now on (new variables, same loop rows)."""
+        held = ~self.L.free & (self.pattern.edges_faces[:, 1] >= 0)
+        held[edges] = True
+        self.rho[edges] = 0.0
+        self.L = linkage(self.pattern, held=held)
+        self.scale = self._scale()
+        self.held_at = len(self.objectives)
+        self.ln = None
+        self.last_tangent = None
+        self.last_rank = None
+
+    def wrong_signs(self, rho: FloatArray, before: FloatArray) -> IntArray:
+        """Creases that had their assigned sign (or 0) in ``before`` and lost it."""
+        ok_before = self.sign * before >= -self.o.sign_tol
+        bad = (self.sign * rho < -self.o.sign_tol) & ok_before & self.L.free
+        return np.flatnonzero(bad)
+
+    # ------------------------------------------------------------------ corrector
+    def correct(self, rho: FloatArray) -> tuple[FloatArray, bool, int, int, float]:
+        """Least-norm Newton onto the loop closures from ``rho``; a chord iteration
+        (the factor reused) while it contracts by 10 per iteration, else a refactor.
+
+        Returns the corrected angles, success, iterations, factorisations, residual."""
+        o, L = self.o, self.L
+        rho = rho.copy()
+        g, C, res = L.evaluate(rho)
+        ln = self.factor(C)
+        nfac, first, prev = 1, res, np.inf
+        for it in range(o.max_newton):
+            if res <= o.newton_tol:
+                return rho, True, it, nfac, res
+            if not np.isfinite(res) or res > 10.0 * max(first, o.loop_tol):
+                return rho, False, it, nfac, res          # diverging
+            if it > 0 and res > 0.1 * prev:
+                if res <= o.loop_tol and res > 0.5 * prev:
+                    return rho, True, it, nfac, res       # at the rounding floor
+                ln = self.factor(C)                       # chord too slow: refactor
+                nfac += 1
+            rho[L.free_edges] -= self.scale * ln.step(g)
+            prev = res
+            g, C, res = L.evaluate(rho)
+        return rho, bool(res <= o.loop_tol), o.max_newton, nfac, res
+
+    # ------------------------------------------------------------------ keyframes
+    def record(self, rho: FloatArray, res: float, info: dict[str, Any]) -> None:
+        if self.o.record_coords:
+            cached = self.checked
+            if cached is not None and np.array_equal(cached[0], rho):
+                X, err = cached[1], cached[2]
+            else:
+                X, _ = _place(self.pattern, self.tree, rho - self.reference)
+                err = _isometry_error(self.pattern, X)
+            self.coords.append(X)
+            self.isos.append(err)
+        else:
+            self.isos.append(np.nan)
+        self.frames.append(rho.copy())
+        self.loops.append(res)
+        self.fracs.append(self.fraction(rho))
+        if info:
+            info.update(fraction=self.fracs[-1], loop_residual=res,
+                        isometry_error=self.isos[-1], max_angle=float(np.abs(self.x).max(
+                            initial=0.0)), seconds=time.perf_counter() - self.t0)
+            self.log.append(info)
+            if self.progress is not None:
+                self.progress(dict(info))
+
+    def check(self, rho: FloatArray) -> tuple[bool, float]:
+        """Isometry of the rebuilt state (without recording it)."""
+        if not self.o.record_coords:
+            return True, np.nan
+        X, _ = _place(self.pattern, self.tree, rho - self.reference)
+        err = _isometry_error(self.pattern, X)
+        self.checked = (rho.copy(), X, err)
+        return err <= self.o.isometry_tol, err
+
+    # ------------------------------------------------------------------ flat start
+    def leave_flat(self) -> None:
+        """First step out of the flat state onto the branch the assignment asks for."""
+        o, L = self.o, self.L
+        d = (self.target - self.rho)[L.free_edges]
+        _, C0, _ = L.evaluate(self.rho)
+        self.factor(C0)
+        t = self.project(d)
+        tn = float(np.abs(t).max(initial=0.0))
+        if tn <= o.stationary_tol * float(np.abs(d).max()):
+            raise _Stop(FoldStatus.BLOCKED, "the target drive has no first-order rigid "
+                        "motion out of the flat state (its projection on the flat "
+                        "state's motion space vanishes)")
+        # sign the direction by the assignment: a crease with a target keeps its sign
+        s = self.sign[L.free_edges]
+        want = np.where(s != 0, s, np.sign(d))
+        eps = o.start_angle
+        tried = []
+        for attempt in range(6):
+            trial = self.rho.copy()
+            trial[L.free_edges] += eps * t / tn
+            rho, ok, it, nfac, res = self.correct(trial)
+            # a crease clearly against its sign (relative to the step's scale)
+            wrong = np.flatnonzero((want * rho[L.free_edges] < -1e-6 * eps) & (want != 0))
+            iso_ok, iso = self.check(rho) if ok else (False, np.nan)
+            if ok and iso_ok and not wrong.size:
+                self.rho = rho
+                self.record(rho, res, {"step": 1, "h": eps, "alpha": eps / tn,
+                                       "limited_by": "start", "newton": it,
+                                       "factorisations": nfac})
+                folded = L.free_edges[np.abs(rho[L.free_edges]) > 1e-3 * eps]
+                self.event("branch", f"left the flat state (singular) with max |rho| = "
+                           f"{eps:.3g} rad along the target drive projected on the "
+                           f"first-order motions; {folded.size} creases fold, all with "
+                           "their assigned sign", folded)
+                self.h = min(max(o.step, eps), o.max_step)
+                return
+            tried.append((eps, ok, wrong))
+            self.rejected += 1
+            eps *= 0.25
+        eps, ok, wrong = tried[0]
+        edges = L.free_edges[wrong]
+        if not ok:
+            raise _Stop(FoldStatus.STALLED, "could not leave the flat state: the "
+                        "corrector did not converge from the first step at any size "
+                        f"down to {eps * 0.25 ** 5:.2g} rad")
+        raise _Stop(FoldStatus.BLOCKED, "no branch out of the flat state matches the "
+                    f"assignment: the nearest rigid motion folds {len(edges)} crease(s) "
+                    f"against their assignment, e.g. {_edge_names(self.pattern, edges)}",
+                    edges)
+
+    # ------------------------------------------------------------------ main loop
+    def run(self) -> tuple[FoldStatus, str]:
+        o = self.o
+        start_x = np.abs(self.x).max(initial=0.0)
+        g, C, res = self.L.evaluate(self.rho)
+        self.record(self.rho, res, {})
+        target_flat = not np.any(self.target[self.L.free_edges])
+        if start_x <= o.snap_angle and not target_flat:
+            if start_x > 0.0:
+                self.rho[self.L.free_edges] = 0.0
+            self.event("flat", "the start state is flat (singular: the Jacobian loses "
+                       "its normal-rotation rank there)")
+            self.leave_flat()
+        for step in range(len(self.frames), o.max_steps + 1):
+            status = self.advance(step)
+            if status is not None:
+                return status
+        return FoldStatus.STEP_LIMIT, f"stopped after {o.max_steps} steps (max_steps)"
+
+    def advance(self, step: int) -> tuple[FoldStatus, str] | None:
+        """One accepted step, or the end of the path."""
+        o, pattern = self.o, self.pattern
+        L = self.L
+        free = L.free_edges
+        x = self.rho[free]
+        d = self.target[free] - x
+        dmax = float(np.abs(d).max(initial=0.0))
+        if dmax <= o.target_tol:
+            return FoldStatus.REACHED, "reached the target fold angles"
+        xmax = float(np.abs(x).max(initial=0.0))
+        target_flat = not np.any(self.target[free])
+        if target_flat and xmax <= o.snap_angle:
+            flat = self.rho.copy()
+            flat[free] = 0.0
+            _, _, res = L.evaluate(flat)
+            if res <= o.loop_tol:
+                self.rho = flat
+                self.record(flat, res, {"step": step, "h": xmax, "alpha": 1.0,
+                                        "limited_by": "snap", "newton": 0,
+                                        "factorisations": 0})
+                self.event("flat", f"snapped onto the flat state from max |rho| = "
+                           f"{xmax:.2g} rad (singular: rank drops there)")
+                return FoldStatus.REACHED, "reached the flat state"
+            defect = float(np.abs(L.defect).max(initial=0.0))
+            return FoldStatus.CLOSEST, (
+                f"stopped {xmax:.2g} rad from flat: the pattern is not developable "
+                f"(largest angle defect {defect:.2g} rad, loop residual {res:.2g} at the "
+                f"flat state > loop_tol {o.loop_tol:g}), so it has no flat state")
+        if self.ln is None:
+            _, C, _ = L.evaluate(self.rho)
+            self.factor(C)
+        t = self.project(d)
+        tmax = float(np.abs(t).max(initial=0.0))
+        if tmax <= o.stationary_tol * dmax:
+            return FoldStatus.CLOSEST, (
+                f"the target is not a rigid state: stopped at the closest reachable "
+                f"state (locally), max |rho - target| = {dmax:.3g} rad, fraction "
+                f"{self.fraction(self.rho):.4f}")
+        # rank changes (bifurcation indicator; small systems only, see FoldOptions)
+        if o.monitor_rank and L.n_constraints * L.n_variables <= o.monitor_limit \
+                and xmax > o.snap_angle:
+            rank = _dof_from(L, self.rho, 1e-8, "svd", o.monitor_limit).rank
+            if self.last_rank is not None and rank != self.last_rank:
+                self.event("rank", f"the rank of the loop-closure Jacobian changed "
+                           f"{self.last_rank} -> {rank}: a singular state or bifurcation "
+                           "near here")
+            self.last_rank = rank
+        turned = (self.last_tangent is not None and self.last_tangent.shape == t.shape
+                  and float(t @ self.last_tangent) < 0.0)
+        if turned and not self.turning:
+            self.event("turn", "the path direction turned by more than 90° between "
+                       "two steps (a turning point or a branch crossing)")
+        self.turning = turned
+        self.last_tangent = t.copy()
+
+        # step length: alpha * t with alpha <= 1 (no overshoot of a linear drive)
+        s = self.sign[free]
+        limits = {"target": 1.0, "trust": self.h / tmax,
+                  "damping": o.damping * max(xmax, o.snap_angle) / tmax}
+        with np.errstate(divide="ignore", invalid="ignore"):
+            toward_zero = (s * x > 0) & (s * t < 0)
+            if toward_zero.any():
+                r = np.where(toward_zero, (s * x) / (-s * t), np.inf)
+                k = int(np.argmin(r))
+                limits[f"zero:{int(free[k])}"] = o.event_fraction * float(r[k])
+            outward = (np.abs(x) > 0) & (np.sign(t) == np.sign(x))
+            if outward.any():
+                gap = o.fold_limit - np.abs(x)
+                if (outward & (gap <= o.limit_tol)).any():
+                    edges = free[outward & (gap <= o.limit_tol)]
+                    self.event("limit", f"{edges.size} crease(s) at the fold limit "
+                               f"{np.degrees(o.fold_limit):.6g}°", edges)
+                    return FoldStatus.FOLD_LIMIT, (
+                        f"crease(s) {_edge_names(pattern, edges)} reached the fold limit "
+                        f"{np.degrees(o.fold_limit):.6g}° (within {o.limit_tol:g} rad) "
+                        f"at fraction {self.fraction(self.rho):.4f}")
+                r = np.where(outward, gap / np.abs(t), np.inf)
+                k = int(np.argmin(r))
+                limits[f"limit:{int(free[k])}"] = o.event_fraction * float(r[k])
+        why = min(limits, key=limits.get)
+        alpha = limits[why]
+        last_reason = "corrector"
+        f_old = self.objective(self.rho)
+        while True:
+            trial = self.rho.copy()
+            trial[free] += alpha * t
+            rho, ok, it, nfac, res = self.correct(trial)
+            wrong = self.wrong_signs(rho, self.rho) if ok else np.zeros(0, dtype=np.int64)
+            over = np.flatnonzero(np.abs(rho[free]) > o.fold_limit) if ok else []
+            descent = ok and self.objective(rho) <= f_old * (1.0 + 1e-12)
+            iso_ok, iso = self.check(rho) if (ok and descent and not wrong.size
+                                              and not len(over)) else (False, np.nan)
+            if ok and iso_ok:
+                break
+            last_reason = ("sign" if wrong.size else "limit" if len(over) else
+                           "overshoot" if ok and not descent else
+                           "isometry" if ok else "corrector")
+            if last_reason == "overshoot" and alpha * tmax < 1e3 * o.min_step:
+                return FoldStatus.CLOSEST, (
+                    f"the target is not a rigid state: stopped at the closest reachable "
+                    f"state (locally; no step brings it nearer), max |rho - target| = "
+                    f"{dmax:.3g} rad, fraction {self.fraction(self.rho):.4f}")
+            self.rejected += 1
+            self.h = max(min(self.h, alpha * tmax) * o.shrink, 0.0)
+            alpha *= o.shrink
+            if alpha * tmax < o.min_step:
+                self.ln = None
+                if last_reason == "sign":
+                    edges = free[np.isin(free, wrong)] if wrong.size else []
+                    return FoldStatus.BLOCKED, (
+                        f"going on would flip crease(s) {_edge_names(pattern, wrong)} "
+                        f"against their assignment, at fraction "
+                        f"{self.fraction(self.rho):.4f}")
+                return FoldStatus.STALLED, (
+                    f"the corrector failed ({last_reason}) at every step down to "
+                    f"{o.min_step:g} rad at fraction {self.fraction(self.rho):.4f}: a "
+                    "singular state (a bifurcation or a locked configuration)")
+        self.rho = rho
+        self.objectives.append(self.objective(rho))
+        w = o.progress_window
+        if len(self.objectives) > w and not self.changed_recently(w):
+            f0, f1 = self.objectives[-w - 1], self.objectives[-1]
+            if f0 - f1 <= o.progress_rtol * f0:
+                self.record(rho, res, {"step": step, "h": float(alpha * tmax),
+                                       "alpha": float(alpha), "limited_by": why,
+                                       "newton": it, "factorisations": nfac})
+                return FoldStatus.CLOSEST, (
+                    f"the target is not a rigid state: no progress over the last {w} "
+                    f"steps (distance to the target down by {(f0 - f1) / f0:.2g} of "
+                    f"itself), stopped at the closest reachable state, max |rho - "
+                    f"target| = {dmax:.3g} rad, fraction {self.fraction(rho):.4f}")
+        self.record(rho, res, {"step": step, "h": float(alpha * tmax),
+                               "alpha": float(alpha), "limited_by": why, "newton": it,
+                               "factorisations": nfac})
+        if why in ("trust", "target", "damping") and nfac == 1:
+            self.h = min(self.h * o.grow, o.max_step)   # easy: the chord sufficed
+        # creases that arrived at zero while the rest is folded are held flat
+        x = rho[free]
+        xmax = float(np.abs(x).max(initial=0.0))
+        if xmax > o.snap_angle:
+            s = self.sign[free]
+            done = (s != 0) & (s * x <= o.hold_rtol * xmax) & (s * self.start[free] > 0)
+            if done.any():
+                edges = free[done]
+                self.hold(edges)
+                rho2, ok, it, nfac, res = self.correct(self.rho)
+                if ok:
+                    self.rho = rho2
+                self.event("held", f"{edges.size} crease(s) became flat and are held flat "
+                           f"from here on: {_edge_names(pattern, edges)}", edges)
+        return None
+
+
+def _default_target(pattern: Pattern, o: FoldOptions, free: BoolArray) -> FloatArray:
+    """The 100 % state: the pattern's own form when it is folded, else (a flat crease
+    pattern) every M/V crease at the fold limit."""
+    measured = pattern.fold_angles
+    if float(np.abs(measured[free]).max(initial=0.0)) > o.snap_angle:
+        return np.where(free, measured, 0.0)
+    a = pattern.edges_assignment
+    full = np.where(a == "V", o.fold_limit, np.where(a == "M", -o.fold_limit, 0.0))
+    return np.where(free, full, 0.0)
+
+
+def fold_path(pattern: Pattern, *, to: float | ArrayLike = 0.0,
+              target: ArrayLike | None = None, start: str | ArrayLike | None = None,
+              options: FoldOptions | None = None,
+              progress: Callable[[dict[str, Any]], None] | None = None) -> FoldPath:
+    """Follow a continuous rigid folding motion towards target fold angles.
+
+    Parameters
+    ----------
+    pattern : Pattern
+        A triangulated disk: a flat crease pattern or a folded form. Its coordinates are
+        the reference geometry (sector angles, and the positions the keyframes are
+        rebuilt from).
+    to : float or (E,) float
+        A fraction of ``target`` (0: flat, 1: the full target) or absolute target fold
+        angles (radians, valley > 0).
+    target : (E,) float, optional
+        The 100 % angles that ``to`` scales. Default: the pattern's own fold angles when
+        it is folded (so ``to=0`` unfolds a folded form, ``to=0.5`` half-way, and
+        ``start="flat", to=1`` folds it back up from its crease pattern); for a flat
+        crease pattern, ``±fold_limit`` by the assignment (V +, M −, others 0), i.e.
+        fold completely.
+    start : None, "flat" or (E,) float
+        The start state: the pattern's own (default), the flat state, or given fold
+        angles (e.g. a FOLD file's ``edges_foldAngle`` on a flat crease pattern). Given
+        angles must close every loop within ``options.start_tol`` (they are polished by
+        the corrector).
+    options : FoldOptions, optional
+    progress : callable, optional
+        Called with each step's log record (a dict).
+
+    Returns
+    -------
+    FoldPath
+        Keyframes, residuals, status, message and events. Not reaching the target is a
+        status, not an exception.
+
+    Raises
+    ------
+    InputError
+        Not a disk, no faces, a degenerate face, badly shaped or non-finite angles, a
+        target beyond the fold limit or against its crease's assignment, or start angles
+        whose loops do not close (with the worst vertex and its residual).
+
+    Notes
+    -----
+    Predictor: the drive ``d = target - rho`` (free creases) projected on the null space
+    of the loop-closure Jacobian, ``t = (I - C⁺ C) d``, through the least-norm
+    factorisation of :mod:`rigidfold.linalg`. The step is ``alpha t`` with ``alpha`` the
+    smallest of: 1 (a linear drive would just reach the target); the trust radius
+    ``h / max|t|``; the damping ``damping * max|rho| / max|t|`` (near the singular flat
+    state the steps shrink with the angles: a geometric approach); ``event_fraction`` of
+    the way to the first zero crossing of an assigned crease or to the fold limit.
+    Corrector: least-norm Newton (``rho <- rho - C⁺ r``, the minimum change of angles)
+    to a loop residual below ``newton_tol``. A step is rejected and retried with half the
+    length when the corrector fails, a crease flips against its assignment, a crease
+    passes the fold limit, or the rebuilt coordinates miss an edge length by more than
+    ``isometry_tol``; the trust radius grows after easy steps. The end: the target is
+    reached; towards flat, ``max|rho| < snap_angle`` snaps to exactly 0 (exact for a
+    developable pattern; the flat state's loop residual is its angle defect); the
+    projected drive vanishes (CLOSEST: the target is not a rigid state); a crease at the
+    fold limit; no admissible step (BLOCKED, STALLED). The fraction is monotone because
+    ``|rho - target|²`` decreases along the projected drive.
+
+    Leaving the flat state: see the module notes (branch selection). A crease that
+    reaches zero on the way (while others are still folded) is held flat from then on
+    (event ``"held"``).
+    """
+    o = options or FoldOptions()
+    _check_foldable(pattern)
+    held0 = _held_mask(pattern, o.held)
+    inner = pattern.edges_faces[:, 1] >= 0
+    free = inner & ~held0
+    measured = np.array(pattern.fold_angles)
+    if start is None:
+        rho0 = measured
+    elif isinstance(start, str):
+        if start != "flat":
+            raise InputError(f"start must be None, 'flat' or fold angles, got {start!r}")
+        rho0 = np.where(free, 0.0, measured)
+    else:
+        rho0 = _angles(pattern, start, "start")
+    rho0 = np.where(inner, rho0, 0.0)
+    big = np.flatnonzero(np.abs(rho0) > o.fold_limit + 1e-12)
+    if big.size:
+        raise InputError(f"start fold angle of edge {big[0]} is "
+                         f"{np.degrees(rho0[big[0]]):.6g}°, beyond the fold limit "
+                         f"{np.degrees(o.fold_limit):.6g}°")
+    flat_start = float(np.abs(rho0[free]).max(initial=0.0)) <= o.snap_angle
+    if target is None:
+        full = _default_target(pattern, o, free)
+    else:
+        full = np.where(free, _angles(pattern, target, "target"), 0.0)
+    if np.ndim(to) == 0:
+        frac = float(to)
+        if not np.isfinite(frac):
+            raise InputError(f"to must be a finite fraction or fold angles, got {to}")
+        goal = frac * full
+    else:
+        goal = np.where(free, _angles(pattern, to, "to"), 0.0)
+    goal = np.where(free, goal, rho0)
+    over = np.flatnonzero(free & (np.abs(goal) > o.fold_limit + 1e-12))
+    if over.size:
+        raise InputError(f"target fold angle of edge {over[0]} is "
+                         f"{np.degrees(goal[over[0]]):.6g}°, beyond the fold limit "
+                         f"{np.degrees(o.fold_limit):.6g}°")
+    a = pattern.edges_assignment
+    against = np.flatnonzero(free & (((a == "V") & (goal < 0)) | ((a == "M") & (goal > 0))))
+    if against.size:
+        e = int(against[0])
+        raise InputError(f"target fold angle of edge {e} ({a[e]}) is "
+                         f"{np.degrees(goal[e]):.6g}°, against its assignment "
+                         f"({against.size} such edges)")
+
+    integ = _Integrator(pattern, o, rho0, goal, progress)
+    L = integ.L
+    if L.n_constraints:
+        Q, _ = L.loop_matrices(rho0)
+        per_vertex = np.abs(Q - np.eye(3)).max(axis=(1, 2))
+        worst = int(np.argmax(per_vertex))
+        if per_vertex[worst] > o.start_tol:
+            what = "the flat state" if flat_start else "the start state's fold angles"
+            raise InputError(
+                f"inconsistent fold angles: {what} leave the loop around vertex "
+                f"{int(L.vertices[worst])} open: "
+                f"|Q - I| = {per_vertex[worst]:.3g} > start_tol {o.start_tol:g} (angle "
+                f"defect there {L.defect[worst]:.3g} rad); {np.count_nonzero(per_vertex > o.start_tol)} "
+                "vertices fail — not a rigid state of this pattern")
+        if per_vertex[worst] > o.loop_tol:
+            rho1, ok, *_ , res = integ.correct(rho0)
+            if not ok:
+                raise InputError(f"the start fold angles could not be corrected onto the "
+                                 f"loop closures (residual {res:.3g} after the corrector)")
+            integ.rho = rho1
+            integ.start = rho1.copy()
+    with np.errstate(over="ignore"), single_threaded_numpy_blas():
+        try:
+            status, message = integ.run()
+        except _Stop as stop:
+            status, message = stop.status, stop.message
+            integ.event(status.name.lower(), message, stop.edges)
+    if status in (FoldStatus.STALLED, FoldStatus.BLOCKED) and not any(
+            e.kind == status.name.lower() for e in integ.events):
+        integ.event(status.name.lower(), message)
+
+    dof = None
+    frames = np.array(integ.frames)
+    if o.compute_dof and frames.shape[0]:
+        mags = np.abs(frames[:, L.free_edges]).max(axis=1, initial=0.0)
+        folded = np.flatnonzero(mags > o.snap_angle)
+        if folded.size:
+            fr = np.array(integ.fracs)[folded]
+            k = int(folded[np.argmin(np.abs(fr - 0.5))])
+            dof = _dof_from(linkage(pattern, held=held0), frames[k], 1e-8, "auto",
+                            250_000)
+    coords = np.array(integ.coords) if o.record_coords else None
+    return FoldPath(pattern=pattern, fold_angles=frames, coords=coords,
+                    fraction=np.array(integ.fracs), loop_residual=np.array(integ.loops),
+                    isometry_error=np.array(integ.isos), target=goal, status=status,
+                    message=message, nit=len(integ.frames) - 1, rejected=integ.rejected,
+                    events=tuple(integ.events), held=~integ.L.free & inner, dof=dof,
+                    log=tuple(integ.log))
