@@ -444,13 +444,19 @@ def foldlines_in_front(pattern: Pattern, X: FloatArray, fans: DerivedFans,
     mid, _ = _unit_rows(ca + cb)
     left, _ = _unit_rows(geometry.cross(ca, cb))
     r, _ = _unit_rows(mid + 1e-4 * left)
-    ro = o[fp]
-    crossings = _arcs_cross(r[fp], ro, a, b)
+    # an arc can cross the path r -> o only if its ends straddle the path's great circle:
+    # two dot products per facet sort out almost all of them before the full test
+    n_path = geometry.cross(r, o)
+    straddle = np.einsum("ij,ij->i", n_path[fp], a) * np.einsum("ij,ij->i", n_path[fp], b) <= 0
+    k = np.flatnonzero(straddle)
+    fk, ak, bk = fp[k], a[k], b[k]
+    ro = o[fk]
+    crossings = _arcs_cross(r[fk], ro, ak, bk)
     # signed: +1 where the path leaves an arc's front (left) side, -1 where it enters it;
     # a tuck folded flat puts two arcs on top of each other with opposite senses, and
     # their crossings cancel instead of flipping a parity
-    sense = np.where(np.einsum("ij,ij->i", geometry.cross(a, b), ro) < 0, 1.0, -1.0)
-    total = np.bincount(fp, weights=crossings * sense, minlength=pairs.size)
+    sense = np.where(np.einsum("ij,ij->i", geometry.cross(ak, bk), ro) < 0, 1.0, -1.0)
+    total = np.bincount(fk, weights=crossings * sense, minlength=pairs.size)
     return np.abs(total) < 0.5
 
 
