@@ -4,10 +4,14 @@ The package re-exports the core type and one entry function per stage, nothing e
 Importing it does no work and needs none of the optional extras (``sim``, ``rig``).
 """
 
+from .develop import develop
 from .fold import read_fold, read_pattern, write_fold
+from .kinematics import fold_path
 from .mesh import load_surface
 from .pattern import Pattern
+from .solve import solve
 from .tessellate import tessellate
 
-__all__ = ["Pattern", "load_surface", "tessellate", "read_fold", "read_pattern", "write_fold"]
+__all__ = ["Pattern", "load_surface", "tessellate", "solve", "develop", "fold_path",
+           "read_fold", "read_pattern", "write_fold"]
 __version__ = "0.1.0"

@@ -66,9 +66,12 @@ def cmd_tessellate(args: argparse.Namespace) -> int:
 
 
 def cmd_design(args: argparse.Namespace) -> int:
+    from .develop import develop
+    from .export import flat_noise_zeroed, write_design_fold, write_dxf, write_pdf
     from .fold import write_fold
     from .progress import TerminalProgress
     from .solve import SolveOptions, solve
+    from .svg import write_svg
     from .tessellate import tessellate
 
     options = SolveOptions(fold_limit=args.fold_limit, fit_weight=args.fit_weight,
@@ -84,12 +87,33 @@ def cmd_design(args: argparse.Namespace) -> int:
     solved = result.pattern.replace(meta={**result.pattern.meta,
                                           "solve": {"status": result.status.value,
                                                     "message": result.message}})
-    write_fold(out / "pattern.fold", solved, frame_classes=("foldedForm",),
-               frames=[(initial, ("foldedForm", "rigidfold:initialEstimate"),
-                        "initial estimate (before solving)")],
-               title=("solved folded form" if result.success
-                      else f"NOT VALID ({result.status.value}): {result.message}"))
+    title = ("solved folded form" if result.success
+             else f"NOT VALID ({result.status.value}): {result.message}")
+    # the crease pattern: only a developable result has one (a failed solve may not be)
+    try:
+        development = develop(solved)
+    except InputError as err:
+        development, why = None, str(err)
+    if development is not None:
+        write_design_fold(out / "pattern.fold", solved, development.pattern, initial,
+                          title=title)
+        cp = development.pattern
+        angles = flat_noise_zeroed(np.degrees(solved.fold_angles), cp.edges_assignment)
+        a = cp.edges_assignment
+        against = ((a == "M") & (angles > 0)) | ((a == "V") & (angles < 0))
+        # a result that did not converge can fold creases against their assignment: its
+        # SVG then carries no target angles rather than wrong ones
+        write_svg(out / "crease_pattern.svg", cp,
+                  fold_angles_deg=None if against.any() else angles)
+        write_dxf(out / "crease_pattern.dxf", cp)
+        write_pdf(out / "crease_pattern.pdf", cp, title=str(args.surface or args.example))
+    else:
+        write_fold(out / "pattern.fold", solved, frame_classes=("foldedForm",),
+                   frames=[(initial, ("foldedForm", "rigidfold:initialEstimate"),
+                            "initial estimate (before solving)")], title=title)
     report = result.to_json()
+    report["development"] = (development.to_json() if development is not None
+                             else {"status": "not developed", "message": why})
     report["input"] = {"surface": str(args.surface or args.example),
                        "tuck": args.tuck, "scale": args.scale,
                        "depth_factor": args.depth_factor,
@@ -103,7 +127,8 @@ def cmd_design(args: argparse.Namespace) -> int:
         print(f"{out}/: {r.status.value} after {r.nit} iterations; "
               f"Hausdorff distance to the target {r.hausdorff:.3g} "
               f"{r.pattern.meta.get('unit', 'mm')}; {r.message}")
-    return EXIT_OK if result.success else EXIT_INVALID
+    valid = result.success and development is not None and development.success
+    return EXIT_OK if valid else EXIT_INVALID
 
 
 def _json_default(o: Any) -> Any:
@@ -120,6 +145,18 @@ def _obj_text(pattern) -> str:
 
     mesh = trimesh.Trimesh(pattern.vertices_coords, pattern.faces_vertices, process=False)
     return mesh.export(file_type="obj")
+
+
+def cmd_develop(args: argparse.Namespace) -> int:
+    from .export import cmd_develop as run
+
+    return run(args)
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from .export import cmd_export as run
+
+    return run(args)
 
 
 def cmd_import(args: argparse.Namespace) -> int:
@@ -337,6 +374,44 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="DIR")
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(run=cmd_design)
+
+    from .export import add_develop_arguments, add_export_arguments
+
+    p = sub.add_parser("develop", formatter_class=fmt,
+                       help="unfold a developable folded form into its flat crease pattern",
+                       description="Lay a developable folded form (a disk whose interior "
+                                   "angle sums are 2π) flat, polish it to the 3D edge "
+                                   "lengths, and write the folded form with the crease "
+                                   "pattern as file_frames[0] (2D, creasePattern). Exit 3 "
+                                   "when the flat sheet overlaps itself or is not isometric "
+                                   "(outputs still written); 2 when the input is not "
+                                   "developable or not a disk.",
+                       epilog=_examples("""
+                           rigidfold develop build/dome/pattern.fold -o build/dome/cp.fold
+                           rigidfold develop folded.fold --json develop.json -o cp.fold
+                           rigidfold develop other-tool.fold --frame 1 --angle-tol 1e-5 -o cp.fold
+                       """))
+    add_develop_arguments(p)
+    p.set_defaults(run=cmd_develop)
+
+    p = sub.add_parser("export", formatter_class=fmt,
+                       help="write the crease pattern (DXF, PDF, SVG) and folded form "
+                            "(OBJ, GLB, STL)",
+                       description="Export a FOLD design: the crease pattern (the file's "
+                                   "creasePattern frame, else the flat frame, else its "
+                                   "development) as DXF (layers MOUNTAIN, VALLEY, BORDER, CUT, "
+                                   "UNASSIGNED; mm), a 1:1 PDF with scale bar and legend, or an "
+                                   "Origami Simulator SVG; the folded form as OBJ, GLB "
+                                   "(metres) or STL. Exit 3 when a development made here is "
+                                   "not valid (files still written).",
+                       epilog=_examples("""
+                           rigidfold export build/dome/pattern.fold --dxf cp.dxf --pdf cp.pdf
+                           rigidfold export pattern.fold --pdf cp.pdf --page a4
+                           rigidfold export pattern.fold --svg cp.svg --obj f.obj --stl f.stl
+                           rigidfold export unitless.fold --scale-mm 10 --dxf cp.dxf
+                       """))
+    add_export_arguments(p)
+    p.set_defaults(run=cmd_export)
 
     p = sub.add_parser("import", formatter_class=fmt,
                        help="convert an Origami Simulator SVG crease pattern to FOLD",

@@ -118,7 +118,7 @@ def test_usage_errors_exit_2(args, words, tmp_path, capsys, monkeypatch):
 
 
 def test_every_subcommand_has_help_with_examples(capsys):
-    for sub in ("tessellate", "design", "examples", "info"):
+    for sub in ("tessellate", "design", "develop", "export", "import", "examples", "info"):
         assert main([sub, "--help"]) == 0
         assert "examples:" in capsys.readouterr().out
 
@@ -146,9 +146,9 @@ def test_design_writes_the_solved_form_report_and_obj(tmp_path, capsys):
     assert code == 0, err
     doc = read_fold(out / "pattern.fold")
     assert doc.frame_classes(0) == ("foldedForm",)
-    assert "rigidfold:initialEstimate" in doc.frame_classes(1)
+    assert "rigidfold:initialEstimate" in doc.frame_classes(2)
     solved = read_pattern(out / "pattern.fold")
-    initial = read_pattern(out / "pattern.fold", frame=1)
+    initial = read_pattern(out / "pattern.fold", frame=2)
     assert np.array_equal(solved.faces_vertices, initial.faces_vertices)
     assert np.abs(solved.developability_residual).max() < 1e-10
     assert np.abs(initial.developability_residual).max() > 0.1
@@ -157,6 +157,27 @@ def test_design_writes_the_solved_form_report_and_obj(tmp_path, capsys):
     assert report["status"] == "converged" and report["success"] is True
     assert report["options"]["fold_limit"] == pytest.approx(np.radians(170))
     assert report["hausdorff_to_target"] > 0 and report["intersections"]["penetrating"] == 0
+    # the crease pattern: FOLD frame, SVG, DXF, PDF, all of the same flat sheet
+    cp = read_pattern(out / "pattern.fold", frame="creasePattern")
+    assert doc.frame_classes(1) == ("creasePattern",)
+    assert np.abs(cp.vertices_coords[:, 2]).max() == 0.0
+    assert np.allclose(cp.edge_lengths, solved.edge_lengths, rtol=1e-9, atol=0)
+    assert report["development"]["status"] == "valid"
+    from rigidfold.svg import read_svg
+
+    back = read_svg(out / "crease_pattern.svg")
+    creases = np.isin(cp.edges_assignment, ("M", "V"))
+    assert (np.isin(back.pattern.edges_assignment, ("M", "V"))).sum() == creases.sum()
+    import ezdxf
+
+    lines = [e for e in ezdxf.readfile(out / "crease_pattern.dxf").modelspace()
+             if e.dxftype() == "LINE"]
+    by_layer = {}
+    for e in lines:
+        by_layer[e.dxf.layer] = by_layer.get(e.dxf.layer, 0) + 1
+    assert by_layer["MOUNTAIN"] == (cp.edges_assignment == "M").sum()
+    assert by_layer["VALLEY"] == (cp.edges_assignment == "V").sum()
+    assert (out / "crease_pattern.pdf").read_bytes()[:5] == b"%PDF-"
     mesh = trimesh.load(out / "folded.obj", process=False, maintain_order=True)
     assert mesh.faces.shape == solved.faces_vertices.shape
     assert np.allclose(mesh.vertices, solved.vertices_coords, atol=1e-6)
