@@ -476,7 +476,11 @@ class FoldDocument:
         return self.frames[self.frame_index(selector)]
 
 
-def _read_text(stream_or_path: PathOrStream) -> tuple[str | bytes, str | None]:
+def read_source(stream_or_path: PathOrStream) -> tuple[str | bytes, str | None]:
+    """The whole content of a path or readable stream, and its name (None if unknown).
+
+    A file that cannot be read raises :class:`InputError` naming it (so the CLI exits 2).
+    """
     if hasattr(stream_or_path, "read"):
         name = getattr(stream_or_path, "name", None)
         return stream_or_path.read(), (name if isinstance(name, str) else None)
@@ -517,7 +521,7 @@ def read_fold(stream_or_path: PathOrStream) -> FoldDocument:
     >>> doc.frames[0]["faces_vertices"].tolist()
     [[0, 1, 2]]
     """
-    data, source = _read_text(stream_or_path)
+    data, source = read_source(stream_or_path)
     try:
         return _parse(data, source)
     except InputError as exc:

@@ -1138,23 +1138,13 @@ def read_svg(stream_or_path: PathOrStream, *, unit_mm: float | None = None,
     as are elements without a stroke. See the module notes for the planar-graph
     construction.
     """
-    data, source = _read_bytes(stream_or_path)
+    from .fold import read_source
+
+    data, source = read_source(stream_or_path)
     try:
         return _read(data, source, unit_mm, ignore_unknown, tolerances)
     except InputError as exc:
         raise (exc.at(source) if source else exc) from None
-
-
-def _read_bytes(stream_or_path: PathOrStream) -> tuple[bytes | str, str | None]:
-    if hasattr(stream_or_path, "read"):
-        name = getattr(stream_or_path, "name", None)
-        return stream_or_path.read(), (name if isinstance(name, str) else None)
-    source = os.fspath(stream_or_path)
-    try:
-        with open(source, "rb") as fh:
-            return fh.read(), source
-    except OSError as exc:
-        raise InputError(f"cannot read the file: {exc.strerror or exc}", source) from None
 
 
 def _read(data: bytes | str, source: str | None, unit_mm: float | None,
