@@ -206,3 +206,32 @@ def test_design_rejects_bad_options(args, words, tmp_path, capsys, monkeypatch):
     assert main(args) == 2
     assert words in capsys.readouterr().err
     assert not (tmp_path / "d").exists()
+
+
+@pytest.mark.parametrize("name, content, words", [
+    ("noborder.svg", '<svg xmlns="http://www.w3.org/2000/svg" width="10mm" height="10mm" '
+     'viewBox="0 0 10 10"><line x1="0" y1="0" x2="10" y2="10" stroke="#ff0000"/></svg>',
+     "no border"),
+    ("grey.svg", '<svg xmlns="http://www.w3.org/2000/svg" width="10mm" height="10mm" '
+     'viewBox="0 0 10 10"><rect x="0" y="0" width="10" height="10" fill="none" '
+     'stroke="#000000"/><line x1="0" y1="0" x2="10" y2="10" stroke="#808080"/></svg>',
+     "#808080"),
+    ("broken.svg", "<svg><line", "svg"),
+])
+def test_import_bad_svg_exits_2_with_one_line_and_no_file(name, content, words, tmp_path,
+                                                         capsys):
+    src = tmp_path / name
+    src.write_text(content)
+    code, _, err = run(["import", src, "-o", tmp_path / "out.fold"], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert name in err and words in err.lower()
+    assert not (tmp_path / "out.fold").exists()
+
+
+def test_develop_refuses_a_non_developable_form(tmp_path, capsys):
+    out = tmp_path / "t.fold"
+    assert run(["tessellate", "--example", "saddle", "-o", out], capsys)[0] == 0
+    code, _, err = run(["develop", out, "-o", tmp_path / "cp.fold"], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "t.fold" in err and "developable" in err
+    assert not (tmp_path / "cp.fold").exists()
