@@ -354,10 +354,12 @@ def build_parser() -> argparse.ArgumentParser:
                        help="tessellate and solve: a valid folded form near the surface",
                        description="Tessellate a surface, then solve for a developable, "
                                    "non-intersecting folded form within the fold limits, "
-                                   "fitted to the surface. Writes DIR/pattern.fold (solved "
-                                   "folded form; the initial estimate as a frame), "
-                                   "DIR/solve.json and DIR/folded.obj. Exit 3 when the "
-                                   "solve does not converge (outputs still written).",
+                                   "fitted to the surface, and develop it. Writes "
+                                   "DIR/pattern.fold (solved folded form; the crease pattern "
+                                   "and the initial estimate as frames), DIR/solve.json, "
+                                   "DIR/folded.obj and the crease pattern as "
+                                   "DIR/crease_pattern.svg, .dxf and .pdf (1:1). Exit 3 when "
+                                   "the solve does not converge (outputs still written).",
                        epilog=_examples("""
                            rigidfold design dome.obj --scale 0.8 --fold-limit 170deg -o build/dome
                            rigidfold design --example saddle -o build/saddle
