@@ -550,6 +550,7 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference) -> Solv
             accepted = False
             for eta in (1.0, 0.5, 0.25):
                 X = X_before + eta * dX
+                act = replace(act_before)  # what a failed attempt activated goes too
                 if newton("fit", 50):
                     d = fitness(pattern, X, o.fit_weight, normals)[0]
                     # a round must improve the fitness by a relative fit_rtol to count:
@@ -558,7 +559,7 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference) -> Solv
                     if d < d_prev * (1.0 - o.fit_rtol):
                         accepted = True
                         break
-                status = None
+                status = None  # a failed attempt is not the outcome: X_before is kept
             if not accepted:
                 X = X_before
                 act = act_before
