@@ -159,6 +159,12 @@ def cmd_export(args: argparse.Namespace) -> int:
     return run(args)
 
 
+def cmd_fold(args: argparse.Namespace) -> int:
+    from .folding import cmd_fold as run
+
+    return run(args)
+
+
 def cmd_import(args: argparse.Namespace) -> int:
     from .svg import cmd_import as run
 
@@ -414,6 +420,23 @@ def build_parser() -> argparse.ArgumentParser:
                        """))
     add_export_arguments(p)
     p.set_defaults(run=cmd_export)
+
+    from .folding import add_fold_arguments
+
+    p = sub.add_parser("fold", formatter_class=fmt,
+                       help="fold rigidly between flat and folded, checking global collisions",
+                       description="Follow a rigid folding motion (folded form → flat, or "
+                                   "crease pattern → folded), stop at the first collision, "
+                                   "and write path.fold, fold.json and unfold.gif "
+                                   "(unfold.mp4 when ffmpeg is installed). Exit 3 when the "
+                                   "path stops early (collision, fold limit, stall).",
+                       epilog=_examples("""
+                           rigidfold fold build/dome/pattern.fold -o build/dome
+                           rigidfold fold cp.fold --to 0.6 -o build/miura
+                           rigidfold fold miura-ori.svg -o build/miura
+                       """))
+    add_fold_arguments(p)
+    p.set_defaults(run=cmd_fold)
 
     p = sub.add_parser("import", formatter_class=fmt,
                        help="convert an Origami Simulator SVG crease pattern to FOLD",

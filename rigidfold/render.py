@@ -43,7 +43,7 @@ def render_pattern(pattern: Pattern, path: str | Path, *, title: str | None = No
     ax.set_xlim(lo[0], lo[0] + span[0])
     ax.set_ylim(lo[1], lo[1] + span[1])
     ax.set_zlim(lo[2], lo[2] + span[2])
-    ax.set_box_aspect(span)  # true proportions
+    ax.set_box_aspect(span / span.max())  # true proportions (ratios, not lengths)
     ax.view_init(elev=35, azim=-60)
     unit = pattern.meta.get("unit", "mm")
     ax.set_xlabel(f"x [{unit}]")

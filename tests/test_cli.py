@@ -118,7 +118,8 @@ def test_usage_errors_exit_2(args, words, tmp_path, capsys, monkeypatch):
 
 
 def test_every_subcommand_has_help_with_examples(capsys):
-    for sub in ("tessellate", "design", "develop", "export", "import", "examples", "info"):
+    for sub in ("tessellate", "design", "develop", "export", "fold", "import", "examples",
+                "info"):
         assert main([sub, "--help"]) == 0
         assert "examples:" in capsys.readouterr().out
 

@@ -1,0 +1,586 @@
+"""Rigid folding with global collision detection, and its outputs (METHOD.md §5).
+
+:func:`fold_with_collisions` follows a rigid folding motion (:func:`rigidfold.kinematics.
+fold_path`) and checks every state on it for contact between facets
+(:func:`rigidfold.intersect.find_intersections`, vertex-adjacent pairs included). A
+collision ends the fold: the path is cut at the last clean state before the first contact,
+which is located by bisection, and reported as a value (:class:`FoldReport`, status
+``COLLISION``), not an exception.
+
+:func:`write_fold_outputs` writes what ``rigidfold fold`` promises (``path.fold``,
+``fold.json``, ``unfold.gif`` and ``unfold.mp4`` when ffmpeg exists), all atomically;
+:func:`add_fold_arguments` and :func:`cmd_fold` are the CLI command.
+
+Decisions
+---------
+- **What collides**: ``ContactKind.PENETRATING`` and ``ContactKind.FOLDED_THROUGH``
+  (``Contacts.collides``). ``TOUCHING`` and ``COPLANAR_OVERLAP`` (stacked layers) are not
+  collisions in the zero-thickness model; they are counted per keyframe apart.
+- **No tunnelling**: between consecutive keyframes whose fold angles differ by more than
+  ``max_check_step`` (default 5°) in any crease, intermediate states are checked too.
+  Intermediate states are the linear interpolation of the fold angles, pulled back onto
+  the loop closures by a few least-norm Newton steps (``scipy.sparse.linalg.lsqr`` on the
+  loop Jacobian, the same minimum-change correction as the path's corrector), then rebuilt
+  with :func:`rigidfold.kinematics.fold_coords`. A state whose polish fails is still
+  checked (its isometry error is at most the chord error of a ≤ 5° step) but never kept
+  as a keyframe.
+- **Bisection** between the last clean and the first colliding state, in the
+  interpolation parameter, for at most ``bisect_steps`` (20) halvings or until the bracket
+  is narrower than ``bisect_tol`` (1e-4) in path fraction. Fractions of intermediate
+  states are interpolated linearly between their keyframes' fractions.
+- **The cut path** keeps the clean keyframes and ends with the clean end of the final
+  bracket (appended when it passed the polish and isometry check). ``first_collision``
+  reports the colliding end of the bracket (``fraction``) and the bracket itself.
+- **DOF** is the kinematics' rank count at a folded keyframe of the kept path (the flat
+  state is singular); recomputed on the kept part when the original choice lies beyond
+  the cut.
+- **Thickness** > 0 (offset panels) is not supported yet: an :class:`InputError`.
+
+>>> import numpy as np
+>>> from rigidfold.pattern import Pattern
+>>> sq = Pattern.from_faces([[0, 0], [1, 0], [2, 0], [2, 1], [1, 1], [0, 1]],
+...                         [[0, 1, 4], [0, 4, 5], [1, 2, 3], [1, 3, 4]],
+...                         assignment={(1, 4): "V", (0, 4): "J", (1, 3): "J"})
+>>> rep = fold_with_collisions(sq, to=np.where(sq.edges_assignment == "V", 3.0, 0.0))
+>>> rep.status.name, rep.first_collision is None
+('REACHED', True)
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import enum
+import json
+import logging
+import math
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import scipy.sparse.linalg as spla
+from numpy.typing import ArrayLike, NDArray
+
+from . import kinematics as K
+from .errors import InputError
+from .intersect import ContactKind, Contacts, find_intersections
+from .pattern import Pattern
+
+__all__ = ["FoldOutcome", "CollisionOptions", "FoldReport", "fold_with_collisions",
+           "write_fold_outputs", "add_fold_arguments", "cmd_fold"]
+
+log = logging.getLogger(__name__)
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+class FoldOutcome(enum.Enum):
+    """How :func:`fold_with_collisions` ended: the path's own status, or a collision."""
+
+    REACHED = "reached"
+    CLOSEST = "closest"
+    FOLD_LIMIT = "fold limit"
+    BLOCKED = "blocked"
+    STALLED = "stalled"
+    STEP_LIMIT = "step limit"
+    #: Facets penetrate (or a crease folded through): the path is cut before it.
+    COLLISION = "collision"
+
+
+@dataclass(frozen=True)
+class CollisionOptions:
+    """Tolerances of the collision search (radians, path fraction).
+
+    Attributes
+    ----------
+    max_check_step : float
+        Largest ``max |Δρ|`` between two checked states (default 5°).
+    bisect_steps : int
+        Most halvings of the bracket around the first contact.
+    bisect_tol : float
+        Stop bisecting once the bracket is narrower than this in path fraction.
+    polish_tol : float
+        Loop residual ``max |Q - I|`` an interpolated state is polished to.
+    polish_iterations : int
+        Newton steps of that polish.
+    isometry_tol : float
+        Largest relative edge-length error of a state kept as a keyframe.
+    eps : float
+        Relative tolerance of :func:`rigidfold.intersect.find_intersections`.
+    """
+
+    max_check_step: float = math.radians(5.0)
+    bisect_steps: int = 20
+    bisect_tol: float = 1e-4
+    polish_tol: float = 1e-12
+    polish_iterations: int = 8
+    isometry_tol: float = 1e-9
+    eps: float = 1e-9
+
+    def __post_init__(self) -> None:
+        if not (self.max_check_step > 0 and self.bisect_steps >= 1 and self.bisect_tol > 0):
+            raise InputError("need max_check_step > 0, bisect_steps >= 1 and bisect_tol > 0, "
+                             f"got {self.max_check_step}, {self.bisect_steps}, "
+                             f"{self.bisect_tol}")
+
+
+@dataclass(frozen=True, eq=False)
+class FoldReport:
+    """A rigid folding motion checked for collisions.
+
+    Attributes
+    ----------
+    path : FoldPath
+        The motion, cut at the last clean state when a collision was found.
+    status : FoldOutcome
+    message : str
+    first_collision : dict or None
+        ``faces`` (list of [f, g] pairs, colliding at the first contact), ``kind``
+        (contact kind names), ``fraction`` (path fraction of the first colliding state
+        found), ``bracket`` ([clean, colliding] fractions), ``keyframe`` (index of the
+        last clean keyframe of the kept path before the contact), ``fold_angles_deg`` (the
+        colliding state, (E,)), ``position`` (centroid of the first pair's six vertices
+        there, the pattern's unit).
+    touching, coplanar : (K,) int
+        ``TOUCHING`` and ``COPLANAR_OVERLAP`` pair counts per kept keyframe.
+    checks : int
+        States checked (keyframes, intermediate and bisection states).
+    dof : int or None
+        Degrees of freedom at a folded keyframe of the kept path.
+    """
+
+    path: K.FoldPath
+    status: FoldOutcome
+    message: str
+    first_collision: dict[str, Any] | None
+    touching: IntArray
+    coplanar: IntArray
+    checks: int
+    dof: int | None
+
+    def __post_init__(self) -> None:
+        for name in ("touching", "coplanar"):
+            a = np.array(getattr(self, name), dtype=np.int64)
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+
+    @property
+    def success(self) -> bool:
+        """No collision and the path ended at its target (or the closest rigid state)."""
+        return self.status in (FoldOutcome.REACHED, FoldOutcome.CLOSEST)
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready summary: the path's (``steps``, ``max_isometry_error``, …) plus
+        ``dof``, ``first_collision``, contact counts and the outcome."""
+        out = self.path.to_json()
+        fc = None
+        if self.first_collision is not None:
+            fc = {k: v for k, v in self.first_collision.items() if k != "fold_angles_deg"}
+        out.update({"status": self.status.value, "success": self.success,
+                    "message": self.message, "dof": self.dof, "first_collision": fc,
+                    "path_status": self.path.status.value, "checks": self.checks,
+                    "touching": self.touching.tolist(), "coplanar": self.coplanar.tolist()})
+        return out
+
+
+# ============================================================================ helpers
+def _contacts(pattern: Pattern, X: FloatArray, eps: float) -> Contacts:
+    return find_intersections(pattern.with_coords(X), eps=eps, include_adjacent=True)
+
+
+def _isometry(pattern: Pattern, X: FloatArray) -> float:
+    ev = pattern.edges_vertices
+    L = np.linalg.norm(X[ev[:, 1]] - X[ev[:, 0]], axis=1)
+    L0 = pattern.edge_lengths
+    return float(np.max(np.abs(L - L0) / L0)) if L0.size else 0.0
+
+
+class _Interpolator:
+    """States between two keyframes: linear in fold angles, polished onto the loops."""
+
+    def __init__(self, pattern: Pattern, rho_a: FloatArray, rho_b: FloatArray,
+                 frac_a: float, frac_b: float, o: CollisionOptions) -> None:
+        self.pattern, self.a, self.b, self.fa, self.fb, self.o = (
+            pattern, rho_a, rho_b, frac_a, frac_b, o)
+        moving = (pattern.edges_faces[:, 1] >= 0) & (rho_a != rho_b)
+        self.L = K.linkage(pattern, held=~moving) if moving.any() else None
+
+    def fraction(self, t: float) -> float:
+        return self.fa + t * (self.fb - self.fa)
+
+    def state(self, t: float) -> tuple[FloatArray, FloatArray, float, float]:
+        """Fold angles, coordinates, loop residual and isometry error at parameter t."""
+        rho = (1.0 - t) * self.a + t * self.b
+        res = 0.0
+        if self.L is not None and self.L.n_constraints:
+            for _ in range(self.o.polish_iterations):
+                g, C, res = self.L.evaluate(rho)
+                if res <= self.o.polish_tol or not np.isfinite(res):
+                    break
+                dx = spla.lsqr(C, g, atol=1e-15, btol=1e-15, iter_lim=10 * C.shape[1])[0]
+                rho[self.L.free_edges] -= dx
+            else:
+                res = self.L.evaluate(rho)[2]
+        X = K.fold_coords(self.pattern, rho)
+        return rho, X, float(res), _isometry(self.pattern, X)
+
+
+def _pair_position(pattern: Pattern, X: FloatArray, pair: ArrayLike) -> list[float]:
+    return X[pattern.faces_vertices[np.asarray(pair)].ravel()].mean(axis=0).tolist()
+
+
+# ============================================================================ entry
+def fold_with_collisions(pattern: Pattern, *, to: float | ArrayLike = 0.0,
+                         target: ArrayLike | None = None,
+                         start: str | ArrayLike | None = None, thickness: float = 0.0,
+                         options: K.FoldOptions | None = None,
+                         collision_options: CollisionOptions | None = None) -> FoldReport:
+    """Fold rigidly towards a target and stop at the first global collision.
+
+    Parameters
+    ----------
+    pattern : Pattern
+        A triangulated disk (flat crease pattern or folded form), as for
+        :func:`rigidfold.kinematics.fold_path`.
+    to, target, start, options
+        Passed to :func:`rigidfold.kinematics.fold_path` (``to=0``: flat; radians).
+    thickness : float
+        Sheet thickness in the pattern's unit; only 0 (zero-thickness facets) for now.
+    collision_options : CollisionOptions, optional
+
+    Returns
+    -------
+    FoldReport
+        The (possibly cut) path, outcome, first collision, contact counts, DOF.
+
+    Raises
+    ------
+    InputError
+        As :func:`~rigidfold.kinematics.fold_path`; ``thickness`` other than 0.
+
+    Notes
+    -----
+    Every keyframe is checked; gaps above ``max_check_step`` are subdivided; the first
+    clean → colliding transition is bisected (module notes).
+    """
+    if not (isinstance(thickness, (int, float)) and math.isfinite(thickness)
+            and thickness >= 0.0):
+        raise InputError(f"thickness must be a non-negative number, got {thickness!r}")
+    if thickness > 0.0:
+        raise InputError(f"thickness {thickness:g} > 0 is not supported yet (offset "
+                         "panels); use thickness 0 (zero-thickness facets)")
+    o = collision_options or CollisionOptions()
+    path = K.fold_path(pattern, to=to, target=target, start=start, options=options)
+    if path.coords is None:
+        raise InputError("options.record_coords must be True: collisions are checked on "
+                         "the keyframes' coordinates")
+    rho_all, X_all, frac_all = path.fold_angles, path.coords, path.fraction
+    touching: list[int] = []
+    coplanar: list[int] = []
+    checks = 0
+
+    def tally(c: Contacts) -> None:
+        touching.append(int((c.kind == ContactKind.TOUCHING).sum()))
+        coplanar.append(int((c.kind == ContactKind.COPLANAR_OVERLAP).sum()))
+
+    c0 = _contacts(pattern, X_all[0], o.eps)
+    checks += 1
+    if c0.collides:
+        tally(c0)
+        fc = _collision_record(pattern, c0, X_all[0], rho_all[0], float(frac_all[0]),
+                               (float(frac_all[0]), float(frac_all[0])), 0)
+        cut = _cut(path, 1, None)
+        msg = (f"the start state already collides: faces {fc['faces'][0]} "
+               f"({fc['kind'][0].lower()})")
+        return FoldReport(cut, FoldOutcome.COLLISION, msg, fc, touching, coplanar, checks,
+                          _dof(cut, path, options))
+    tally(c0)
+    for k in range(path.n_keyframes - 1):
+        gap = float(np.abs(rho_all[k + 1] - rho_all[k]).max(initial=0.0))
+        n_sub = max(1, int(math.ceil(gap / o.max_check_step)))
+        interp = _Interpolator(pattern, rho_all[k], rho_all[k + 1], float(frac_all[k]),
+                               float(frac_all[k + 1]), o)
+        t_clean = 0.0
+        for j in range(1, n_sub + 1):
+            t = j / n_sub
+            if j == n_sub:
+                X = X_all[k + 1]
+            else:
+                _, X, _, _ = interp.state(t)
+            c = _contacts(pattern, X, o.eps)
+            checks += 1
+            if not c.collides:
+                t_clean = t
+                continue
+            lo, hi, c_hi, X_hi = t_clean, t, c, X
+            for _ in range(o.bisect_steps):
+                if abs(interp.fraction(hi) - interp.fraction(lo)) < o.bisect_tol:
+                    break
+                mid = 0.5 * (lo + hi)
+                _, Xm, _, _ = interp.state(mid)
+                cm = _contacts(pattern, Xm, o.eps)
+                checks += 1
+                if cm.collides:
+                    hi, c_hi, X_hi = mid, cm, Xm
+                else:
+                    lo = mid
+            rho_hi = interp.state(hi)[0] if hi < 1.0 else rho_all[k + 1]
+            extra = None
+            if lo > 0.0:
+                rho_lo, X_lo, res_lo, iso_lo = interp.state(lo)
+                if iso_lo <= o.isometry_tol:
+                    extra = (rho_lo, X_lo, interp.fraction(lo), res_lo, iso_lo)
+                    tally(_contacts(pattern, X_lo, o.eps))
+                    checks += 1
+            cut = _cut(path, k + 1, extra)
+            fc = _collision_record(pattern, c_hi, X_hi, rho_hi, interp.fraction(hi),
+                                   (interp.fraction(lo), interp.fraction(hi)),
+                                   cut.n_keyframes - 1)
+            msg = (f"collision at fraction {fc['fraction']:.4f}: faces "
+                   f"{fc['faces'][0]} ({fc['kind'][0].lower()}"
+                   + (f", and {len(fc['faces']) - 1} more pairs" if len(fc['faces']) > 1
+                      else "") + f") at {np.round(fc['position'], 6).tolist()}; the "
+                   f"path stops at fraction {float(cut.fraction[-1]):.4f}")
+            return FoldReport(cut, FoldOutcome.COLLISION, msg, fc, touching, coplanar,
+                              checks, _dof(cut, path, options))
+        tally(c)
+    status = FoldOutcome(path.status.value)
+    return FoldReport(path, status, path.message + "; no collision", None, touching,
+                      coplanar, checks, None if path.dof is None else path.dof.dof)
+
+
+def _collision_record(pattern: Pattern, c: Contacts, X: FloatArray, rho: FloatArray,
+                      fraction: float, bracket: tuple[float, float], keyframe: int
+                      ) -> dict[str, Any]:
+    hit = np.isin(c.kind, (ContactKind.PENETRATING, ContactKind.FOLDED_THROUGH))
+    pairs = c.pairs[hit]
+    order = np.argsort(-c.depth[hit], kind="stable")   # deepest first
+    pairs, kinds = pairs[order], c.kind[hit][order]
+    return {"faces": pairs.tolist(), "kind": [ContactKind(int(k)).name for k in kinds],
+            "fraction": float(fraction), "bracket": [float(bracket[0]), float(bracket[1])],
+            "keyframe": int(keyframe), "position": _pair_position(pattern, X, pairs[0]),
+            "fold_angles_deg": np.degrees(rho).tolist()}
+
+
+def _cut(path: K.FoldPath, n_keep: int, extra: tuple | None) -> K.FoldPath:
+    """The first ``n_keep`` keyframes of ``path``, plus one more state if given."""
+    rho, X = path.fold_angles[:n_keep], path.coords[:n_keep]
+    fr, lr, iso = path.fraction[:n_keep], path.loop_residual[:n_keep], \
+        path.isometry_error[:n_keep]
+    if extra is not None:
+        r, x, f, res, e = extra
+        rho, X = np.vstack([rho, r[None]]), np.concatenate([X, x[None]])
+        fr, lr, iso = np.append(fr, f), np.append(lr, res), np.append(iso, e)
+    events = tuple(e for e in path.events if e.keyframe < n_keep)
+    return dataclasses.replace(
+        path, fold_angles=np.array(rho), coords=np.array(X), fraction=np.array(fr),
+        loop_residual=np.array(lr), isometry_error=np.array(iso), nit=rho.shape[0] - 1,
+        events=events, log=path.log[:max(n_keep - 1, 0)])
+
+
+def _dof(cut: K.FoldPath, full: K.FoldPath, options: K.FoldOptions | None) -> int | None:
+    """DOF at a folded keyframe of the kept path (the middle one by fraction)."""
+    o = options or K.FoldOptions()
+    L = K.linkage(cut.pattern, held=o.held) if cut.pattern.n_faces else None
+    if L is None or L.n_variables == 0:
+        return None if full.dof is None else full.dof.dof
+    mags = np.abs(cut.fold_angles[:, L.free_edges]).max(axis=1, initial=0.0)
+    folded = np.flatnonzero(mags > o.snap_angle)
+    if folded.size == 0:
+        return None
+    k = int(folded[np.argmin(np.abs(cut.fraction[folded] - np.median(cut.fraction)))])
+    return K.degrees_of_freedom(cut.pattern, cut.fold_angles[k], held=o.held).dof
+
+
+# ============================================================================ outputs
+_MV_COLOUR = {"M": "#d62728", "V": "#1f4fd6"}
+_BOUNDARY = "#202020"
+_FACE = "#e6dfcf"
+_HIT = "#ff9900"
+
+
+def _sample(n: int, most: int) -> list[int]:
+    if n <= most:
+        return list(range(n))
+    return sorted(set(np.linspace(0, n - 1, most).round().astype(int).tolist()))
+
+
+def _animation(report: FoldReport, gif: Path, mp4: Path | None, frames: int = 30) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+
+    from .atomic import atomic_path
+
+    path = report.path
+    p = path.pattern
+    keys = _sample(path.n_keyframes, frames)
+    hit_faces = (np.unique(np.asarray(report.first_collision["faces"]).ravel())
+                 if report.first_collision else np.empty(0, dtype=np.int64))
+    allX = path.coords[keys]
+    lo, hi = allX.reshape(-1, 3).min(axis=0), allX.reshape(-1, 3).max(axis=0)
+    span = np.maximum(hi - lo, 1e-3 * max(float((hi - lo).max()), 1e-9))
+    fig = plt.figure(figsize=(6, 5))
+    ax = fig.add_subplot(projection="3d")
+
+    def draw(i: int) -> None:
+        k = keys[i]
+        X = path.coords[k]
+        ax.cla()
+        colours = np.full(p.n_faces, _FACE, dtype=object)
+        last = k == path.n_keyframes - 1
+        if last and hit_faces.size:
+            colours[hit_faces] = _HIT
+        ax.add_collection3d(Poly3DCollection(X[p.faces_vertices], facecolors=list(colours),
+                                             edgecolors="none", alpha=0.85))
+        for letter, colour in (*_MV_COLOUR.items(), ("B", _BOUNDARY)):
+            sel = p.edges_assignment == letter
+            if sel.any():
+                ax.add_collection3d(Line3DCollection(X[p.edges_vertices[sel]],
+                                                     colors=colour, linewidths=0.6))
+        ax.set_xlim(lo[0], lo[0] + span[0])
+        ax.set_ylim(lo[1], lo[1] + span[1])
+        ax.set_zlim(lo[2], lo[2] + span[2])
+        ax.set_box_aspect(span / span.max())
+        ax.view_init(elev=35, azim=-60)
+        ax.set_axis_off()
+        title = f"{100 * path.fraction[k]:.1f} % of the path"
+        if last and hit_faces.size:
+            title += " — collision (orange)"
+        ax.set_title(title, fontsize=9)
+
+    anim = FuncAnimation(fig, draw, frames=len(keys), interval=100)
+    try:
+        with atomic_path(gif, suffix=".gif") as tmp:
+            anim.save(str(tmp), writer=PillowWriter(fps=10))
+        if mp4 is not None:
+            with atomic_path(mp4, suffix=".mp4") as tmp:
+                anim.save(str(tmp), writer=FFMpegWriter(fps=10))
+    finally:
+        plt.close(fig)
+
+
+def write_fold_outputs(report: FoldReport, out_dir: str | Path, *,
+                       top_fold_angles_deg: ArrayLike | None = None,
+                       frame_classes: tuple[str, ...] = ("foldedForm",)) -> dict[str, Path]:
+    """Write ``path.fold``, ``fold.json``, ``unfold.gif`` (and ``unfold.mp4`` when
+    ``ffmpeg`` is on PATH) into ``out_dir``, each atomically.
+
+    ``path.fold``'s top level is the start state (``report.path.pattern``, with
+    ``top_fold_angles_deg`` as its ``edges_foldAngle`` if given, e.g. a crease
+    pattern's target angles); ``file_frames`` holds every keyframe (3D coordinates and
+    ``edges_foldAngle``). Returns the paths written by name.
+    """
+    from .atomic import write_text_atomic
+    from .fold import write_fold
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    path = report.path
+    frames = [(path.coords[k], ("foldedForm",),
+               f"keyframe {k}: {100 * path.fraction[k]:.2f} %")
+              for k in range(path.n_keyframes)]
+    written = {"fold": out / "path.fold", "json": out / "fold.json",
+               "gif": out / "unfold.gif"}
+    write_fold(written["fold"], path.pattern, frames=frames, frame_classes=frame_classes,
+               title="rigidfold fold path", fold_angles_deg=top_fold_angles_deg)
+    write_text_atomic(written["json"], json.dumps(report.to_json(), indent=2,
+                                                  allow_nan=False, default=_json_default)
+                      + "\n")
+    mp4 = out / "unfold.mp4" if shutil.which("ffmpeg") else None
+    _animation(report, written["gif"], mp4)
+    if mp4 is not None:
+        written["mp4"] = mp4
+    return written
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"{type(o).__name__} is not JSON serialisable")
+
+
+# ============================================================================ CLI
+def _fraction_arg(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (0.0 <= v <= 1.0):
+        raise argparse.ArgumentTypeError(f"must lie in [0, 1], got {text}")
+    return v
+
+
+def add_fold_arguments(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``rigidfold fold IN.fold|IN.svg [--to FRACTION] -o DIR``."""
+    p.add_argument("input", metavar="IN.fold|IN.svg",
+                   help="a folded form (FOLD, 3D top level) or a crease pattern (FOLD "
+                        "creasePattern with edges_foldAngle, or an Origami Simulator SVG)")
+    p.add_argument("--to", type=_fraction_arg, default=None, metavar="FRACTION",
+                   help="how far to fold, 0 = flat, 1 = the target form (default: 0 for a "
+                        "folded form, 1 for a crease pattern)")
+    p.add_argument("-o", "--output", required=True, metavar="DIR",
+                   help="directory for path.fold, fold.json, unfold.gif (and unfold.mp4)")
+    p.add_argument("--thickness", type=float, default=0.0, metavar="T",
+                   help="sheet thickness in the pattern's unit (only 0 is supported yet)")
+    p.add_argument("-q", "--quiet", action="store_true")
+
+
+def _load(path: str) -> tuple[Pattern, FloatArray | None, bool]:
+    """The pattern, its target angles (radians; None for a folded form) and whether it
+    came from an SVG drawing."""
+    if path.lower().endswith(".svg"):
+        from .svg import read_svg
+
+        imp = read_svg(path)
+        return imp.pattern, np.radians(imp.fold_angles_deg), True
+    from .fold import frame_fold_angles_deg, frame_to_pattern, read_fold
+
+    doc = read_fold(path)
+    frame = doc.frame(None)
+    pattern = frame_to_pattern(frame, source=doc.source)
+    if pattern.n_faces == 0:
+        raise InputError("the top level has no faces", path)
+    flat = float(np.abs(pattern.vertices_coords[:, 2]).max(initial=0.0)) <= 1e-9 * max(
+        float(np.ptp(pattern.vertices_coords, axis=0).max(initial=0.0)), 1e-300)
+    if not flat:
+        return pattern, None, False
+    deg = frame_fold_angles_deg(frame, pattern)
+    if deg is None:
+        raise InputError("a flat crease pattern needs edges_foldAngle (its target fold "
+                         "angles) to be folded", path)
+    return pattern, np.radians(np.nan_to_num(deg, nan=0.0)), False
+
+
+def cmd_fold(args: argparse.Namespace) -> int:
+    """``rigidfold fold``: 0 reached without collision, 3 collision or stuck, 2 bad
+    input (InputError, turned into one line by the CLI's main)."""
+    pattern, target, drawn = _load(args.input)
+    # drawn patterns miss rigid-foldability by rounding: stiff panels instead of held
+    options = K.FoldOptions(held="", stiff="J", max_steps=2000) if drawn else None
+    if target is None:
+        to = 0.0 if args.to is None else args.to
+        report = fold_with_collisions(pattern, to=to, thickness=args.thickness,
+                                      options=options)
+        top = None
+    else:
+        to = 1.0 if args.to is None else args.to
+        report = fold_with_collisions(pattern, to=to, target=target, start="flat",
+                                      thickness=args.thickness, options=options)
+        top = np.degrees(target)
+    write_fold_outputs(report, args.output, top_fold_angles_deg=top,
+                       frame_classes=("creasePattern",) if target is not None
+                       else ("foldedForm",))
+    if not getattr(args, "quiet", False):
+        print(f"{report.status.value}: {report.message}")
+    reached = report.status in (FoldOutcome.REACHED, FoldOutcome.CLOSEST) and \
+        report.first_collision is None
+    return 0 if reached else 3

@@ -1,0 +1,206 @@
+"""Tests of rigidfold.folding: rigid folding with global collision detection, outputs, CLI."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from rigidfold import cli
+from rigidfold import kinematics as K
+from rigidfold.errors import InputError
+from rigidfold.fold import read_fold, write_fold
+from rigidfold.folding import FoldOutcome, fold_with_collisions
+from rigidfold.pattern import Pattern
+
+ISOMETRY = 1e-9     # relative edge-length error allowed along a path (issue 5)
+
+
+def edge_length_error(p: Pattern, X: np.ndarray) -> float:
+    ev = p.edges_vertices
+    L = np.linalg.norm(X[ev[:, 1]] - X[ev[:, 0]], axis=1)
+    return float(np.max(np.abs(L - p.edge_lengths) / p.edge_lengths))
+
+
+def strip_of_three_squares() -> Pattern:
+    """Unit squares [0,1], [1,2], [2,3] × [0,1], each two triangles with a J diagonal;
+    the creases x = 1 and x = 2 are valleys. Faces 0, 1: square 1; 4, 5: square 3."""
+    xy = np.array([[x, y] for y in (0, 1) for x in range(4)], dtype=float)
+    faces = []
+    for i in range(3):
+        a, b, c, d = i, i + 1, i + 5, i + 4
+        faces += [[a, b, c], [a, c, d]]
+    asg = {(1, 5): "V", (2, 6): "V", (0, 5): "J", (1, 6): "J", (2, 7): "J"}
+    return Pattern.from_faces(xy, faces, assignment=asg)
+
+
+@pytest.fixture(scope="module")
+def saddle() -> Pattern:
+    from rigidfold.examples import example
+    from rigidfold.solve import solve
+    from rigidfold.tessellate import tessellate
+
+    result = solve(tessellate(example("saddle:n=3"), scale=0.8))
+    assert result.success, result.message
+    return result.pattern
+
+
+# ============================================================================ clean unfold
+def test_a_solved_design_unfolds_to_flat_without_collision(saddle):
+    rep = fold_with_collisions(saddle, to=0.0)
+    assert rep.first_collision is None
+    assert rep.status is FoldOutcome.REACHED, rep.message
+    assert np.abs(rep.path.fold_angles[-1]).max() == 0.0          # snapped flat
+    for X in rep.path.coords:                                      # every keyframe
+        assert edge_length_error(saddle, X) <= ISOMETRY
+    assert rep.touching.shape == rep.coplanar.shape == (rep.path.n_keyframes,)
+    # more states checked than keyframes: steps above 5° are subdivided
+    gaps = np.abs(np.diff(rep.path.fold_angles, axis=0)).max(axis=1)
+    assert rep.checks >= rep.path.n_keyframes + int(np.sum(np.ceil(gaps / np.radians(5)) - 1))
+    s = rep.to_json()
+    assert s["first_collision"] is None and s["status"] == "reached"
+    assert isinstance(s["dof"], int) and s["dof"] >= 1
+    assert s["steps"] == rep.path.nit and s["max_isometry_error"] <= ISOMETRY
+
+
+# ============================================================================ collision
+def test_a_designed_collision_is_found_at_the_right_faces_and_fraction():
+    """Both valleys fold together (no interior vertex: the drive is linear, rho = f ·
+    175°). In the cross-section, square 1 is [0, 1] on z = 0 and square 3's far edge is
+    P3 = (1 + cos rho + cos 2 rho, sin rho + sin 2 rho); z(P3) = sin rho (1 + 2 cos rho)
+    turns negative at rho = 120°, where P3 = (0, 0) — the far edge reaches square 1's
+    edge and then passes through it. So the first contact is at f* = 120° / 175°."""
+    p = strip_of_three_squares()
+    target = np.where(p.edges_assignment == "V", np.radians(175.0), 0.0)
+    rep = fold_with_collisions(p, to=1.0, target=target)
+    assert rep.status is FoldOutcome.COLLISION
+    fc = rep.first_collision
+    f_star = 120.0 / 175.0
+    lo, hi = fc["bracket"]
+    assert lo <= f_star <= hi and hi - lo < 1e-4
+    assert fc["fraction"] == hi
+    square1, square3 = {0, 1}, {4, 5}
+    for f, g in fc["faces"]:
+        assert {f, g} & square1 and {f, g} & square3
+    assert set(fc["kind"]) == {"PENETRATING"}
+    # the path is cut at the clean end of the bracket, every kept state isometric
+    assert rep.path.fraction[-1] == pytest.approx(lo, abs=1e-12)
+    assert rep.path.fraction[-1] < f_star
+    for X in rep.path.coords:
+        assert edge_length_error(p, X) <= ISOMETRY
+    assert rep.to_json()["first_collision"]["faces"] == fc["faces"]
+
+
+def test_thickness_is_not_supported_yet():
+    with pytest.raises(InputError, match="not supported"):
+        fold_with_collisions(strip_of_three_squares(), to=0.0, thickness=0.1)
+
+
+# ============================================================================ corpus
+def _assigned_signs(p: Pattern) -> np.ndarray:
+    a = p.edges_assignment
+    return np.where(a == "V", 1.0, np.where(a == "M", -1.0, 0.0))
+
+
+def test_corpus_miura_folds_most_of_the_way(corpus):
+    from rigidfold.svg import read_svg
+
+    imp = read_svg(corpus / "origamisimulator" / "miura-ori.svg")
+    p, target = imp.pattern, np.radians(imp.fold_angles_deg)
+    opts = K.FoldOptions(held="", stiff="J", max_steps=2000)   # drawn: panels not exact
+    rep = fold_with_collisions(p, to=1.0, target=target, start="flat", options=opts)
+    assert rep.first_collision is None, rep.message
+    assert rep.path.fraction[-1] >= 0.9, rep.message
+    s = _assigned_signs(p)
+    creases = s != 0
+    rho = rep.path.fold_angles
+    assert np.all(s[creases] * rho[:, creases] >= 0.0)             # never against M/V
+    assert np.abs(rho).max() <= np.pi
+    # each crease at >= 90 % of its own target at the end
+    assert np.all(rho[-1, creases] / target[creases] >= 0.9)
+    assert rep.path.max_isometry_error <= ISOMETRY
+
+
+def test_corpus_waterbomb_folds_as_far_as_it_rigidly_can(corpus):
+    from rigidfold.svg import read_svg
+
+    imp = read_svg(corpus / "origamisimulator" / "waterbomb.svg")
+    p, target = imp.pattern, np.radians(imp.fold_angles_deg)
+    opts = K.FoldOptions(held="", stiff="J", max_steps=2000)
+    rep = fold_with_collisions(p, to=1.0, target=target, start="flat", options=opts)
+    s = _assigned_signs(p)
+    creases = s != 0
+    rho = rep.path.fold_angles
+    assert np.all(s[creases] * rho[:, creases] >= 0.0)
+    assert np.abs(rho).max() <= np.pi
+    assert rep.path.max_isometry_error <= ISOMETRY
+    # measured: the uniformly driven sheet curls until its opposite borders meet at
+    # ~16 % (faces 60 and 61, one on each side of the sheet): a global collision
+    assert rep.path.fraction[-1] > 0.1
+    if rep.status is FoldOutcome.COLLISION:
+        fc = rep.first_collision
+        lo, hi = fc["bracket"]
+        assert lo <= rep.path.fraction[-1] <= hi and hi - lo < 1e-4
+        X = p.vertices_coords
+        a, b = (X[p.faces_vertices[f]].mean(axis=0) for f in fc["faces"][0])
+        # flat distance between the colliding faces: far apart on the sheet
+        assert np.linalg.norm(a - b) > 0.5 * np.ptp(X[:, 0])
+    # where it stops and why: a message with the fraction
+    assert "fraction" in rep.message
+    assert rep.to_json()["final_fraction"] == pytest.approx(float(rep.path.fraction[-1]))
+
+
+# ============================================================================ CLI
+def _main(argv: list[str], monkeypatch) -> int:
+    """The real command line (``monkeypatch`` kept for the tests' signatures)."""
+    return cli.main(argv)
+
+
+def test_cli_writes_path_report_and_animation(saddle, tmp_path, monkeypatch):
+    src = tmp_path / "design.fold"
+    write_fold(src, saddle)
+    out = tmp_path / "out"
+    code = _main(["fold", str(src), "-o", str(out), "-q"], monkeypatch)
+    assert code == 0
+    doc = read_fold(out / "path.fold")
+    assert doc.n_frames >= 3                                     # top level + keyframes
+    assert np.allclose(np.asarray(doc.frame(0)["vertices_coords"]), saddle.vertices_coords)
+    report = json.loads((out / "fold.json").read_text())
+    for key in ("dof", "steps", "max_isometry_error", "first_collision", "status",
+                "message"):
+        assert key in report
+    assert isinstance(report["dof"], int) and report["first_collision"] is None
+    assert report["steps"] == doc.n_frames - 2
+    assert (out / "unfold.gif").read_bytes()[:4] == b"GIF8"
+
+
+def test_cli_collision_exits_3_and_still_writes(tmp_path, monkeypatch):
+    p = strip_of_three_squares()
+    src = tmp_path / "strip.fold"
+    target_deg = np.where(p.edges_assignment == "V", 175.0, 0.0)
+    write_fold(src, p, frame_classes=("creasePattern",), fold_angles_deg=target_deg)
+    out = tmp_path / "out"
+    assert _main(["fold", str(src), "-o", str(out), "-q"], monkeypatch) == 3
+    report = json.loads((out / "fold.json").read_text())
+    assert report["status"] == "collision"
+    assert report["first_collision"]["fraction"] == pytest.approx(120 / 175, abs=1e-4)
+    assert (out / "unfold.gif").read_bytes()[:4] == b"GIF8"
+    assert read_fold(out / "path.fold").n_frames >= 2
+
+
+@pytest.mark.parametrize("doc", [
+    {"file_spec": 1.1, "vertices_coords": [[0, 0], [1, 0], [0, 1]], "faces_vertices": []},
+    {"file_spec": 1.1,   # two separate triangles: not a disk
+     "vertices_coords": [[0, 0, 0], [1, 0, 0], [0, 1, 0.5], [3, 0, 0], [4, 0, 0],
+                         [3, 1, 0.2]],
+     "faces_vertices": [[0, 1, 2], [3, 4, 5]]},
+])
+def test_cli_bad_input_exits_2_and_writes_nothing(doc, tmp_path, monkeypatch, capsys):
+    src = tmp_path / "bad.fold"
+    src.write_text(json.dumps(doc))
+    out = tmp_path / "out"
+    assert _main(["fold", str(src), "-o", str(out)], monkeypatch) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "error" in err
+    assert not out.exists() or not any(out.iterdir())
