@@ -38,6 +38,7 @@ demo: $(STAMP)
 	$(VENV)/bin/rigidfold tessellate --example dome:n=6 --scale 0.8 -o $(DEMO)/initial.fold
 	$(VENV)/bin/rigidfold design --example dome:n=6 --scale 0.8 --fold-limit 170deg -o $(DEMO)
 	$(VENV)/bin/rigidfold info $(DEMO)/pattern.fold --json $(DEMO)/info.json --plot $(DEMO)/folded.png
+	$(VENV)/bin/rigidfold fold $(DEMO)/pattern.fold -o $(DEMO)
 	@echo "demo written to $(DEMO)/"
 
 test: $(STAMP)
