@@ -509,14 +509,10 @@ def _json_default(o: Any) -> Any:
 
 
 # ============================================================================ CLI
-def _fraction_arg(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (0.0 <= v <= 1.0):
-        raise argparse.ArgumentTypeError(f"must lie in [0, 1], got {text}")
-    return v
+def _cli_fraction():
+    from .cli import _fraction  # the CLI's own argument type, shared by every command
+
+    return _fraction
 
 
 def add_fold_arguments(p: argparse.ArgumentParser) -> None:
@@ -524,7 +520,7 @@ def add_fold_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", metavar="IN.fold|IN.svg",
                    help="a folded form (FOLD, 3D top level) or a crease pattern (FOLD "
                         "creasePattern with edges_foldAngle, or an Origami Simulator SVG)")
-    p.add_argument("--to", type=_fraction_arg, default=None, metavar="FRACTION",
+    p.add_argument("--to", type=_cli_fraction(), default=None, metavar="FRACTION",
                    help="how far to fold, 0 = flat, 1 = the target form (default: 0 for a "
                         "folded form, 1 for a crease pattern)")
     p.add_argument("-o", "--output", required=True, metavar="DIR",
