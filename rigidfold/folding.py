@@ -50,7 +50,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import enum
 import json
 import logging
 import math
@@ -64,30 +63,18 @@ import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
 
 from . import kinematics as K
+from .kinematics import FoldStatus
 from .errors import InputError
 from .intersect import ContactKind, Contacts, find_intersections
 from .pattern import Pattern
 
-__all__ = ["FoldOutcome", "CollisionOptions", "FoldReport", "fold_with_collisions",
+__all__ = ["CollisionOptions", "FoldReport", "fold_with_collisions",
            "write_fold_outputs", "add_fold_arguments", "cmd_fold"]
 
 log = logging.getLogger(__name__)
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-
-
-class FoldOutcome(enum.Enum):
-    """How :func:`fold_with_collisions` ended: the path's own status, or a collision."""
-
-    REACHED = "reached"
-    CLOSEST = "closest"
-    FOLD_LIMIT = "fold limit"
-    BLOCKED = "blocked"
-    STALLED = "stalled"
-    STEP_LIMIT = "step limit"
-    #: Facets penetrate (or a crease folded through): the path is cut before it.
-    COLLISION = "collision"
 
 
 @dataclass(frozen=True)
@@ -135,7 +122,7 @@ class FoldReport:
     ----------
     path : FoldPath
         The motion, cut at the last clean state when a collision was found.
-    status : FoldOutcome
+    status : FoldStatus
     message : str
     first_collision : dict or None
         ``faces`` (list of [f, g] pairs, colliding at the first contact), ``kind``
@@ -153,7 +140,7 @@ class FoldReport:
     """
 
     path: K.FoldPath
-    status: FoldOutcome
+    status: FoldStatus
     message: str
     first_collision: dict[str, Any] | None
     touching: IntArray
@@ -170,7 +157,7 @@ class FoldReport:
     @property
     def success(self) -> bool:
         """No collision and the path ended at its target (or the closest rigid state)."""
-        return self.status in (FoldOutcome.REACHED, FoldOutcome.CLOSEST)
+        return self.status in (FoldStatus.REACHED, FoldStatus.CLOSEST)
 
     def to_json(self) -> dict[str, Any]:
         """JSON-ready summary: the path's (``steps``, ``max_isometry_error``, …) plus
@@ -295,7 +282,7 @@ def fold_with_collisions(pattern: Pattern, *, to: float | ArrayLike = 0.0,
         cut = _cut(path, 1, None)
         msg = (f"the start state already collides: faces {fc['faces'][0]} "
                f"({fc['kind'][0].lower()})")
-        return FoldReport(cut, FoldOutcome.COLLISION, msg, fc, touching, coplanar, checks,
+        return FoldReport(cut, FoldStatus.COLLISION, msg, fc, touching, coplanar, checks,
                           _dof(cut, path, options))
     tally(c0)
     for k in range(path.n_keyframes - 1):
@@ -344,10 +331,10 @@ def fold_with_collisions(pattern: Pattern, *, to: float | ArrayLike = 0.0,
                    + (f", and {len(fc['faces']) - 1} more pairs" if len(fc['faces']) > 1
                       else "") + f") at {np.round(fc['position'], 6).tolist()}; the "
                    f"path stops at fraction {float(cut.fraction[-1]):.4f}")
-            return FoldReport(cut, FoldOutcome.COLLISION, msg, fc, touching, coplanar,
+            return FoldReport(cut, FoldStatus.COLLISION, msg, fc, touching, coplanar,
                               checks, _dof(cut, path, options))
         tally(c)
-    status = FoldOutcome(path.status.value)
+    status = path.status
     return FoldReport(path, status, path.message + "; no collision", None, touching,
                       coplanar, checks, None if path.dof is None else path.dof.dof)
 
@@ -577,6 +564,6 @@ def cmd_fold(args: argparse.Namespace) -> int:
                        else ("foldedForm",))
     if not getattr(args, "quiet", False):
         print(f"{report.status.value}: {report.message}")
-    reached = report.status in (FoldOutcome.REACHED, FoldOutcome.CLOSEST) and \
+    reached = report.status in (FoldStatus.REACHED, FoldStatus.CLOSEST) and \
         report.first_collision is None
     return 0 if reached else 3

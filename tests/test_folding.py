@@ -11,7 +11,8 @@ from rigidfold import cli
 from rigidfold import kinematics as K
 from rigidfold.errors import InputError
 from rigidfold.fold import read_fold, write_fold
-from rigidfold.folding import FoldOutcome, fold_with_collisions
+from rigidfold.folding import fold_with_collisions
+from rigidfold.kinematics import FoldStatus
 from rigidfold.pattern import Pattern
 
 ISOMETRY = 1e-9     # relative edge-length error allowed along a path (issue 5)
@@ -50,7 +51,7 @@ def saddle() -> Pattern:
 def test_a_solved_design_unfolds_to_flat_without_collision(saddle):
     rep = fold_with_collisions(saddle, to=0.0)
     assert rep.first_collision is None
-    assert rep.status is FoldOutcome.REACHED, rep.message
+    assert rep.status is FoldStatus.REACHED, rep.message
     assert np.abs(rep.path.fold_angles[-1]).max() == 0.0          # snapped flat
     for X in rep.path.coords:                                      # every keyframe
         assert edge_length_error(saddle, X) <= ISOMETRY
@@ -74,7 +75,7 @@ def test_a_designed_collision_is_found_at_the_right_faces_and_fraction():
     p = strip_of_three_squares()
     target = np.where(p.edges_assignment == "V", np.radians(175.0), 0.0)
     rep = fold_with_collisions(p, to=1.0, target=target)
-    assert rep.status is FoldOutcome.COLLISION
+    assert rep.status is FoldStatus.COLLISION
     fc = rep.first_collision
     f_star = 120.0 / 175.0
     lo, hi = fc["bracket"]
@@ -138,7 +139,7 @@ def test_corpus_waterbomb_folds_as_far_as_it_rigidly_can(corpus):
     # measured: the uniformly driven sheet curls until its opposite borders meet at
     # ~16 % (faces 60 and 61, one on each side of the sheet): a global collision
     assert rep.path.fraction[-1] > 0.1
-    if rep.status is FoldOutcome.COLLISION:
+    if rep.status is FoldStatus.COLLISION:
         fc = rep.first_collision
         lo, hi = fc["bracket"]
         assert lo <= rep.path.fraction[-1] <= hi and hi - lo < 1e-4
