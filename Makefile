@@ -48,6 +48,7 @@ test-all: $(STAMP)
 	$(PY) -m pytest -q
 
 bench: $(STAMP)
+	@$(PY) -m pip install --quiet -e '.[bench]' || echo "note: python-fcl did not install; the collision benchmark skips that comparison"
 	$(PY) -m benchmarks
 
 clean:

@@ -70,6 +70,25 @@ def brute_force_aabb(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     return np.stack([i, j], 1)
 
 
+def fcl_manager_time(V: np.ndarray, F: np.ndarray, repeat: int) -> tuple[float, int] | None:
+    """trimesh's CollisionManager (python-fcl) on the same facets, one object per facet:
+    what a user would otherwise reach for. It reports every touching pair too (METHOD §5),
+    so only the time is comparable. None when python-fcl is not installed."""
+    try:
+        import fcl  # noqa: F401
+        import trimesh
+        from trimesh.collision import CollisionManager
+    except ImportError:
+        return None
+    manager = CollisionManager()
+    for i, f in enumerate(F):
+        manager.add_object(str(i), trimesh.Trimesh(V[f], [[0, 1, 2]], process=False))
+    hit, names = manager.in_collision_internal(return_names=True)
+    t = best_time(lambda: manager.in_collision_internal(return_names=True), repeat=repeat,
+                  min_time=0.0)
+    return t, len(names)
+
+
 def main() -> None:
     rows = []
     for state, build in (("corrugated", corrugated), ("flat-folded", flat_folded)):
@@ -95,13 +114,20 @@ def main() -> None:
                 t_brute = best_time(lambda: brute_force_aabb(V, F), repeat=repeat)
                 row["brute_aabb_s"] = t_brute
                 row["brute_over_broad"] = t_brute / t_broad
+            if F.shape[0] < 30_000:
+                fcl_run = fcl_manager_time(V, F, repeat=1)
+                if fcl_run is not None:
+                    row["fcl_manager_s"], row["fcl_contacts"] = fcl_run
+                    row["fcl_over_ours"] = fcl_run[0] / t_total
             rows.append(row)
     print_table("find_intersections on folded grids (eps = 1e-9)", rows,
                 ["state", "triangles", "candidates", "tested", "broad_s", "classify_s",
                  "total_s", "us_per_tested_pair", "penetrating", "touching", "coplanar",
-                 "brute_aabb_s", "brute_over_broad"])
+                 "brute_aabb_s", "brute_over_broad", "fcl_manager_s", "fcl_contacts",
+                 "fcl_over_ours"])
     path = write_results("intersect", rows, {
-        "baseline": "brute-force all-pairs AABB overlap (numpy broadcasting), 2k case only",
+        "baseline": "brute-force all-pairs AABB overlap (numpy broadcasting), 2k case only; "
+                    "trimesh CollisionManager (python-fcl), one object per facet, up to 20k",
         "states": {"corrugated": "Miura-like pleats + smooth random displacement",
                    "flat-folded": "grid folded flat in half twice (four coplanar layers)"}})
     print(f"written {path}")
