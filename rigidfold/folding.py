@@ -65,6 +65,7 @@ from numpy.typing import ArrayLike, NDArray
 from . import kinematics as K
 from .kinematics import FoldStatus
 from .errors import InputError
+from .clearance import Clashes, thick_clashes
 from .intersect import ContactKind, Contacts, find_intersections
 from .pattern import Pattern
 
@@ -178,6 +179,18 @@ def _contacts(pattern: Pattern, X: FloatArray, eps: float) -> Contacts:
     return find_intersections(pattern.with_coords(X), eps=eps, include_adjacent=True)
 
 
+@dataclass(frozen=True)
+class _Check:
+    """One state's contacts (zero thickness) and, for a thick sheet, its panel clashes."""
+
+    contacts: Contacts
+    thick: Clashes | None
+
+    @property
+    def collides(self) -> bool:
+        return self.contacts.collides or (self.thick is not None and self.thick.collides)
+
+
 def _isometry(pattern: Pattern, X: FloatArray) -> float:
     ev = pattern.edges_vertices
     L = np.linalg.norm(X[ev[:, 1]] - X[ev[:, 0]], axis=1)
@@ -235,7 +248,11 @@ def fold_with_collisions(pattern: Pattern, *, to: float | ArrayLike = 0.0,
     to, target, start, options
         Passed to :func:`rigidfold.kinematics.fold_path` (``to=0``: flat; radians).
     thickness : float
-        Sheet thickness in the pattern's unit; only 0 (zero-thickness facets) for now.
+        Sheet thickness in the pattern's unit. 0: zero-thickness facets (penetration
+        only). > 0: panels are offset slabs of that thickness and two facets that come
+        closer than it clash too (:func:`rigidfold.clearance.thick_clashes`: facets that
+        share a vertex are measured after insetting that corner; facets that share an
+        edge are left to their fold angle).
     collision_options : CollisionOptions, optional
 
     Returns
@@ -246,7 +263,7 @@ def fold_with_collisions(pattern: Pattern, *, to: float | ArrayLike = 0.0,
     Raises
     ------
     InputError
-        As :func:`~rigidfold.kinematics.fold_path`; ``thickness`` other than 0.
+        As :func:`~rigidfold.kinematics.fold_path`; a negative or non-finite thickness.
 
     Notes
     -----
@@ -256,10 +273,12 @@ def fold_with_collisions(pattern: Pattern, *, to: float | ArrayLike = 0.0,
     if not (isinstance(thickness, (int, float)) and math.isfinite(thickness)
             and thickness >= 0.0):
         raise InputError(f"thickness must be a non-negative number, got {thickness!r}")
-    if thickness > 0.0:
-        raise InputError(f"thickness {thickness:g} > 0 is not supported yet (offset "
-                         "panels); use thickness 0 (zero-thickness facets)")
     o = collision_options or CollisionOptions()
+
+    def check(X: FloatArray) -> _Check:
+        return _Check(_contacts(pattern, X, o.eps),
+                      thick_clashes(X, pattern.faces_vertices, thickness)
+                      if thickness > 0.0 else None)
     path = K.fold_path(pattern, to=to, target=target, start=start, options=options)
     if path.coords is None:
         raise InputError("options.record_coords must be True: collisions are checked on "
@@ -269,11 +288,11 @@ def fold_with_collisions(pattern: Pattern, *, to: float | ArrayLike = 0.0,
     coplanar: list[int] = []
     checks = 0
 
-    def tally(c: Contacts) -> None:
-        touching.append(int((c.kind == ContactKind.TOUCHING).sum()))
-        coplanar.append(int((c.kind == ContactKind.COPLANAR_OVERLAP).sum()))
+    def tally(c: _Check) -> None:
+        touching.append(int((c.contacts.kind == ContactKind.TOUCHING).sum()))
+        coplanar.append(int((c.contacts.kind == ContactKind.COPLANAR_OVERLAP).sum()))
 
-    c0 = _contacts(pattern, X_all[0], o.eps)
+    c0 = check(X_all[0])
     checks += 1
     if c0.collides:
         tally(c0)
@@ -297,7 +316,7 @@ def fold_with_collisions(pattern: Pattern, *, to: float | ArrayLike = 0.0,
                 X = X_all[k + 1]
             else:
                 _, X, _, _ = interp.state(t)
-            c = _contacts(pattern, X, o.eps)
+            c = check(X)
             checks += 1
             if not c.collides:
                 t_clean = t
@@ -308,7 +327,7 @@ def fold_with_collisions(pattern: Pattern, *, to: float | ArrayLike = 0.0,
                     break
                 mid = 0.5 * (lo + hi)
                 _, Xm, _, _ = interp.state(mid)
-                cm = _contacts(pattern, Xm, o.eps)
+                cm = check(Xm)
                 checks += 1
                 if cm.collides:
                     hi, c_hi, X_hi = mid, cm, Xm
@@ -320,7 +339,7 @@ def fold_with_collisions(pattern: Pattern, *, to: float | ArrayLike = 0.0,
                 rho_lo, X_lo, res_lo, iso_lo = interp.state(lo)
                 if iso_lo <= o.isometry_tol:
                     extra = (rho_lo, X_lo, interp.fraction(lo), res_lo, iso_lo)
-                    tally(_contacts(pattern, X_lo, o.eps))
+                    tally(check(X_lo))
                     checks += 1
             cut = _cut(path, k + 1, extra)
             fc = _collision_record(pattern, c_hi, X_hi, rho_hi, interp.fraction(hi),
@@ -339,14 +358,23 @@ def fold_with_collisions(pattern: Pattern, *, to: float | ArrayLike = 0.0,
                       coplanar, checks, None if path.dof is None else path.dof.dof)
 
 
-def _collision_record(pattern: Pattern, c: Contacts, X: FloatArray, rho: FloatArray,
+def _collision_record(pattern: Pattern, c: _Check, X: FloatArray, rho: FloatArray,
                       fraction: float, bracket: tuple[float, float], keyframe: int
                       ) -> dict[str, Any]:
-    hit = np.isin(c.kind, (ContactKind.PENETRATING, ContactKind.FOLDED_THROUGH))
-    pairs = c.pairs[hit]
-    order = np.argsort(-c.depth[hit], kind="stable")   # deepest first
-    pairs, kinds = pairs[order], c.kind[hit][order]
-    return {"faces": pairs.tolist(), "kind": [ContactKind(int(k)).name for k in kinds],
+    cc = c.contacts
+    hit = np.isin(cc.kind, (ContactKind.PENETRATING, ContactKind.FOLDED_THROUGH))
+    pairs, depth = cc.pairs[hit].reshape(-1, 2), cc.depth[hit]
+    kinds = [ContactKind(int(k)).name for k in cc.kind[hit]]
+    if c.thick is not None and len(c.thick):
+        # a pair that penetrates keeps that entry; the others clash as thick panels
+        seen = {tuple(p) for p in pairs.tolist()}
+        new = np.array([tuple(p) not in seen for p in c.thick.pairs.tolist()], dtype=bool)
+        pairs = np.concatenate([pairs, c.thick.pairs[new].reshape(-1, 2)])
+        depth = np.concatenate([depth, c.thick.depth[new]])
+        kinds += ["THICK_CLASH"] * int(new.sum())
+    order = np.argsort(-depth, kind="stable")   # deepest first
+    pairs, kinds = pairs[order], [kinds[i] for i in order]
+    return {"faces": pairs.tolist(), "kind": kinds,
             "fraction": float(fraction), "bracket": [float(bracket[0]), float(bracket[1])],
             "keyframe": int(keyframe), "position": _pair_position(pattern, X, pairs[0]),
             "fold_angles_deg": np.degrees(rho).tolist()}
@@ -513,7 +541,8 @@ def add_fold_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", required=True, metavar="DIR",
                    help="directory for path.fold, fold.json, unfold.gif (and unfold.mp4)")
     p.add_argument("--thickness", type=float, default=0.0, metavar="T",
-                   help="sheet thickness in the pattern's unit (only 0 is supported yet)")
+                   help="sheet thickness in the pattern's unit: panels closer than this "
+                        "clash (default 0: penetration only)")
     p.add_argument("-q", "--quiet", action="store_true")
 
 

@@ -93,9 +93,18 @@ def test_a_designed_collision_is_found_at_the_right_faces_and_fraction():
     assert rep.to_json()["first_collision"]["faces"] == fc["faces"]
 
 
-def test_thickness_is_not_supported_yet():
-    with pytest.raises(InputError, match="not supported"):
-        fold_with_collisions(strip_of_three_squares(), to=0.0, thickness=0.1)
+def test_a_thick_sheet_clashes_before_the_zero_thickness_sheet_penetrates():
+    """Folding the strip toward 175°/175°: square 3 reaches square 1's plane at 120°
+    (zero thickness); panels 0.05 thick come within 0.05 of each other earlier."""
+    p = strip_of_three_squares()
+    target = np.where(p.edges_assignment == "V", np.radians(175.0), 0.0)
+    thin = fold_with_collisions(p, to=1.0, target=target)
+    thick = fold_with_collisions(p, to=1.0, target=target, thickness=0.05)
+    assert thin.status is FoldStatus.COLLISION and thick.status is FoldStatus.COLLISION
+    assert thick.first_collision["fraction"] < thin.first_collision["fraction"]
+    assert "THICK_CLASH" in thick.first_collision["kind"]
+    with pytest.raises(InputError, match="thickness"):
+        fold_with_collisions(strip_of_three_squares(), to=0.0, thickness=-1.0)
 
 
 # ============================================================================ corpus
