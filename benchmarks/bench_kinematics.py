@@ -26,7 +26,7 @@ from rigidfold.pattern import Pattern
 from .common import best_time, print_table, write_results
 
 #: (m, n) parallelograms: 2 m n triangles, about 1k and 10k
-SIZES = ((22, 22), (71, 71))
+SIZES = ((22, 22), (71, 71), (158, 158))   # about 1k, 10k and 50k faces
 STEPS = 40
 
 

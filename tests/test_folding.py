@@ -130,6 +130,7 @@ def test_corpus_miura_folds_most_of_the_way(corpus):
     # each crease at >= 90 % of its own target at the end
     assert np.all(rho[-1, creases] / target[creases] >= 0.9)
     assert rep.path.max_isometry_error <= ISOMETRY
+    assert np.max(rep.path.loop_residual) <= 1e-9                 # every loop closes
 
 
 def test_corpus_waterbomb_folds_as_far_as_it_rigidly_can(corpus):
@@ -145,6 +146,7 @@ def test_corpus_waterbomb_folds_as_far_as_it_rigidly_can(corpus):
     assert np.all(s[creases] * rho[:, creases] >= 0.0)
     assert np.abs(rho).max() <= np.pi
     assert rep.path.max_isometry_error <= ISOMETRY
+    assert np.max(rep.path.loop_residual) <= 1e-9
     # measured: the uniformly driven sheet curls until its opposite borders meet at
     # ~16 % (faces 60 and 61, one on each side of the sheet): a global collision
     assert rep.path.fraction[-1] > 0.1
