@@ -185,6 +185,12 @@ def test_cli_writes_path_report_and_animation(saddle, tmp_path, monkeypatch):
     assert isinstance(report["dof"], int) and report["first_collision"] is None
     assert report["steps"] == doc.n_frames - 2
     assert (out / "unfold.gif").read_bytes()[:4] == b"GIF8"
+    import shutil
+
+    if shutil.which("ffmpeg"):  # the MP4 is promised only where ffmpeg exists
+        assert (out / "unfold.mp4").read_bytes()[4:8] == b"ftyp"
+    else:
+        assert not (out / "unfold.mp4").exists()
 
 
 def test_cli_collision_exits_3_and_still_writes(tmp_path, monkeypatch):
