@@ -1,0 +1,308 @@
+"""Tool paths from a flat crease pattern (issue 6, item 2).
+
+:func:`build_job` turns a Pattern (z = 0) into ordered polylines in machine millimetres:
+
+1. Segments per letter from :func:`rigidfold.export.crease_segments`; letters without an
+   operation in the profile (always F, J, U) get no path.
+2. **Merge**: at each vertex, two edges of the same letter that continue in a straight
+   line (opposite directions within ``COLLINEAR_COS``) are chained; when the operation's
+   vertex clearance is 0 (borders, cuts) any two same-letter edges meeting at a vertex
+   where only they meet are chained too, so a border becomes one closed loop.
+3. **Clearance**: each open chain is shortened by ``vertex_clearance_mm`` (arc length) at
+   both ends; a chain no longer than twice the clearance is dropped (counted in
+   ``Job.dropped``). Straight-through vertices inside a chain are not shortened: a single
+   pass over a vertex does not burn a hole, the pile-up of crease ends does.
+   Closed loops are never shortened.
+4. **Order**: creases (M, V) by greedy nearest neighbour with reversal, then 2-opt
+   (at most ``max_2opt_rounds`` sweeps); then cuts (C) the same way; then borders (B),
+   smallest bounding box first so inner contours precede the outer border.
+5. Travel (tool off) from the origin through every path, before (paths in the order of
+   their first pattern edge, as stored) and after ordering.
+
+The pattern is placed with its bounding box minimum at ``offset_mm`` (default: the
+machine origin (0, 0)); a job that leaves the bed raises InputError naming the overshoot.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rigidfold.errors import InputError
+from rigidfold.export import crease_segments
+from rigidfold.pattern import Pattern
+
+from .profiles import Profile
+
+__all__ = ["ToolPath", "Job", "build_job", "travel_length"]
+
+COLLINEAR_COS = 1.0 - 1e-9
+"""Two edges continue straight when the cosine between their outgoing directions is below
+``-COLLINEAR_COS``."""
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class ToolPath:
+    """One polyline the tool follows without lifting.
+
+    points : (K, 2) float64 mm, machine coordinates (read-only); closed loops repeat the
+    first point at the end. edges : pattern edge indices it covers.
+    """
+
+    letter: str
+    points: FloatArray
+    edges: tuple[int, ...]
+    closed: bool
+
+    @property
+    def start(self) -> FloatArray:
+        return self.points[0]
+
+    @property
+    def end(self) -> FloatArray:
+        return self.points[-1]
+
+    def reversed(self) -> "ToolPath":
+        p = self.points[::-1].copy()
+        p.setflags(write=False)
+        return ToolPath(self.letter, p, self.edges[::-1], self.closed)
+
+    def segments(self) -> FloatArray:
+        """(K-1, 2, 2) segments ``[[x0, y0], [x1, y1]]`` in mm."""
+        return np.stack([self.points[:-1], self.points[1:]], axis=1)
+
+
+@dataclass(frozen=True, eq=False)
+class Job:
+    """Ordered tool paths plus travel statistics (mm)."""
+
+    paths: tuple[ToolPath, ...]
+    offset_mm: tuple[float, float]
+    travel_before_mm: float
+    travel_after_mm: float
+    dropped: int
+    """Creases dropped because they were no longer than twice the vertex clearance."""
+
+
+def travel_length(paths: "list[ToolPath] | tuple[ToolPath, ...]",
+                  origin: NDArray | None = None) -> float:
+    """Tool-off travel in mm from ``origin`` (default (0, 0)) through ``paths`` in order."""
+    if not paths:
+        return 0.0
+    starts = np.array([p.start for p in paths])
+    ends = np.array([p.end for p in paths])
+    prev = np.vstack([np.zeros((1, 2)) if origin is None else np.asarray(origin)[None],
+                      ends[:-1]])
+    return float(np.linalg.norm(starts - prev, axis=1).sum())
+
+
+def _chains(ev: NDArray, X: FloatArray, join_corners: bool) -> list[tuple[list[int], list[int], bool]]:
+    """Chain edges (rows of ``ev``, local indices) into (vertex list, edge list, closed)."""
+    n = ev.shape[0]
+    link = -np.ones((n, 2), dtype=np.int64)      # link[e, end] = (other edge) at that end
+    by_vertex: dict[int, list[tuple[int, int]]] = {}
+    for e in range(n):
+        for end in (0, 1):
+            by_vertex.setdefault(int(ev[e, end]), []).append((e, end))
+    for v, inc in by_vertex.items():
+        dirs = []
+        for e, end in inc:
+            d = X[ev[e, 1 - end]] - X[v]
+            dirs.append(d / np.linalg.norm(d))
+        free = list(range(len(inc)))
+        pairs = []
+        for i in range(len(inc)):
+            for j in range(i + 1, len(inc)):
+                if i in free and j in free and float(dirs[i] @ dirs[j]) < -COLLINEAR_COS:
+                    pairs.append((i, j))
+                    free.remove(i)
+                    free.remove(j)
+        if join_corners and len(inc) == 2 and not pairs:
+            pairs = [(0, 1)]
+        for i, j in pairs:
+            (ei, ni), (ej, nj) = inc[i], inc[j]
+            link[ei, ni] = ej
+            link[ej, nj] = ei
+    seen = np.zeros(n, dtype=bool)
+    out = []
+
+    def walk(e0: int, v_start: int) -> tuple[list[int], list[int], bool]:
+        verts, edges = [v_start], []
+        e, v = e0, v_start
+        while True:
+            seen[e] = True
+            edges.append(e)
+            end = 0 if ev[e, 0] == v else 1
+            v = int(ev[e, 1 - end])
+            verts.append(v)
+            nxt = int(link[e, 1 - end])
+            if nxt < 0:
+                return verts, edges, False
+            if seen[nxt]:
+                return verts, edges, nxt == e0 and v == v_start
+            e = nxt
+
+    for e in range(n):                         # open chains start at a free end
+        if seen[e]:
+            continue
+        for end in (0, 1):
+            if link[e, end] < 0:
+                out.append(walk(e, int(ev[e, end])))
+                break
+    for e in range(n):                         # what is left is closed loops
+        if not seen[e]:
+            out.append(walk(e, int(ev[e, 0])))
+    return out
+
+
+def _trim(P: FloatArray, c: float) -> FloatArray | None:
+    """Cut arc length ``c`` off both ends of polyline ``P``; None if nothing is left."""
+    if c <= 0:
+        return P
+    seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    L = s[-1]
+    if L <= 2 * c + 1e-9:
+        return None
+    a, b = c, L - c
+
+    def at(t: float) -> FloatArray:
+        i = min(int(np.searchsorted(s, t, side="right")) - 1, len(seg) - 1)
+        return P[i] + (P[i + 1] - P[i]) * ((t - s[i]) / seg[i])
+    inner = P[(s > a) & (s < b)]
+    return np.vstack([at(a), inner, at(b)])
+
+
+def _order(paths: list[ToolPath], pos: FloatArray) -> list[ToolPath]:
+    """Greedy nearest neighbour with reversal from ``pos``, then 2-opt with reversal."""
+    rest = list(paths)
+    out: list[ToolPath] = []
+    while rest:
+        S = np.array([p.start for p in rest])
+        E = np.array([p.end for p in rest])
+        ds = np.linalg.norm(S - pos, axis=1)
+        de = np.linalg.norm(E - pos, axis=1)
+        i = int(np.argmin(np.minimum(ds, de)))
+        p = rest.pop(i)
+        if de[i] < ds[i]:
+            p = p.reversed()
+        out.append(p)
+        pos = p.end
+    return out
+
+
+def _two_opt(seq: list[ToolPath], origin: FloatArray, max_rounds: int) -> list[ToolPath]:
+    """2-opt on an open tour of paths: reverse a block (and each path in it) when the two
+    travel links it changes get shorter. At most ``max_rounds`` full sweeps."""
+    n = len(seq)
+    for _ in range(max_rounds):
+        improved = False
+        for i in range(n - 1):
+            a = origin if i == 0 else seq[i - 1].end
+            for j in range(i + 1, n):
+                b = seq[j + 1].start if j + 1 < n else None
+                old = np.linalg.norm(seq[i].start - a)
+                new = np.linalg.norm(seq[j].end - a)
+                if b is not None:
+                    old += np.linalg.norm(b - seq[j].end)
+                    new += np.linalg.norm(b - seq[i].start)
+                if new < old - 1e-9:
+                    seq[i:j + 1] = [p.reversed() for p in reversed(seq[i:j + 1])]
+                    improved = True
+        if not improved:
+            break
+    return seq
+
+
+def build_job(pattern: Pattern, profile: Profile, *, scale_mm: float | None = None,
+              offset_mm: tuple[float, float] | None = (0.0, 0.0), side: str | None = None,
+              max_2opt_rounds: int = 20) -> Job:
+    """Ordered tool paths of a flat crease pattern on ``profile``'s machine.
+
+    Parameters
+    ----------
+    pattern : Pattern
+        Flat crease pattern (z = 0).
+    profile : Profile
+        Operations per letter; letters without one get no path.
+    scale_mm : float, optional
+        Millimetres per pattern unit (see :func:`rigidfold.export.mm_per_unit`).
+    offset_mm : (2,) float or None
+        Where the pattern's bounding-box minimum goes on the bed; ``None`` keeps the
+        pattern's own coordinates.
+    side : {"front", "back"} or None
+        Only the operations on that side of the sheet (None: all). Mirroring of the back
+        side is not done here yet.
+    max_2opt_rounds : int
+        Bound on the 2-opt sweeps per group.
+
+    Raises
+    ------
+    InputError
+        A pattern that is not flat, or a job that leaves the bed (naming the overshoot).
+    """
+    segs = crease_segments(pattern, scale_mm=scale_mm)
+    letters_all = np.where(pattern.edges_assignment == "F", "U", pattern.edges_assignment)
+    allpts = np.concatenate([s.reshape(-1, 2) for s in segs.values()]) if segs else \
+        np.zeros((1, 2))
+    shift = np.zeros(2) if offset_mm is None else np.asarray(offset_mm) - allpts.min(axis=0)
+    groups: dict[str, list[ToolPath]] = {}
+    dropped = 0
+    for letter, op in profile.ops.items():
+        if letter not in segs or (side is not None and op.side != side):
+            continue
+        eidx = np.flatnonzero(letters_all == letter)      # same order as crease_segments
+        ev = pattern.edges_vertices[eidx]
+        verts = np.unique(ev)
+        X = np.zeros((int(verts.max()) + 1, 2))
+        # the coordinates of each vertex, read back from the segments (mm, shifted)
+        X[ev[:, 0]] = segs[letter][:, 0] + shift
+        X[ev[:, 1]] = segs[letter][:, 1] + shift
+        for vlist, elist, closed in _chains(ev, X, op.vertex_clearance_mm == 0):
+            P = X[vlist]
+            if not closed:
+                P = _trim(P, op.vertex_clearance_mm)
+                if P is None:
+                    dropped += 1
+                    continue
+            P = np.ascontiguousarray(P, dtype=np.float64)
+            P.setflags(write=False)
+            groups.setdefault(letter, []).append(
+                ToolPath(letter, P, tuple(int(eidx[e]) for e in elist), closed))
+    _check_bed(groups, profile)
+    natural = sorted((p for g in groups.values() for p in g), key=lambda p: min(p.edges))
+    ordered: list[ToolPath] = []
+    pos = np.zeros(2)
+    creases = groups.get("M", []) + groups.get("V", [])
+    for group in (creases, groups.get("C", [])):
+        if group:
+            seq = _two_opt(_order(group, pos), pos, max_2opt_rounds)
+            ordered += seq
+            pos = seq[-1].end
+
+    def bbox_area(p: ToolPath) -> float:
+        w = p.points.max(axis=0) - p.points.min(axis=0)
+        return float(w[0] * w[1])
+    ordered += sorted(groups.get("B", []), key=bbox_area)
+    return Job(tuple(ordered), (float(shift[0]), float(shift[1])), travel_length(natural),
+               travel_length(ordered), dropped)
+
+
+def _check_bed(groups: dict[str, list[ToolPath]], profile: Profile) -> None:
+    pts = [p.points for g in groups.values() for p in g]
+    if not pts:
+        return
+    P = np.concatenate(pts)
+    lo, hi = P.min(axis=0), P.max(axis=0)
+    for k, axis in enumerate("xy"):
+        bed = profile.bed_mm[k]
+        if lo[k] < -1e-9:
+            raise InputError(f"the job reaches {axis} = {lo[k]:.3f} mm, {-lo[k]:.3f} mm "
+                             f"beyond the bed's {axis} = 0 edge (machine {profile.name})")
+        if hi[k] > bed + 1e-9:
+            raise InputError(f"the job reaches {axis} = {hi[k]:.3f} mm, {hi[k] - bed:.3f} mm "
+                             f"beyond the bed's {bed:g} mm (machine {profile.name})")

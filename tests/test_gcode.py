@@ -1,0 +1,248 @@
+"""Tests of rig.profiles, rig.toolpath and rig.gcode (issue 6, items 1-3)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rigidfold.errors import InputError
+from rigidfold.export import crease_segments
+from rigidfold.pattern import Pattern
+from rig.gcode import MAX_LINE, estimate_time, gcode_lines, gcode_program, parse_gcode
+from rig.profiles import load_profile, shipped_profiles
+from rig.toolpath import build_job
+
+MACHINES = ["laser-grbl", "scorer"]
+
+
+def miura_grid(n: int = 5, h: float = 20.0, shuffle: int | None = 0) -> Pattern:
+    """An n x n grid of h-mm squares (each split by a J diagonal): horizontal lines
+    alternate M/V per line, vertical lines V/M; edges shuffled so the pattern's own order
+    is a poor tool order."""
+    X = np.array([[i * h, j * h] for j in range(n + 1) for i in range(n + 1)], float)
+
+    def vid(i: int, j: int) -> int:
+        return j * (n + 1) + i
+    faces, assign = [], {}
+    for j in range(n):
+        for i in range(n):
+            a, b, c, d = vid(i, j), vid(i + 1, j), vid(i + 1, j + 1), vid(i, j + 1)
+            faces += [[a, b, c], [a, c, d]]
+            assign[(a, c)] = "J"
+    for j in range(1, n):
+        for i in range(n):
+            assign[(vid(i, j), vid(i + 1, j))] = "M" if j % 2 else "V"
+    for i in range(1, n):
+        for j in range(n):
+            assign[(vid(i, j), vid(i, j + 1))] = "V" if i % 2 else "M"
+    p = Pattern.from_faces(X, faces, assignment=assign)
+    if shuffle is not None:
+        perm = np.random.default_rng(shuffle).permutation(p.n_edges)
+        p = p.replace(edges_vertices=p.edges_vertices[perm], edges_faces=p.edges_faces[perm],
+                      edges_assignment=p.edges_assignment[perm])
+    return p
+
+
+def _key(profile, letter):
+    op = profile.ops[letter]
+    return op.power if profile.laser else op.z_mm
+
+
+def _canon(segs: np.ndarray) -> np.ndarray:
+    """Segments with endpoints sorted, rows sorted: order- and direction-free."""
+    s = np.round(np.asarray(segs).reshape(-1, 2, 2), 6)
+    flip = (s[:, 0, 0] > s[:, 1, 0]) | ((s[:, 0, 0] == s[:, 1, 0]) & (s[:, 0, 1] > s[:, 1, 1]))
+    s[flip] = s[flip][:, ::-1]
+    f = s.reshape(-1, 4)
+    return f[np.lexsort(f.T[::-1])]
+
+
+@pytest.fixture(params=MACHINES)
+def profile(request):
+    return load_profile(request.param)
+
+
+# ------------------------------------------------------------------ profiles
+def test_shipped_profiles_load():
+    assert set(MACHINES) <= set(shipped_profiles())
+    for name in MACHINES:
+        p = load_profile(name)
+        assert set(p.ops) == {"M", "V", "B", "C"}
+        assert p.laser == (name == "laser-grbl")
+
+
+def test_unknown_machine_lists_shipped():
+    with pytest.raises(InputError, match="unknown machine 'nope'.*laser-grbl.*scorer"):
+        load_profile("nope")
+
+
+def test_bad_profile_names_the_key(tmp_path):
+    src = (load_profile.__globals__["MACHINES_DIR"] / "laser-grbl.toml").read_text()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(src.replace("feed_mm_min = 1800.0\n", "", 1))
+    with pytest.raises(InputError, match=r"ops\.M is missing the key 'feed_mm_min'"):
+        load_profile(bad)
+    bad.write_text(src.replace("bed_mm", "bed"))
+    with pytest.raises(InputError, match="machine is missing the key 'bed_mm'"):
+        load_profile(bad)
+    bad.write_text("[machine\nlaser = true")
+    with pytest.raises(InputError, match="malformed TOML"):
+        load_profile(bad)
+
+
+# ------------------------------------------------------------------ toolpaths
+def test_toolpaths_are_clearance_shortened_creases(profile):
+    """Every path segment lies on a crease of its letter; each straight crease line loses
+    exactly 2 * clearance; F/J/U get nothing; borders close."""
+    p = miura_grid(5, 20.0)
+    job = build_job(p, profile)
+    segs = crease_segments(p)
+    letters = {q.letter for q in job.paths}
+    assert letters == {"M", "V", "B"}
+    for letter in ("M", "V"):
+        c = profile.ops[letter].vertex_clearance_mm
+        orig = segs[letter] + np.asarray(job.offset_mm)
+        paths = [q for q in job.paths if q.letter == letter]
+        for q in paths:
+            for a in q.points:                   # on an original segment of this letter
+                d = orig[:, 1] - orig[:, 0]
+                t = np.clip(((a - orig[:, 0]) * d).sum(1) / (d * d).sum(1), 0, 1)
+                dist = np.linalg.norm(orig[:, 0] + t[:, None] * d - a, axis=1).min()
+                assert dist < 1e-9
+            length = np.linalg.norm(np.diff(q.points, axis=0), axis=1).sum()
+            assert length == pytest.approx(5 * 20.0 - 2 * c)   # one grid line, shortened
+        total = sum(np.linalg.norm(np.diff(q.points, axis=0), axis=1).sum() for q in paths)
+        n_lines = len(paths)
+        assert total == pytest.approx(np.linalg.norm(orig[:, 1] - orig[:, 0], axis=1).sum()
+                                      - 2 * c * n_lines)
+    border = [q for q in job.paths if q.letter == "B"]
+    assert len(border) == 1 and border[0].closed and job.paths[-1] is border[0]
+    assert np.allclose(border[0].start, border[0].end)
+
+
+def test_ordering_reduces_travel(profile):
+    job = build_job(miura_grid(6, 15.0, shuffle=3), profile)
+    assert job.travel_after_mm < job.travel_before_mm
+    assert job.travel_after_mm < 0.6 * job.travel_before_mm
+
+
+def test_bed_overshoot(profile):
+    big = miura_grid(3, 250.0)
+    with pytest.raises(InputError, match=r"beyond the bed"):
+        build_job(big, profile)
+    with pytest.raises(InputError, match=r"x = -10\.000 mm"):
+        build_job(miura_grid(2, 10.0), profile, offset_mm=(-10.0, 0.0))
+
+
+# ------------------------------------------------------------------ G-code
+def test_gcode_reparses_to_the_job_segments(profile):
+    """Emitted cutting moves, per tool setting, equal the job's (shortened) segments
+    repeated for every pass; dashed operations cover exactly the on-fraction."""
+    job = build_job(miura_grid(4, 20.0), profile)
+    lines = gcode_lines(job, profile)
+    parsed = parse_gcode(lines, laser=profile.laser)
+    keys = {}
+    for q in job.paths:
+        keys.setdefault(_key(profile, q.letter), []).append(q)
+    assert set(parsed) == set(keys)
+    for key, paths in keys.items():
+        op = profile.ops[paths[0].letter]
+        expect = np.concatenate([q.segments() for q in paths for _ in range(op.passes)])
+        got = parsed[key]
+        if op.dash is None:
+            np.testing.assert_allclose(_canon(got), _canon(expect), atol=1e-3)
+        else:
+            on, off = op.dash
+            for q in paths:       # every dash lies on the path; on-length per the pattern
+                L = np.linalg.norm(np.diff(q.points, axis=0), axis=1).sum()
+                full, rest = divmod(L, on + off)
+                want = op.passes * (full * on + min(rest, on))
+                mine = [s for s in got if _on_path(s, q)]
+                assert sum(np.linalg.norm(s[1] - s[0]) for s in mine) == pytest.approx(
+                    want, abs=1e-3 * len(mine))
+            assert len(got) == sum(len([s for s in got if _on_path(s, q)]) for q in paths)
+
+
+def _on_path(seg, q) -> bool:
+    P = q.points
+    for a, b in zip(P[:-1], P[1:]):
+        d = b - a
+        ok = True
+        for x in seg:
+            t = np.clip((x - a) @ d / (d @ d), 0, 1)
+            ok &= np.linalg.norm(a + t * d - x) < 1e-3
+        if ok:
+            return True
+    return False
+
+
+def test_tool_off_on_every_travel(profile):
+    lines = gcode_lines(build_job(miura_grid(4, 20.0), profile), profile)
+    z = 0.0
+    s = 0.0
+    for ln in lines:
+        words = dict((w[0], w[1:]) for w in ln.split())
+        if "S" in words:
+            s = float(words["S"])
+        if "Z" in words:
+            z = float(words["Z"])
+        if words.get("G") == "0" and ("X" in words or "Y" in words):
+            if profile.laser:
+                assert words.get("S") == "0", ln       # S0 on the G0 line itself
+            else:
+                assert z > 0, ln                       # tool up at safe height
+    if profile.laser:
+        assert lines[-2:] == ["M5 S0", "M2"] and s == 0
+
+
+def test_lines_ascii_short_no_comments(profile):
+    lines = gcode_lines(build_job(miura_grid(4, 20.0), profile), profile)
+    assert lines[:2] == ["G21", "G90"]
+    if profile.laser:
+        assert lines[2] == "M4 S0"
+    for ln in lines:
+        assert ln.isascii() and 0 < len(ln) <= MAX_LINE < 80
+        assert "(" not in ln and ";" not in ln and "\n" not in ln and "\r" not in ln
+        assert not set(ln) & set("?!~")
+
+
+def test_each_path_self_contained(profile):
+    """Every path block opens with a G0 to the path's start, and its first cutting G1 line
+    carries F (and S on a laser): resuming at any path is safe after the header."""
+    job = build_job(miura_grid(4, 20.0), profile)
+    prog = gcode_program(job, profile)
+    assert len(prog.path_lines) == len(job.paths)
+    for k, ((a, b), q) in enumerate(zip(prog.path_lines, job.paths)):
+        block = prog.lines[a:b + 1]
+        g0 = [ln for ln in block[:2] if ln.startswith("G0 X")][0]
+        assert block[0].startswith("G0")
+        xy = [float(w[1:]) for w in g0.split() if w[0] in "XY"]
+        np.testing.assert_allclose(xy, q.start, atol=1e-3)
+        first_cut = next(ln for ln in block if ln.startswith("G1 X"))
+        assert " F" in first_cut
+        if profile.laser:
+            assert " S" in first_cut
+        assert prog.path_of_line(a) == k == prog.path_of_line(b)
+        # resuming: header + this path alone re-parses to this path's segments
+        alone = parse_gcode(list(prog.lines[:prog.header_lines]) + list(block),
+                            laser=profile.laser)
+        assert set(alone) == {_key(profile, q.letter)}
+    side = prog.sidecar()
+    assert [e for d in side["paths"] for e in d["edges"]] == [e for q in job.paths
+                                                              for e in q.edges]
+
+
+def test_time_estimate_bounds(profile):
+    """Acceleration makes a job slower than distance / feed, and never faster."""
+    job = build_job(miura_grid(4, 20.0), profile)
+    lines = gcode_lines(job, profile)
+    t = estimate_time(lines, profile)
+    from rig.gcode import _moves
+    ideal = sum(np.linalg.norm(np.subtract(m.end, m.start)) /
+                ((profile.max_feed_mm_min if m.rapid else m.feed_mm_min) / 60.0)
+                for m in _moves(lines))
+    assert t > ideal
+    # one straight 100 mm move at 1800 mm/min, a = 500: t = L/v + v/a (trapezoid)
+    v, a = 30.0, profile.acceleration_mm_s2
+    one = estimate_time(["G21", "G90", "G1 X100 F1800 S100"], profile)
+    assert one == pytest.approx(100.0 / v + v / a)
