@@ -165,6 +165,18 @@ def cmd_fold(args: argparse.Namespace) -> int:
     return run(args)
 
 
+def cmd_gcode(args: argparse.Namespace) -> int:
+    from rig.commands import cmd_gcode as run
+
+    return run(args)
+
+
+def cmd_machines(args: argparse.Namespace) -> int:
+    from rig.commands import cmd_machines as run
+
+    return run(args)
+
+
 def cmd_import(args: argparse.Namespace) -> int:
     from .svg import cmd_import as run
 
@@ -437,6 +449,31 @@ def build_parser() -> argparse.ArgumentParser:
                        """))
     add_fold_arguments(p)
     p.set_defaults(run=cmd_fold)
+
+    from rig.commands import add_gcode_arguments
+
+    p = sub.add_parser("gcode", formatter_class=fmt,
+                       help="crease pattern -> G-code for a GRBL laser or a CNC scorer",
+                       description="Turn a crease pattern (FOLD or Origami Simulator SVG) "
+                                   "into G-code for a machine profile: creases shortened at "
+                                   "vertices, paths merged and ordered to cut travel, each "
+                                   "path self-contained so a job can resume at it. Writes "
+                                   "OUT.gcode and OUT.json (line ranges -> creases, travel, "
+                                   "time estimate).",
+                       epilog=_examples("""
+                           rigidfold gcode build/dome/pattern.fold --machine laser-grbl -o dome.gcode
+                           rigidfold gcode cp.svg --machine scorer -o cp.gcode
+                           rigidfold machines
+                       """))
+    add_gcode_arguments(p)
+    p.set_defaults(run=cmd_gcode)
+
+    p = sub.add_parser("machines", formatter_class=fmt, help="list the machine profiles",
+                       description="List the shipped machine profiles (rig/machines/*.toml).",
+                       epilog=_examples("""
+                           rigidfold machines
+                       """))
+    p.set_defaults(run=cmd_machines)
 
     p = sub.add_parser("import", formatter_class=fmt,
                        help="convert an Origami Simulator SVG crease pattern to FOLD",

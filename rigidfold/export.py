@@ -631,7 +631,7 @@ def add_export_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-q", "--quiet", action="store_true")
 
 
-def _crease_pattern_of(doc: Any, folded: Pattern, source: str) -> tuple[Pattern, Any]:
+def crease_pattern_of(doc: Any, folded: Pattern, source: str) -> tuple[Pattern, Any]:
     """The file's crease pattern frame, the folded frame itself if flat, or its
     development (returned second, else None)."""
     from .develop import develop
@@ -702,7 +702,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     written = []
     try:
         if {"dxf", "pdf", "svg"} & set(outputs):
-            cp, dev = _crease_pattern_of(doc, folded, source)
+            cp, dev = crease_pattern_of(doc, folded, source)
             if dev is not None and not dev.success:
                 status = 3
                 _print(args, f"{source}: development {dev.status.value}: {dev.message}")

@@ -118,8 +118,8 @@ def test_usage_errors_exit_2(args, words, tmp_path, capsys, monkeypatch):
 
 
 def test_every_subcommand_has_help_with_examples(capsys):
-    for sub in ("tessellate", "design", "develop", "export", "fold", "import", "examples",
-                "info"):
+    for sub in ("tessellate", "design", "develop", "export", "fold", "gcode", "machines",
+                "import", "examples", "info"):
         assert main([sub, "--help"]) == 0
         assert "examples:" in capsys.readouterr().out
 
@@ -236,3 +236,24 @@ def test_develop_refuses_a_non_developable_form(tmp_path, capsys):
     assert code == 2 and len(err.strip().splitlines()) == 1
     assert "t.fold" in err and "developable" in err
     assert not (tmp_path / "cp.fold").exists()
+
+
+def test_gcode_and_machines_commands(tmp_path, capsys, corpus):
+    from rig.gcode import parse_gcode
+
+    code, out, _ = run(["machines"], capsys)
+    assert code == 0 and "laser-grbl" in out and "scorer" in out
+    src = corpus / "origamisimulator" / "miura-ori.svg"
+    target = tmp_path / "miura.gcode"
+    code, out, err = run(["gcode", src, "--machine", "laser-grbl", "-o", target], capsys)
+    assert code == 0, err
+    lines = target.read_text().splitlines()
+    sidecar = json.loads(target.with_suffix(".json").read_text())
+    assert sidecar["travel_after_mm"] < sidecar["travel_before_mm"]
+    assert sidecar["paths"][-1]["last_line"] <= len(lines)
+    assert all(len(line) < 80 and line.isascii() for line in lines)
+    assert parse_gcode(lines, laser=True)  # cutting segments re-parse
+    code, _, err = run(["gcode", src, "--machine", "nosuch", "-o", tmp_path / "x.gcode"],
+                       capsys)
+    assert code == 2 and "nosuch" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x.gcode").exists()
