@@ -147,40 +147,24 @@ def _obj_text(pattern) -> str:
     return mesh.export(file_type="obj")
 
 
-def cmd_develop(args: argparse.Namespace) -> int:
-    from .export import cmd_develop as run
+def _lazy(module: str, name: str) -> Callable[[argparse.Namespace], int]:
+    """A subcommand whose implementation lives in ``module`` and is imported only when the
+    command runs (so ``rigidfold --help`` stays fast and optional parts stay optional)."""
 
-    return run(args)
+    def run(args: argparse.Namespace) -> int:
+        import importlib
 
+        return getattr(importlib.import_module(module), name)(args)
 
-def cmd_export(args: argparse.Namespace) -> int:
-    from .export import cmd_export as run
-
-    return run(args)
-
-
-def cmd_fold(args: argparse.Namespace) -> int:
-    from .folding import cmd_fold as run
-
-    return run(args)
+    return run
 
 
-def cmd_gcode(args: argparse.Namespace) -> int:
-    from rig.commands import cmd_gcode as run
-
-    return run(args)
-
-
-def cmd_machines(args: argparse.Namespace) -> int:
-    from rig.commands import cmd_machines as run
-
-    return run(args)
-
-
-def cmd_import(args: argparse.Namespace) -> int:
-    from .svg import cmd_import as run
-
-    return run(args)
+cmd_develop = _lazy("rigidfold.export", "cmd_develop")
+cmd_export = _lazy("rigidfold.export", "cmd_export")
+cmd_fold = _lazy("rigidfold.folding", "cmd_fold")
+cmd_gcode = _lazy("rig.commands", "cmd_gcode")
+cmd_machines = _lazy("rig.commands", "cmd_machines")
+cmd_import = _lazy("rigidfold.svg", "cmd_import")
 
 
 def cmd_examples(args: argparse.Namespace) -> int:
