@@ -15,7 +15,8 @@ from .gcode import estimate_time, gcode_program
 from .profiles import load_profile, shipped_profiles
 from .toolpath import build_job
 
-__all__ = ["add_gcode_arguments", "cmd_gcode", "cmd_machines", "crease_pattern_from"]
+__all__ = ["add_gcode_arguments", "cmd_gcode", "cmd_machines", "crease_pattern_from",
+           "add_stream_arguments", "cmd_stream"]
 
 
 def crease_pattern_from(path: str, *, scale_mm: float | None = None) -> Pattern:
@@ -79,3 +80,176 @@ def cmd_machines(args: argparse.Namespace) -> int:
         print(f"{name:<12} {kind:<6} bed {prof.bed_mm[0]:g} x {prof.bed_mm[1]:g} mm, "
               f"max feed {prof.max_feed_mm_min:g} mm/min, operations {ops}")
     return 0
+
+
+# --------------------------------------------------------------------------- stream
+
+
+class _Keyboard:
+    """Single key presses from a terminal's stdin (cbreak mode), else nothing."""
+
+    def __init__(self, stream=None) -> None:
+        import sys
+
+        self.stream = stream if stream is not None else sys.stdin
+        self._saved = None
+
+    def __enter__(self) -> "_Keyboard":
+        try:
+            import termios
+            import tty
+
+            if self.stream.isatty():
+                fd = self.stream.fileno()
+                self._saved = termios.tcgetattr(fd)
+                tty.setcbreak(fd)
+        except (ImportError, OSError, ValueError, AttributeError):
+            self._saved = None
+        return self
+
+    def __call__(self) -> str:
+        if self._saved is None:
+            return ""
+        import os
+        import select
+
+        fd = self.stream.fileno()
+        keys = ""
+        while select.select([fd], [], [], 0)[0]:
+            chunk = os.read(fd, 16)
+            if not chunk:
+                break
+            keys += chunk.decode("ascii", "replace").lower()
+        return keys
+
+    def __exit__(self, *exc: object) -> None:
+        if self._saved is not None:
+            import termios
+
+            termios.tcsetattr(self.stream.fileno(), termios.TCSADRAIN, self._saved)
+
+
+class _StreamProgress:
+    """One status line on a terminal: line, path, percent, ETA, controller state."""
+
+    def __init__(self, job, line_seconds, stream=None) -> None:
+        import os
+        import sys
+
+        self.stream = stream if stream is not None else sys.stderr
+        self.enabled = self.stream.isatty() and not os.environ.get("CI")
+        self.job = job
+        self.remaining = line_seconds        # seconds of motion from each sent index on
+        self._drawn = False
+
+    def __call__(self, r: dict) -> None:
+        if not self.enabled:
+            return
+        done = r["acked"]
+        left = self.remaining[min(done, len(self.remaining) - 1)] if self.remaining else 0.0
+        el = r["elapsed_s"]
+        path = f"  path {r['path']}/{r['paths']}" if r["path"] else ""
+        state = "PAUSED (p: resume, a: abort)" if r["paused"] else r["state"]
+        text = (f"line {r['line']}/{self.job.file_lines}{path}  "
+                f"{100.0 * done / max(r['total'], 1):5.1f}%  elapsed {el // 60:.0f}:"
+                f"{el % 60:04.1f}  ETA {left // 60:.0f}:{left % 60:02.0f}  [{state}]  "
+                "p pause, a abort")
+        self.stream.write("\r" + text[:118].ljust(118))
+        self.stream.flush()
+        self._drawn = True
+
+    def close(self) -> None:
+        if self._drawn:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _line_seconds(job, info) -> list[float]:
+    """Seconds of motion still ahead from each line on (the controller's own accelerations
+    and rates, the same look-ahead model as ``rigidfold gcode``'s estimate)."""
+    import numpy as np
+
+    from .gcode import line_times
+
+    s = info.settings
+    try:
+        prof = load_profile(job.machine) if job.machine else None
+    except InputError:
+        prof = None
+    accel = min(s.get(120, 0) or 1e9, s.get(121, 0) or 1e9)
+    if accel >= 1e9:
+        accel = prof.acceleration_mm_s2 if prof else 500.0
+    rate = min(s.get(110, 0) or 1e9, s.get(111, 0) or 1e9)
+    if rate >= 1e9:
+        rate = prof.max_feed_mm_min if prof else 6000.0
+    jd = s.get(11) or (prof.junction_deviation_mm if prof else 0.01)
+    t = line_times([ln for ln in job.lines if ln], accel, rate, jd)
+    return list(np.cumsum(t[::-1])[::-1]) + [0.0]
+
+
+def add_stream_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("input", metavar="OUT.gcode")
+    p.add_argument("--port", required=True, metavar="PORT",
+                   help="serial device (/dev/ttyUSB0, COM3, a pseudo-terminal) or a pyserial "
+                        "URL (socket://host:port, grblemu:// for the built-in emulator)")
+    p.add_argument("--baud", type=int, default=115200)
+    p.add_argument("--check", action="store_true",
+                   help="dry run in GRBL's check mode ($C): parsed, not moved")
+    p.add_argument("--resume-from-path", type=int, default=None, metavar="N",
+                   help="resume at path N (numbered as in OUT.json; the header is sent "
+                        "first, and every path starts with its own travel, feed and power)")
+    p.add_argument("--connect-timeout", type=float, default=3.0, metavar="S",
+                   help="seconds to wait for the banner (again after a soft reset)")
+    p.add_argument("--poll-hz", type=float, default=5.0, metavar="HZ")
+    p.add_argument("-q", "--quiet", action="store_true")
+
+
+def cmd_stream(args: argparse.Namespace) -> int:
+    """Stream a job: 0 done (every line acknowledged, controller idle), 3 stopped by the
+    controller or a watchdog, 130 aborted by the user, 2 bad input or an unusable port."""
+    from .stream import StreamOptions, StreamStatus, connect, preflight, prepare_job, stream_job
+    from .transport import open_port, require_pyserial
+
+    if args.resume_from_path is not None and args.resume_from_path < 1:
+        raise InputError(f"--resume-from-path must be >= 1, got {args.resume_from_path}")
+    if not args.poll_hz > 0 or not args.connect_timeout > 0:
+        raise InputError("--poll-hz and --connect-timeout must be > 0")
+    job = prepare_job(args.input, resume_from_path=args.resume_from_path)
+    require_pyserial()
+    link = open_port(args.port, args.baud)
+    try:
+        info = connect(link, banner_timeout_s=args.connect_timeout)
+        preflight(job, info, args.port)
+        if not args.quiet:
+            what = "checking" if args.check else "streaming"
+            start = (f" from path {args.resume_from_path}" if args.resume_from_path else "")
+            print(f"{args.port}: Grbl {info.version}, RX {info.rx_size + 1} bytes, "
+                  f"{info.planner_blocks or '?'} planner blocks; {what} {len(job.lines)} "
+                  f"lines of {args.input}{start}", flush=True)
+        progress = _StreamProgress(job, _line_seconds(job, info))
+        if args.quiet:
+            progress.enabled = False
+        with _Keyboard() as keys:
+            try:
+                result = stream_job(link, job, info, StreamOptions(poll_hz=args.poll_hz,
+                                                                   check=args.check),
+                                    keys=keys, progress=progress)
+            finally:
+                progress.close()
+    finally:
+        link.close()
+    resume = (f"; resume with --resume-from-path {result.resume_from_path}"
+              if result.resume_from_path else "")
+    line = (f"{args.input}: {result.status.value}: {result.message} "
+            f"({result.acked}/{result.total} lines acknowledged in {result.elapsed_s:.1f} s)"
+            f"{resume}")
+    if result.success:
+        if not args.quiet:
+            print(line)
+        return 0
+    import sys
+
+    for err in result.errors[1:6] if args.check else ():
+        print(f"  line {err.line}: error:{err.code} ({err.meaning})", file=sys.stderr)
+    print(f"rigidfold stream: {line}", file=sys.stderr)
+    return 130 if result.status is StreamStatus.ABORTED else 3

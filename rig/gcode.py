@@ -34,7 +34,7 @@ from .profiles import Operation, Profile
 from .toolpath import Job, ToolPath
 
 __all__ = ["Program", "gcode_program", "gcode_lines", "parse_gcode", "estimate_time",
-           "MAX_LINE"]
+           "line_times", "MAX_LINE"]
 
 MAX_LINE = 79
 """Longest line emitted (grbl accepts 80 characters after stripping)."""
@@ -71,10 +71,11 @@ class Program:
         return None
 
     def sidecar(self) -> dict[str, Any]:
-        """JSON-ready mapping: 1-based line ranges -> path index, letter, crease edges."""
+        """JSON-ready mapping: 1-based line ranges -> path number (1-based, the number
+        ``rigidfold stream --resume-from-path`` takes), letter, crease edges."""
         return {"format": "rigidfold-gcode-sidecar", "version": 1,
                 "header_lines": self.header_lines,
-                "paths": [{"path": k, "letter": p.letter, "first_line": a + 1,
+                "paths": [{"path": k + 1, "letter": p.letter, "first_line": a + 1,
                            "last_line": b + 1, "edges": list(p.edges)}
                           for k, ((a, b), p) in enumerate(zip(self.path_lines, self.paths))]}
 
@@ -249,34 +250,43 @@ def estimate_time(lines: Iterable[str], profile: Profile) -> float:
     start and end of the program; M-codes cost nothing (laser mode does not stop for
     them).
     """
+    return float(line_times(list(lines), profile.acceleration_mm_s2,
+                            profile.max_feed_mm_min, profile.junction_deviation_mm).sum())
+
+
+def line_times(lines: list[str], acceleration_mm_s2: float, max_feed_mm_min: float,
+               junction_deviation_mm: float) -> np.ndarray:
+    """Seconds each line's motion takes under the model of :func:`estimate_time`
+    (``(len(lines),)``, zero for lines that do not move)."""
+    out = np.zeros(len(lines))
     ms = _moves(lines)
     if not ms:
-        return 0.0
-    a = profile.acceleration_mm_s2
+        return out
+    a = acceleration_mm_s2
     d = np.array([np.subtract(m.end, m.start) for m in ms])
     L = np.linalg.norm(d, axis=1)
     u = d / L[:, None]
-    v_nom = np.array([(profile.max_feed_mm_min if m.rapid
-                       else min(m.feed_mm_min, profile.max_feed_mm_min)) / 60.0 for m in ms])
+    v_nom = np.array([(max_feed_mm_min if m.rapid
+                       else min(m.feed_mm_min, max_feed_mm_min)) / 60.0 for m in ms])
     n = len(ms)
     v_junc = np.zeros(n + 1)                         # entry speed of move i (n = end)
     cos_t = -(u[:-1] * u[1:]).sum(axis=1)
     sin_h = np.sqrt(np.clip(0.5 * (1.0 - cos_t), 0.0, 1.0))
     with np.errstate(divide="ignore"):
-        vj = np.sqrt(a * profile.junction_deviation_mm * sin_h / np.maximum(1.0 - sin_h, 1e-12))
+        vj = np.sqrt(a * junction_deviation_mm * sin_h / np.maximum(1.0 - sin_h, 1e-12))
     v_junc[1:n] = np.minimum(vj, np.minimum(v_nom[:-1], v_nom[1:]))
     for i in range(n - 1, -1, -1):                   # backward: can decelerate in time
         v_junc[i] = min(v_junc[i], math.sqrt(v_junc[i + 1] ** 2 + 2 * a * L[i]))
     for i in range(n):                               # forward: can accelerate in time
         v_junc[i + 1] = min(v_junc[i + 1], math.sqrt(v_junc[i] ** 2 + 2 * a * L[i]))
-    t = 0.0
     for i in range(n):
         v0, v1, vn, li = v_junc[i], v_junc[i + 1], v_nom[i], L[i]
         d1 = (vn ** 2 - v0 ** 2) / (2 * a)
         d2 = (vn ** 2 - v1 ** 2) / (2 * a)
         if d1 + d2 <= li:
-            t += (vn - v0) / a + (vn - v1) / a + (li - d1 - d2) / vn
+            t = (vn - v0) / a + (vn - v1) / a + (li - d1 - d2) / vn
         else:
             vp = math.sqrt(max((2 * a * li + v0 ** 2 + v1 ** 2) / 2, 0.0))
-            t += (vp - v0) / a + (vp - v1) / a
-    return t
+            t = (vp - v0) / a + (vp - v1) / a
+        out[ms[i].line] += t
+    return out

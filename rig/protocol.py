@@ -179,12 +179,28 @@ class Streamer:
     ``alarm``, ``reset`` or ``aborted``. Once stopped, nothing more is ever sent.
     """
 
-    def __init__(self, lines: Iterable[str | bytes], rx_size: int = 128):
+    def __init__(self, lines: Iterable[str | bytes], rx_size: int = 128, *,
+                 numbers: Iterable[int] | None = None, halt_on_error: bool = True,
+                 idle_states: tuple[str, ...] = ("Idle",), planner_blocks: int | None = None):
+        """``numbers`` gives each line's number for reports (default 1, 2, ...; a resumed
+        job passes the original file's numbers). ``halt_on_error=False`` keeps streaming
+        after ``error:N`` (a ``$C`` dry run lists every error; all are in
+        :attr:`errors`). ``idle_states`` are the states that count as finished after the
+        last ``ok`` (``("Check",)`` in check mode). With ``planner_blocks`` a status report
+        carrying ``Bf:`` must also show the planner empty."""
         if rx_size < 2:
             raise ValueError("rx_size must be at least 2")
         self.rx_size = rx_size
+        self.halt_on_error = halt_on_error
+        self.idle_states = tuple(idle_states)
+        self.planner_blocks = planner_blocks
+        self.errors: list[Error] = []
         self._queue: list[tuple[int, bytes]] = []  # (source line, bytes incl. b"\n")
-        for number, raw in enumerate(lines, start=1):
+        lines = list(lines)
+        numbers = list(numbers) if numbers is not None else list(range(1, len(lines) + 1))
+        if len(numbers) != len(lines):
+            raise ValueError(f"{len(numbers)} line numbers for {len(lines)} lines")
+        for number, raw in zip(numbers, lines):
             data = raw.encode("ascii") if isinstance(raw, str) else bytes(raw)
             data = data.rstrip(b"\r\n").strip()
             if not data:
@@ -207,6 +223,10 @@ class Streamer:
         self.paused = False
         self.error: Error | Alarm | Reset | None = None
         self._partial = b""
+
+    def line_number(self, index: int) -> int:
+        """Source line number of the ``index``-th line sent (0-based)."""
+        return self._queue[index][0]
 
     # -- properties
     @property
@@ -306,7 +326,8 @@ class Streamer:
         if code is None:
             return [Ok(number)]
         ev = Error(number, code, error_meaning(code))
-        if not self.stopped:
+        self.errors.append(ev)
+        if self.halt_on_error and not self.stopped:
             self.state = "error"
             self.error = ev
         return [ev]
@@ -336,11 +357,20 @@ class Streamer:
             alarm = Alarm(0, "controller reports Alarm state", self._alarm_line())
             self.state, self.error = "alarm", alarm
             events.append(alarm)
-        elif (state == "Idle" and self.state == "draining" and not self._in_flight
-              and self.acked == self.total):
+        elif (state in self.idle_states and self.state == "draining" and not self._in_flight
+              and self.acked == self.total and self._planner_empty(ev)):
             self.state = "done"
             events.append(Done(self.total))
         return events
+
+    def _planner_empty(self, status: Status) -> bool:
+        bf = status.get("Bf")
+        if bf is None or self.planner_blocks is None:
+            return True
+        try:
+            return int(bf.split(",")[0]) >= self.planner_blocks
+        except ValueError:
+            return False
 
     def _alarm_line(self) -> int:
         return self._in_flight[0][0] if self._in_flight else self.last_acked_line

@@ -17,7 +17,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, MachineError
 
 EXIT_OK, EXIT_INPUT, EXIT_INVALID = 0, 2, 3
 
@@ -164,6 +164,7 @@ cmd_export = _lazy("rigidfold.export", "cmd_export")
 cmd_fold = _lazy("rigidfold.folding", "cmd_fold")
 cmd_gcode = _lazy("rig.commands", "cmd_gcode")
 cmd_machines = _lazy("rig.commands", "cmd_machines")
+cmd_stream = _lazy("rig.commands", "cmd_stream")
 cmd_import = _lazy("rigidfold.svg", "cmd_import")
 
 
@@ -434,7 +435,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_fold_arguments(p)
     p.set_defaults(run=cmd_fold)
 
-    from rig.commands import add_gcode_arguments
+    from rig.commands import add_gcode_arguments, add_stream_arguments
 
     p = sub.add_parser("gcode", formatter_class=fmt,
                        help="crease pattern -> G-code for a GRBL laser or a CNC scorer",
@@ -458,6 +459,25 @@ def build_parser() -> argparse.ArgumentParser:
                            rigidfold machines
                        """))
     p.set_defaults(run=cmd_machines)
+
+    p = sub.add_parser("stream", formatter_class=fmt,
+                       help="stream G-code to a GRBL controller (progress, pause, abort)",
+                       description="Stream a G-code file to a GRBL controller with "
+                                   "character counting. Refuses laser jobs when $32=0 and "
+                                   "jobs outside the soft limits; halts (hold, then reset) "
+                                   "on error:N; stops on ALARM, a reset, a silent controller "
+                                   "or lost acknowledgements, and never resumes by itself. "
+                                   "Keys: p or space pause/resume (feed hold), a abort. "
+                                   "Exit 0 only when every line was acknowledged and the "
+                                   "controller is Idle with an empty planner.",
+                       epilog=_examples("""
+                           rigidfold stream dome.gcode --port /dev/ttyUSB0
+                           rigidfold stream dome.gcode --port /dev/ttyUSB0 --check
+                           rigidfold stream dome.gcode --port /dev/ttyUSB0 --resume-from-path 37
+                           rigidfold stream dome.gcode --port 'grblemu://?latency_ms=10'
+                       """))
+    add_stream_arguments(p)
+    p.set_defaults(run=cmd_stream)
 
     p = sub.add_parser("import", formatter_class=fmt,
                        help="convert an Origami Simulator SVG crease pattern to FOLD",
@@ -528,7 +548,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     run: Callable[[argparse.Namespace], int] = args.run
     try:
         return run(args)
-    except InputError as err:
+    except (InputError, MachineError) as err:
         print(f"rigidfold {args.command}: error: {err}", file=sys.stderr)
         return EXIT_INPUT
     except FileNotFoundError as err:

@@ -240,8 +240,9 @@ def test_emulator_errors_and_system_commands():
     out = emu.read().decode()
     assert out.startswith("error:20\r\nerror:2\r\n[VER:")
     assert "[OPT:V,15,128]" in out and "[MSG:Enabled]" in out and "[MSG:Disabled]" in out
-    assert "error:11" in out and out.endswith("[MSG:Disabled]\r\nok\r\n")  # $C off resets
-    assert "Grbl 1.1h" in out and not emu.check_mode
+    # leaving check mode answers, then resets (the banner comes after the ok)
+    assert "error:11" in out and out.endswith("[MSG:Disabled]\r\nok\r\n" + BANNER.decode())
+    assert not emu.check_mode
 
 
 def test_parser_is_not_frozen_by_junk():
