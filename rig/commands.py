@@ -42,33 +42,88 @@ def add_gcode_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", metavar="IN.fold|IN.svg")
     p.add_argument("--machine", required=True, metavar="NAME|PROFILE.toml",
                    help="a shipped machine (see `rigidfold machines`) or a TOML profile")
-    p.add_argument("-o", "--output", required=True, metavar="OUT.gcode")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.gcode",
+                   help="output file; a two-sided job writes OUT.front.gcode and "
+                        "OUT.back.gcode (each with its .json sidecar)")
+    p.add_argument("--mountain", choices=("front", "back"), default=None,
+                   help="side of the sheet the mountain creases are scored on "
+                        "(default: the profile's)")
+    p.add_argument("--valley", choices=("front", "back"), default=None,
+                   help="side of the sheet the valley creases are scored on")
+    p.add_argument("--registration-mm", type=float, default=5.0, metavar="MM",
+                   help="two-sided jobs: registration crosses this far outside the pattern")
     p.add_argument("--scale-mm", type=float, default=None, metavar="MM",
                    help="millimetres per pattern unit, for unitless FOLD files")
     p.add_argument("-q", "--quiet", action="store_true")
 
 
+def _output_stem(path: str) -> Path:
+    out = Path(path)
+    return out.with_suffix("") if out.suffix.lower() == ".gcode" else out
+
+
+def _sides(profile, args) -> dict[str, str]:
+    sides = {k: op.side for k, op in profile.ops.items()}
+    for letter, flag in (("M", args.mountain), ("V", args.valley)):
+        if flag is not None:
+            if letter not in profile.ops:
+                raise InputError(f"machine {profile.name} has no operation for {letter}")
+            sides[letter] = flag
+    return sides
+
+
 def cmd_gcode(args: argparse.Namespace) -> int:
-    """Write OUT.gcode and its sidecar OUT.json (line ranges -> creases)."""
+    """Write OUT.gcode and its sidecar OUT.json (line ranges -> creases); a two-sided job
+    (some crease on the back) writes OUT.front.gcode and OUT.back.gcode instead."""
     profile = load_profile(args.machine)
+    if args.registration_mm is not None and not args.registration_mm >= 0:
+        raise InputError(f"--registration-mm must be >= 0, got {args.registration_mm}")
+    sides = _sides(profile, args)
     cp = crease_pattern_from(args.input, scale_mm=args.scale_mm)
-    job = build_job(cp, profile, scale_mm=args.scale_mm)
-    program = gcode_program(job, profile)
-    out = Path(args.output)
-    if out.suffix.lower() != ".gcode":
-        out = out.with_suffix(out.suffix + ".gcode") if out.suffix else out.with_suffix(".gcode")
-    sidecar = program.sidecar()
-    seconds = estimate_time(program.lines, profile)
-    sidecar.update({"machine": profile.name, "source": str(args.input),
-                    "travel_before_mm": job.travel_before_mm,
-                    "travel_after_mm": job.travel_after_mm,
-                    "estimated_seconds": seconds, "dropped_creases": job.dropped})
-    write_text_atomic(out, "\n".join(program.lines) + "\n")
-    write_text_atomic(out.with_suffix(".json"), json.dumps(sidecar, indent=1) + "\n")
+    stem = _output_stem(args.output)
+    creases = {k: v for k, v in sides.items() if k in ("M", "V")}
+    if "back" not in sides.values():
+        jobs = [("", build_job(cp, profile, scale_mm=args.scale_mm), None)]
+    else:
+        # Two sides, run front first, then flip the sheet left-right. Borders and cuts go
+        # last, in the back job: cut free earlier, the sheet would lose its registration.
+        front = "".join(k for k, v in creases.items() if v == "front")
+        back = "".join(k for k, v in creases.items() if v == "back")
+        back += "".join(k for k in ("C", "B") if k in sides)
+        reg = args.registration_mm
+        jobs = [(".front", build_job(cp, profile, scale_mm=args.scale_mm, letters=front,
+                                     registration_mm=reg), "front"),
+                (".back", build_job(cp, profile, scale_mm=args.scale_mm, letters=back,
+                                    mirror=True, registration_mm=reg), "back")]
+    written = []
+    for suffix, job, side in jobs:
+        program = gcode_program(job, profile)
+        out = stem.with_name(stem.name + suffix + ".gcode")
+        sidecar = program.sidecar()
+        seconds = estimate_time(program.lines, profile)
+        sidecar.update({"machine": profile.name, "source": str(args.input),
+                        "laser": profile.laser,
+                        "travel_before_mm": job.travel_before_mm,
+                        "travel_after_mm": job.travel_after_mm,
+                        "estimated_seconds": seconds, "dropped_creases": job.dropped})
+        if side is not None:
+            sidecar.update({"side": side, "run_order": 1 if side == "front" else 2,
+                            "mirrored": side == "back",
+                            "registration_mm": args.registration_mm})
+        written.append((out, "\n".join(program.lines) + "\n",
+                        json.dumps(sidecar, indent=1) + "\n", program, job, seconds))
+    for out, text, side_text, *_ in written:
+        write_text_atomic(out, text)
+        write_text_atomic(out.with_suffix(".json"), side_text)
     if not args.quiet:
-        print(f"{out}: {len(program.lines)} lines, {len(job.paths)} paths on {profile.name}; "
-              f"travel {job.travel_before_mm:.0f} -> {job.travel_after_mm:.0f} mm; "
-              f"at least {seconds / 60:.1f} min")
+        for out, _, _, program, job, seconds in written:
+            print(f"{out}: {len(program.lines)} lines, {len(job.paths)} paths on "
+                  f"{profile.name}; travel {job.travel_before_mm:.0f} -> "
+                  f"{job.travel_after_mm:.0f} mm; at least {seconds / 60:.1f} min")
+        if len(written) == 2:
+            print("two-sided: run the front job, flip the sheet left-right (about the y axis) "
+                  "onto the registration crosses, then run the back job (it cuts the "
+                  "borders last)")
     return 0
 
 

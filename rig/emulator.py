@@ -96,6 +96,9 @@ class Emulator:
         self.check_mode = False
         self.alarm_code: int | None = None
         self.position = [0.0, 0.0, 0.0]        # machine position of the executed blocks
+        # fault injection for tests: replies to lines vanish / the controller falls silent
+        self.drop_replies = False
+        self.mute = False
         self._boot()
         self._out += BANNER
 
@@ -136,7 +139,7 @@ class Emulator:
     def read(self) -> bytes:
         self._release()
         out, self._out = bytes(self._out), bytearray()
-        return out
+        return b"" if self.mute else out
 
     # -- controller side
     @property
@@ -238,6 +241,8 @@ class Emulator:
     def _respond(self, msgs: bytes) -> None:
         if b"ok\r\n" in msgs or b"error:" in msgs:
             self.responses += 1
+        if self.drop_replies:
+            return
         delay = self.latency_s if self.clock is not None else self.latency_lines
         self._pending.append((self._now() + delay, msgs))
 

@@ -76,7 +76,8 @@ class Program:
         return {"format": "rigidfold-gcode-sidecar", "version": 1,
                 "header_lines": self.header_lines,
                 "paths": [{"path": k + 1, "letter": p.letter, "first_line": a + 1,
-                           "last_line": b + 1, "edges": list(p.edges)}
+                           "last_line": b + 1, "edges": list(p.edges),
+                           "kind": "crease" if p.edges else "registration"}
                           for k, ((a, b), p) in enumerate(zip(self.path_lines, self.paths))]}
 
 

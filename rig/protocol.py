@@ -222,6 +222,7 @@ class Streamer:
         self.state = "streaming" if self.total else "draining"
         self.paused = False
         self.error: Error | Alarm | Reset | None = None
+        self.reset_seen: Reset | None = None   # a banner mid-job, whatever stopped us first
         self._partial = b""
 
     def line_number(self, index: int) -> int:
@@ -383,6 +384,7 @@ class Streamer:
             # but the lines in flight are gone all the same.
             first = self._in_flight[0][0] if self._in_flight else 0
             ev = Reset(len(self._in_flight), first)
+            self.reset_seen = ev
             if not self.stopped:
                 self.state, self.error = "reset", ev
             events.append(ev)

@@ -443,10 +443,13 @@ def stream_job(link: SerialLink, job: Job, info: ControllerInfo,
     ``state``, ``elapsed_s``, ``paused`` about every poll.
     """
     conv = _Conversation(link, clock)
-    s = Streamer(job.lines, rx_size=info.rx_size, numbers=job.numbers,
-                 halt_on_error=not options.check,
-                 idle_states=("Check",) if options.check else ("Idle",),
-                 planner_blocks=info.planner_blocks)
+    try:
+        s = Streamer(job.lines, rx_size=info.rx_size, numbers=job.numbers,
+                     halt_on_error=not options.check,
+                     idle_states=("Check",) if options.check else ("Idle",),
+                     planner_blocks=info.planner_blocks)
+    except ValueError as exc:   # a line longer than the controller's receive buffer
+        raise InputError(f"{exc} (the controller's receive buffer)", job.source) from None
     t0 = clock()
     if options.check:
         conv.command("$C", 2.0)
@@ -528,7 +531,10 @@ def stream_job(link: SerialLink, job: Job, info: ControllerInfo,
             idx = min(idx, s.acked - 1)
         if idx >= s.total:
             return None
-        return job.first_path_from(s.line_number(idx))
+        k = job.first_path_from(s.line_number(idx))
+        if k is not None and job.resume_from_path is not None:
+            k = max(k, job.resume_from_path)   # the header lines of a resumed run
+        return k
 
     def result(status: StreamStatus, message: str, resume: bool = True) -> StreamResult:
         return StreamResult(status, message, s.total, s.sent, s.acked, elapsed,
@@ -552,9 +558,17 @@ def stream_job(link: SerialLink, job: Job, info: ControllerInfo,
                       f"and reset so that no buffered line runs")
     if s.state == "alarm":
         a = s.error
+        if a.code == 3 and s.reset_seen is None:   # a reset while moving: its banner follows
+            conv.wait_for(lambda e: isinstance(e, Banner), 0.5, parser=s)
         what = f"ALARM:{a.code} ({a.meaning})" if a.code else a.meaning
+        lost_text = ""
+        if s.reset_seen is not None:
+            r = s.reset_seen
+            lost_text = (f"; the controller reset: {r.lost} line(s) in flight from line "
+                         f"{r.first_lost} were lost and nothing was resumed")
         return result(StreamStatus.ALARM, f"{what} at about line {a.line}; the stream "
-                      "halted; check the machine, then home or unlock it yourself")
+                      f"halted{lost_text}; check the machine, then home or unlock it "
+                      "yourself")
     if s.state == "reset":
         r = s.error
         return result(StreamStatus.RESET, f"the controller reset mid-job: {r.lost} line(s) "

@@ -13,9 +13,10 @@
    ``Job.dropped``). Straight-through vertices inside a chain are not shortened: a single
    pass over a vertex does not burn a hole, the pile-up of crease ends does.
    Closed loops are never shortened.
-4. **Order**: creases (M, V) by greedy nearest neighbour with reversal, then 2-opt
-   (at most ``max_2opt_rounds`` sweeps); then cuts (C) the same way; then borders (B),
-   smallest bounding box first so inner contours precede the outer border.
+4. **Order**: registration marks (two-sided jobs) first; creases (M, V) by greedy
+   nearest neighbour with reversal, then 2-opt (at most ``max_2opt_rounds`` sweeps);
+   then open cuts (C, slits) the same way; then closed cuts and then borders (B), each
+   smallest bounding box first, so inner contours precede the contours around them.
 5. Travel (tool off) from the origin through every path, before (paths in the order of
    their first pattern edge, as stored) and after ordering.
 
@@ -36,7 +37,10 @@ from rigidfold.pattern import Pattern
 
 from .profiles import Profile
 
-__all__ = ["ToolPath", "Job", "build_job", "travel_length"]
+__all__ = ["ToolPath", "Job", "build_job", "travel_length", "REGISTRATION_ARM_MM"]
+
+REGISTRATION_ARM_MM = 3.0
+"""Half-length of each arm of a registration cross (mm)."""
 
 COLLINEAR_COS = 1.0 - 1e-9
 """Two edges continue straight when the cosine between their outgoing directions is below
@@ -220,7 +224,8 @@ def _two_opt(seq: list[ToolPath], origin: FloatArray, max_rounds: int) -> list[T
 
 def build_job(pattern: Pattern, profile: Profile, *, scale_mm: float | None = None,
               offset_mm: tuple[float, float] | None = (0.0, 0.0), side: str | None = None,
-              max_2opt_rounds: int = 20) -> Job:
+              letters: str | None = None, mirror: bool = False,
+              registration_mm: float | None = None, max_2opt_rounds: int = 20) -> Job:
     """Ordered tool paths of a flat crease pattern on ``profile``'s machine.
 
     Parameters
@@ -233,10 +238,21 @@ def build_job(pattern: Pattern, profile: Profile, *, scale_mm: float | None = No
         Millimetres per pattern unit (see :func:`rigidfold.export.mm_per_unit`).
     offset_mm : (2,) float or None
         Where the pattern's bounding-box minimum goes on the bed; ``None`` keeps the
-        pattern's own coordinates.
+        pattern's own coordinates. The box is that of *every* crease, whatever is
+        selected, so the jobs of the two sides of a sheet share one placement.
     side : {"front", "back"} or None
-        Only the operations on that side of the sheet (None: all). Mirroring of the back
-        side is not done here yet.
+        Only the operations on that side of the sheet (None: all).
+    letters : str, optional
+        Only these assignment letters (overrides ``side``).
+    mirror : bool
+        Mirror x about the centre of the pattern's box: the back of a sheet flipped over
+        about the y axis (left-right) lands on the same bed region.
+    registration_mm : float, optional
+        Add three registration crosses (arms ``REGISTRATION_ARM_MM``) this far outside the
+        pattern's box at its lower-left, lower-right and upper-left corners, cut first
+        with the profile's C operation (B if it has none); the pattern moves in by the
+        margin so the crosses stay on the bed. Mirrored with the rest, so the crosses of
+        the back job fall on those the front job cut once the sheet is flipped.
     max_2opt_rounds : int
         Bound on the 2-opt sweeps per group.
 
@@ -249,19 +265,29 @@ def build_job(pattern: Pattern, profile: Profile, *, scale_mm: float | None = No
     letters_all = np.where(pattern.edges_assignment == "F", "U", pattern.edges_assignment)
     allpts = np.concatenate([s.reshape(-1, 2) for s in segs.values()]) if segs else \
         np.zeros((1, 2))
-    shift = np.zeros(2) if offset_mm is None else np.asarray(offset_mm) - allpts.min(axis=0)
+    pad = 0.0 if registration_mm is None else registration_mm + REGISTRATION_ARM_MM
+    shift = np.zeros(2) if offset_mm is None else \
+        np.asarray(offset_mm) + pad - allpts.min(axis=0)
+    lo_box, hi_box = allpts.min(axis=0) + shift, allpts.max(axis=0) + shift
+    flip = np.array([-1.0, 1.0]) if mirror else np.ones(2)
+    centre = np.array([lo_box[0] + hi_box[0], 0.0]) if mirror else np.zeros(2)
     groups: dict[str, list[ToolPath]] = {}
     dropped = 0
     for letter, op in profile.ops.items():
-        if letter not in segs or (side is not None and op.side != side):
+        if letter not in segs:
+            continue
+        if letters is not None:
+            if letter not in letters:
+                continue
+        elif side is not None and op.side != side:
             continue
         eidx = np.flatnonzero(letters_all == letter)      # same order as crease_segments
         ev = pattern.edges_vertices[eidx]
         verts = np.unique(ev)
         X = np.zeros((int(verts.max()) + 1, 2))
         # the coordinates of each vertex, read back from the segments (mm, shifted)
-        X[ev[:, 0]] = segs[letter][:, 0] + shift
-        X[ev[:, 1]] = segs[letter][:, 1] + shift
+        X[ev[:, 0]] = (segs[letter][:, 0] + shift) * flip + centre
+        X[ev[:, 1]] = (segs[letter][:, 1] + shift) * flip + centre
         for vlist, elist, closed in _chains(ev, X, op.vertex_clearance_mm == 0):
             P = X[vlist]
             if not closed:
@@ -273,12 +299,33 @@ def build_job(pattern: Pattern, profile: Profile, *, scale_mm: float | None = No
             P.setflags(write=False)
             groups.setdefault(letter, []).append(
                 ToolPath(letter, P, tuple(int(eidx[e]) for e in elist), closed))
+    marks: list[ToolPath] = []
+    if registration_mm is not None:
+        mark_letter = "C" if "C" in profile.ops else "B" if "B" in profile.ops else None
+        if mark_letter is None:
+            raise InputError(f"machine {profile.name} has no C or B operation to cut "
+                             "registration marks with")
+        m = registration_mm
+        for c in ((lo_box[0] - m, lo_box[1] - m), (hi_box[0] + m, lo_box[1] - m),
+                  (lo_box[0] - m, hi_box[1] + m)):
+            c = np.array(c) * flip + centre
+            for d in ((1.0, 0.0), (0.0, 1.0)):
+                d = np.array(d) * REGISTRATION_ARM_MM
+                P = np.array([c - d, c + d])
+                P.setflags(write=False)
+                marks.append(ToolPath(mark_letter, P, (), False))
+        groups.setdefault("_marks", marks)
     _check_bed(groups, profile)
-    natural = sorted((p for g in groups.values() for p in g), key=lambda p: min(p.edges))
+    groups.pop("_marks", None)
+    natural = marks + sorted((p for g in groups.values() for p in g), key=lambda p: min(p.edges))
     ordered: list[ToolPath] = []
     pos = np.zeros(2)
+    if marks:
+        ordered = _order(marks, pos)
+        pos = ordered[-1].end
+    cuts = groups.get("C", [])
     creases = groups.get("M", []) + groups.get("V", [])
-    for group in (creases, groups.get("C", [])):
+    for group in (creases, [p for p in cuts if not p.closed]):
         if group:
             seq = _two_opt(_order(group, pos), pos, max_2opt_rounds)
             ordered += seq
@@ -287,6 +334,9 @@ def build_job(pattern: Pattern, profile: Profile, *, scale_mm: float | None = No
     def bbox_area(p: ToolPath) -> float:
         w = p.points.max(axis=0) - p.points.min(axis=0)
         return float(w[0] * w[1])
+    # closed cuts, then borders, each smallest box first: a contour inside another has the
+    # smaller box, so inner contours are cut before the outer ones that would free them
+    ordered += sorted((p for p in cuts if p.closed), key=bbox_area)
     ordered += sorted(groups.get("B", []), key=bbox_area)
     return Job(tuple(ordered), (float(shift[0]), float(shift[1])), travel_length(natural),
                travel_length(ordered), dropped)

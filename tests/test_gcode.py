@@ -246,3 +246,83 @@ def test_time_estimate_bounds(profile):
     v, a = 30.0, profile.acceleration_mm_s2
     one = estimate_time(["G21", "G90", "G1 X100 F1800 S100"], profile)
     assert one == pytest.approx(100.0 / v + v / a)
+
+
+# ------------------------------------------------------------------ two-sided jobs, cuts
+def _mirror_x(P: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    Q = np.array(P, dtype=float)
+    Q[..., 0] = lo + hi - Q[..., 0]
+    return Q
+
+
+def test_two_sided_back_is_the_mirror_and_marks_register(profile):
+    """The back job's creases are the front-placed creases mirrored about the pattern's
+    centre line, and its registration crosses are the mirror of the front job's, so
+    after a left-right flip of the sheet they fall on the ones cut from the front."""
+    cp = miura_grid(4, 20.0)
+    front = build_job(cp, profile, letters="M", registration_mm=5.0)
+    back = build_job(cp, profile, letters="V", mirror=True, registration_mm=5.0)
+    plain = build_job(cp, profile, letters="V", registration_mm=5.0)
+    crease = [q for q in plain.paths if q.edges]
+    P = np.concatenate([q.points for q in build_job(cp, profile, registration_mm=5.0).paths
+                        if q.edges])
+    assert plain.offset_mm == back.offset_mm == front.offset_mm
+    # every crease vertex of the full pattern sits inside the box used for the mirror
+    lo, hi = 0.0 + 8.0, 80.0 + 8.0   # offset + margin + arm, then the 80 mm grid
+    assert P[:, 0].min() >= lo - 1e-9 and P[:, 0].max() <= hi + 1e-9
+    got = np.concatenate([q.segments() for q in back.paths if q.edges])
+    want = _mirror_x(np.concatenate([q.segments() for q in crease]), lo, hi)
+    np.testing.assert_allclose(_canon(got), _canon(want), atol=1e-9)
+    marks_f = np.concatenate([q.segments() for q in front.paths if not q.edges])
+    marks_b = np.concatenate([q.segments() for q in back.paths if not q.edges])
+    assert len(marks_f) == len(marks_b) == 6           # three crosses of two strokes
+    np.testing.assert_allclose(_canon(marks_b), _canon(_mirror_x(marks_f, lo, hi)),
+                               atol=1e-9)
+    # the crosses come first and sit 5 mm outside the pattern's box, on the bed
+    k = sum(1 for q in front.paths if not q.edges)
+    assert all(not q.edges for q in front.paths[:k]) and all(q.edges for q in front.paths[k:])
+    centres = {tuple(np.round(q.points.mean(axis=0), 6)) for q in front.paths[:k]}
+    assert centres == {(3.0, 3.0), (93.0, 3.0), (3.0, 93.0)}
+    # the letters split as asked
+    assert {q.letter for q in front.paths if q.edges} == {"M"}
+    assert {q.letter for q in back.paths if q.edges} == {"V"}
+
+
+def _ring(n_vertices: int, r: float, centre=(0.0, 0.0)) -> tuple[np.ndarray, list]:
+    t = np.linspace(0, 2 * np.pi, n_vertices, endpoint=False)
+    return np.stack([centre[0] + r * np.cos(t), centre[1] + r * np.sin(t)], 1), t
+
+
+def test_inner_cuts_before_the_contours_around_them(profile):
+    """Nested closed cut loops: each loop is cut before every loop enclosing it, and
+    borders come last, whatever the pattern's own edge order."""
+    rng = np.random.default_rng(4)
+    radii = [40.0, 10.0, 25.0]                     # middle ring, inner, outer (shuffled)
+    pts = [np.zeros((1, 2))]
+    for r in sorted(radii):
+        pts.append(_ring(12, r)[0])
+    X = np.vstack(pts)                             # 0 = centre, rings of 12 from 1
+    n_r = 12
+    faces = []
+    ring = [np.arange(1 + k * n_r, 1 + (k + 1) * n_r) for k in range(3)]
+    for i in range(n_r):                           # a fan, then quads split in two
+        faces.append([0, ring[0][i], ring[0][(i + 1) % n_r]])
+        for k in range(2):
+            a, b = ring[k][i], ring[k][(i + 1) % n_r]
+            c, d = ring[k + 1][(i + 1) % n_r], ring[k + 1][i]
+            faces += [[a, d, c], [a, c, b]]
+    assign = {}
+    for k, letter in ((0, "C"), (1, "C")):
+        for i in range(n_r):
+            assign[(int(ring[k][i]), int(ring[k][(i + 1) % n_r]))] = letter
+    p = Pattern.from_faces(np.c_[X, np.zeros(len(X))], faces, assignment=assign)
+    perm = rng.permutation(p.n_edges)
+    p = p.replace(edges_vertices=p.edges_vertices[perm], edges_faces=p.edges_faces[perm],
+                  edges_assignment=p.edges_assignment[perm])
+    job = build_job(p, profile, offset_mm=(10.0, 10.0))
+    loops = [q for q in job.paths if q.closed]
+    sizes = [np.ptp(q.points[:, 0]) for q in loops]
+    letters = [q.letter for q in loops]
+    assert letters == ["C", "C", "B"]               # the boundary ring is the border
+    assert sizes == sorted(sizes)                   # inner first
+    assert job.paths[-1].letter == "B"
