@@ -256,6 +256,8 @@ def add_stream_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--connect-timeout", type=float, default=3.0, metavar="S",
                    help="seconds to wait for the banner (again after a soft reset)")
     p.add_argument("--poll-hz", type=float, default=5.0, metavar="HZ")
+    p.add_argument("--send-response", action="store_true",
+                   help="one line at a time instead of character counting (slower)")
     p.add_argument("-q", "--quiet", action="store_true")
 
 
@@ -287,7 +289,8 @@ def cmd_stream(args: argparse.Namespace) -> int:
         with _Keyboard() as keys:
             try:
                 result = stream_job(link, job, info, StreamOptions(poll_hz=args.poll_hz,
-                                                                   check=args.check),
+                                                                   check=args.check,
+                                                                   send_response=args.send_response),
                                     keys=keys, progress=progress)
             finally:
                 progress.close()

@@ -181,19 +181,22 @@ class Streamer:
 
     def __init__(self, lines: Iterable[str | bytes], rx_size: int = 128, *,
                  numbers: Iterable[int] | None = None, halt_on_error: bool = True,
-                 idle_states: tuple[str, ...] = ("Idle",), planner_blocks: int | None = None):
+                 idle_states: tuple[str, ...] = ("Idle",), planner_blocks: int | None = None,
+                 max_in_flight: int | None = None):
         """``numbers`` gives each line's number for reports (default 1, 2, ...; a resumed
         job passes the original file's numbers). ``halt_on_error=False`` keeps streaming
         after ``error:N`` (a ``$C`` dry run lists every error; all are in
         :attr:`errors`). ``idle_states`` are the states that count as finished after the
         last ``ok`` (``("Check",)`` in check mode). With ``planner_blocks`` a status report
-        carrying ``Bf:`` must also show the planner empty."""
+        carrying ``Bf:`` must also show the planner empty. ``max_in_flight=1`` is the
+        send-response protocol (one line, then wait for its reply)."""
         if rx_size < 2:
             raise ValueError("rx_size must be at least 2")
         self.rx_size = rx_size
         self.halt_on_error = halt_on_error
         self.idle_states = tuple(idle_states)
         self.planner_blocks = planner_blocks
+        self.max_in_flight = max_in_flight
         self.errors: list[Error] = []
         self._queue: list[tuple[int, bytes]] = []  # (source line, bytes incl. b"\n")
         lines = list(lines)
@@ -256,6 +259,8 @@ class Streamer:
         while self._next < self.total:
             number, data = self._queue[self._next]
             if self.buffered + len(data) > self.rx_size:
+                break
+            if self.max_in_flight is not None and len(self._in_flight) >= self.max_in_flight:
                 break
             out += data
             self.buffered += len(data)

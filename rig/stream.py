@@ -388,6 +388,7 @@ class StreamOptions:
     ack_s: float = 3.0
     hold_s: float = 2.0       # how long a hold may take to complete before the reset
     check: bool = False
+    send_response: bool = False   # one line at a time (slow; for controllers that need it)
 
 
 @dataclass(frozen=True)
@@ -447,7 +448,8 @@ def stream_job(link: SerialLink, job: Job, info: ControllerInfo,
         s = Streamer(job.lines, rx_size=info.rx_size, numbers=job.numbers,
                      halt_on_error=not options.check,
                      idle_states=("Check",) if options.check else ("Idle",),
-                     planner_blocks=info.planner_blocks)
+                     planner_blocks=info.planner_blocks,
+                     max_in_flight=1 if options.send_response else None)
     except ValueError as exc:   # a line longer than the controller's receive buffer
         raise InputError(f"{exc} (the controller's receive buffer)", job.source) from None
     t0 = clock()

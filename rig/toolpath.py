@@ -182,44 +182,66 @@ def _trim(P: FloatArray, c: float) -> FloatArray | None:
 
 
 def _order(paths: list[ToolPath], pos: FloatArray) -> list[ToolPath]:
-    """Greedy nearest neighbour with reversal from ``pos``, then 2-opt with reversal."""
-    rest = list(paths)
+    """Greedy nearest neighbour with reversal from ``pos`` (distances vectorised)."""
+    n = len(paths)
+    if n == 0:
+        return []
+    S = np.array([p.start for p in paths], dtype=np.float64)
+    E = np.array([p.end for p in paths], dtype=np.float64)
+    left = np.ones(n, dtype=bool)
     out: list[ToolPath] = []
-    while rest:
-        S = np.array([p.start for p in rest])
-        E = np.array([p.end for p in rest])
-        ds = np.linalg.norm(S - pos, axis=1)
-        de = np.linalg.norm(E - pos, axis=1)
-        i = int(np.argmin(np.minimum(ds, de)))
-        p = rest.pop(i)
-        if de[i] < ds[i]:
-            p = p.reversed()
-        out.append(p)
-        pos = p.end
+    pos = np.asarray(pos, dtype=np.float64)
+    for _ in range(n):
+        ds = np.where(left, np.hypot(*(S - pos).T), np.inf)
+        de = np.where(left, np.hypot(*(E - pos).T), np.inf)
+        i_s, i_e = int(np.argmin(ds)), int(np.argmin(de))
+        if de[i_e] < ds[i_s]:
+            out.append(paths[i_e].reversed())
+            left[i_e] = False
+            pos = S[i_e]
+        else:
+            out.append(paths[i_s])
+            left[i_s] = False
+            pos = E[i_s]
     return out
 
 
 def _two_opt(seq: list[ToolPath], origin: FloatArray, max_rounds: int) -> list[ToolPath]:
     """2-opt on an open tour of paths: reverse a block (and each path in it) when the two
-    travel links it changes get shorter. At most ``max_rounds`` full sweeps."""
+    travel links it changes get shorter. At most ``max_rounds`` full sweeps.
+
+    For each block start ``i`` every block end ``j`` is scored at once (numpy) and the
+    best improving one is taken, so a sweep costs O(n^2) arithmetic but O(n) Python."""
     n = len(seq)
+    if n < 2:
+        return seq
+    S = np.array([p.start for p in seq], dtype=np.float64)
+    E = np.array([p.end for p in seq], dtype=np.float64)
+    order = np.arange(n)
+    flipped = np.zeros(n, dtype=bool)
+    origin = np.asarray(origin, dtype=np.float64)
     for _ in range(max_rounds):
         improved = False
         for i in range(n - 1):
-            a = origin if i == 0 else seq[i - 1].end
-            for j in range(i + 1, n):
-                b = seq[j + 1].start if j + 1 < n else None
-                old = np.linalg.norm(seq[i].start - a)
-                new = np.linalg.norm(seq[j].end - a)
-                if b is not None:
-                    old += np.linalg.norm(b - seq[j].end)
-                    new += np.linalg.norm(b - seq[i].start)
-                if new < old - 1e-9:
-                    seq[i:j + 1] = [p.reversed() for p in reversed(seq[i:j + 1])]
-                    improved = True
+            a = origin if i == 0 else E[i - 1]
+            j = np.arange(i + 1, n)
+            nxt = np.minimum(j + 1, n - 1)
+            has_next = j + 1 < n
+            old = np.hypot(*(S[i] - a)) + np.where(has_next, np.hypot(*(S[nxt] - E[j]).T), 0.0)
+            new = np.hypot(*(E[j] - a).T) + np.where(has_next, np.hypot(*(S[nxt] - S[i]).T),
+                                                      0.0)
+            gain = old - new
+            k = int(np.argmax(gain))
+            if gain[k] > 1e-9:
+                jj = int(j[k])
+                blk = slice(i, jj + 1)
+                S[blk], E[blk] = E[blk][::-1].copy(), S[blk][::-1].copy()
+                order[blk] = order[blk][::-1].copy()
+                flipped[blk] = ~flipped[blk][::-1]
+                improved = True
         if not improved:
             break
-    return seq
+    return [seq[k].reversed() if f else seq[k] for k, f in zip(order, flipped)]
 
 
 def build_job(pattern: Pattern, profile: Profile, *, scale_mm: float | None = None,
