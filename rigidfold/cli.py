@@ -165,6 +165,7 @@ cmd_fold = _lazy("rigidfold.folding", "cmd_fold")
 cmd_gcode = _lazy("rig.commands", "cmd_gcode")
 cmd_machines = _lazy("rig.commands", "cmd_machines")
 cmd_stream = _lazy("rig.commands", "cmd_stream")
+cmd_simulate = _lazy("sim.commands", "cmd_simulate")
 cmd_import = _lazy("rigidfold.svg", "cmd_import")
 
 
@@ -478,6 +479,27 @@ def build_parser() -> argparse.ArgumentParser:
                        """))
     add_stream_arguments(p)
     p.set_defaults(run=cmd_stream)
+
+    from sim.commands import add_simulate_arguments
+
+    p = sub.add_parser("simulate", formatter_class=fmt,
+                       help="MuJoCo: can this sheet of metal really fold? (extra `sim`)",
+                       description="Model the facets as thick panels (MuJoCo), hinged at "
+                                   "the creases with the loops closed by equality "
+                                   "constraints, and follow the rigid folding path: "
+                                   "kinematic mode sweeps it for clashes between thick "
+                                   "panels; dynamic mode drives it with servos under gravity "
+                                   "with elasto-plastic creases and reports tracking, loop "
+                                   "closure and torques against each crease's plastic "
+                                   "moment. Writes DIR/sim.json (verdict, reasons), "
+                                   "DIR/sim.gif and DIR/model.xml. Exit 0 feasible, 3 "
+                                   "infeasible.",
+                       epilog=_examples("""
+                           rigidfold simulate build/dome/pattern.fold --thickness 0.5mm --material steel -o build/dome
+                           rigidfold simulate cp.fold --thickness 1mm --path build/miura/path.fold --mode dynamic
+                       """))
+    add_simulate_arguments(p)
+    p.set_defaults(run=cmd_simulate)
 
     p = sub.add_parser("import", formatter_class=fmt,
                        help="convert an Origami Simulator SVG crease pattern to FOLD",

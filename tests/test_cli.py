@@ -257,3 +257,24 @@ def test_gcode_and_machines_commands(tmp_path, capsys, corpus):
                        capsys)
     assert code == 2 and "nosuch" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "x.gcode").exists()
+
+
+def test_simulate_is_wired_and_bad_input_exits_2(tmp_path, capsys):
+    """`rigidfold simulate` reaches sim.commands through the CLI's lazy import; bad input
+    (a missing file, a zero thickness, an unknown material) is one line and exit 2."""
+    from rigidfold.cli import main as cli_main
+    from rigidfold.fold import write_fold
+
+    from conftest import grid_triangles
+    from rigidfold.pattern import Pattern
+
+    V, F = grid_triangles(2, 2)
+    fold = tmp_path / "cp.fold"
+    write_fold(fold, Pattern.from_faces(V, F))
+    cases = [([str(tmp_path / "nope.fold"), "--thickness", "1mm"], "nope.fold"),
+             ([str(fold), "--thickness", "0"], "must be > 0"),
+             ([str(fold), "--thickness", "1mm", "--material", "unobtainium"], "unobtainium")]
+    for argv, needle in cases:
+        assert cli_main(["simulate", *argv]) == 2
+        err = capsys.readouterr().err
+        assert needle in err and err.count("\n") == 1, err

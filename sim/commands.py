@@ -1,0 +1,224 @@
+"""``rigidfold simulate``: the CLI command around :func:`sim.simulate`.
+
+::
+
+    rigidfold simulate IN.fold|IN.svg --thickness 0.5mm --material steel
+                       [--path PATH.fold] [--mode kinematic|dynamic] [-o DIR]
+
+writes ``DIR/sim.json`` (``verdict``, ``reasons``, ``max_loop_error_mm``,
+``first_clash_fraction`` and the per-step log), ``DIR/sim.gif`` and ``DIR/model.xml``
+(the MJCF, for MuJoCo's own viewer), each atomically. Exit 0 feasible, 3 infeasible;
+bad input raises :class:`InputError` (the CLI's main prints it as one line naming the
+file and exits 2). :func:`main` runs the command standalone with the same handling.
+
+Input: an Origami Simulator SVG (its target fold angles), a FOLD crease pattern with
+``edges_foldAngle``, or a FOLD folded form with a ``creasePattern`` frame (the target is
+the folded form's fold angles). Lengths are mm; thickness units are converted here, at
+the edge ("0.5mm", "1 mm", "0.05 cm", bare numbers are mm).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+import sys
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from rigidfold.errors import InputError
+
+__all__ = ["add_simulate_arguments", "cmd_simulate", "parse_thickness", "load_input", "main"]
+
+_UNITS_MM = {"": 1.0, "mm": 1.0, "cm": 10.0, "m": 1000.0, "um": 1e-3, "µm": 1e-3,
+             "in": 25.4}
+
+
+def parse_thickness(text: str | float) -> float:
+    """A sheet thickness in mm from ``"0.5mm"``, ``"1 mm"``, ``"0.5"`` (mm), ``"0.02in"``.
+
+    >>> parse_thickness("0.5mm"), parse_thickness("1 mm"), parse_thickness("0.5")
+    (0.5, 1.0, 0.5)
+    """
+    if isinstance(text, (int, float)):
+        value, unit = float(text), ""
+    else:
+        m = re.fullmatch(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([a-zA-Zµ]*)\s*",
+                         str(text))
+        if not m or m.group(2).lower() not in _UNITS_MM:
+            raise InputError(f"--thickness: expected a length like 0.5mm, 1 mm or 0.5 (mm), "
+                             f"got {text!r}")
+        value, unit = float(m.group(1)), m.group(2).lower()
+    t = value * _UNITS_MM[unit]
+    if not (math.isfinite(t) and t > 0.0):
+        raise InputError(f"--thickness must be > 0, got {text!r}")
+    return t
+
+
+def _angle(text: str) -> float:
+    m = re.fullmatch(r"\s*([-+]?\d*\.?\d+(?:[eE][-+]?\d+)?)\s*(deg|°|rad)?\s*", text)
+    if not m:
+        raise argparse.ArgumentTypeError(f"expected an angle like 170deg, got {text!r}")
+    v = float(m.group(1))
+    return v if m.group(2) == "rad" else math.radians(v)
+
+
+def add_simulate_arguments(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``rigidfold simulate``."""
+    p.add_argument("input", metavar="IN.fold|IN.svg",
+                   help="a crease pattern (FOLD with edges_foldAngle, or an Origami "
+                        "Simulator SVG) or a folded form with a creasePattern frame")
+    p.add_argument("--thickness", required=True, metavar="T",
+                   help="sheet thickness: 0.5mm, 1 mm, or a bare number in mm")
+    p.add_argument("--material", default="steel",
+                   help="steel, stainless, aluminium, card or paper (default steel)")
+    p.add_argument("--path", default=None, metavar="PATH.fold",
+                   help="a folding path from `rigidfold fold` (default: computed from flat "
+                        "to the target)")
+    p.add_argument("--mode", choices=("kinematic", "dynamic"), default="kinematic",
+                   help="kinematic: sweep the path, exact clearances (default); dynamic: "
+                        "servos, gravity, plastic creases")
+    p.add_argument("--fold-limit", type=_angle, default=math.pi, metavar="ANGLE",
+                   help="largest fold angle of a crease (default 180deg)")
+    p.add_argument("--duration", type=float, default=2.0, metavar="S",
+                   help="dynamic: seconds to traverse the path (default 2)")
+    p.add_argument("--drive", choices=("all", "dof"), default="all",
+                   help="dynamic: a servo on every tree crease (default) or one per "
+                        "degree of freedom")
+    p.add_argument("-o", "--output", default=None, metavar="DIR",
+                   help="directory for sim.json, sim.gif, model.xml (default: beside IN)")
+    p.add_argument("-q", "--quiet", action="store_true")
+
+
+def load_input(path: str):
+    """The flat crease pattern, its target fold angles (radians) and whether it was drawn
+    (SVG: panels stiff rather than exactly rigid)."""
+    from rigidfold.fold import frame_fold_angles_deg, frame_to_pattern, read_fold
+
+    if str(path).lower().endswith(".svg"):
+        from rigidfold.svg import read_svg
+
+        imp = read_svg(path)
+        if imp.pattern.n_faces == 0:
+            raise InputError("the drawing has no faces", path)
+        return imp.pattern, np.radians(np.nan_to_num(imp.fold_angles_deg, nan=0.0)), True
+    doc = read_fold(path)
+    top = frame_to_pattern(doc.frame(None), source=doc.source)
+    if top.n_faces == 0:
+        raise InputError("the top level has no faces", path)
+    X = top.vertices_coords
+    flat = float(np.abs(X[:, 2]).max(initial=0.0)) <= 1e-9 * max(
+        float(np.ptp(X, axis=0).max(initial=0.0)), 1e-300)
+    if flat:
+        deg = frame_fold_angles_deg(doc.frame(None), top)
+        target = None if deg is None else np.radians(np.nan_to_num(deg, nan=0.0))
+        return top, target, False
+    cp_index = next((i for i in range(doc.n_frames)
+                     if "creasePattern" in doc.frame_classes(i)), None)
+    if cp_index is None:
+        raise InputError("a folded form needs a creasePattern frame (its flat crease "
+                         "pattern) to be simulated", path)
+    cp = frame_to_pattern(doc.frame(cp_index), source=doc.source)
+    if cp.n_edges != top.n_edges or not np.array_equal(cp.edges_vertices,
+                                                       top.edges_vertices):
+        raise InputError("the creasePattern frame has another topology than the folded "
+                         "form", path)
+    cp = cp.replace(edges_assignment=top.edges_assignment)
+    return cp, np.where(top.edges_faces[:, 1] >= 0, top.fold_angles, 0.0), False
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """``rigidfold simulate``: 0 feasible, 3 infeasible; bad input raises
+    :class:`InputError` attributed to the input file (the CLI prints it, exit 2)."""
+    try:
+        return _simulate_command(args)
+    except InputError as err:
+        raise err.at(args.input) from None
+
+
+def _simulate_command(args: argparse.Namespace) -> int:
+    from ._mujoco import require_mujoco
+    from .animation import poses_along, write_gif
+    from .dynamic import DynamicOptions
+    from .materials import Sheet, material
+    from .paths import path_from_fold
+    from .simulate import SimOptions, simulate
+    from rigidfold.atomic import write_text_atomic
+
+    src = args.input
+    thickness = parse_thickness(args.thickness)
+    mat = material(args.material)
+    require_mujoco()
+    pattern, target, drawn = load_input(src)
+    sheet = Sheet(thickness_mm=thickness, material=mat, fold_limit=args.fold_limit)
+    path = None
+    if args.path is not None:
+        path = path_from_fold(pattern, args.path)
+    elif target is None:
+        raise InputError("a flat crease pattern needs edges_foldAngle (its target) or "
+                         "--path", src)
+    opts = SimOptions(mode=args.mode, stiff_panels=drawn,
+                      dynamic=DynamicOptions(duration=args.duration, drive=args.drive))
+    result, sm, run = simulate(pattern, sheet, target=target, path=path, options=opts)
+    out = Path(args.output) if args.output else Path(src).resolve().parent
+    out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(out / "sim.json", json.dumps(result.to_json(), indent=1,
+                                                   allow_nan=False) + "\n")
+    write_text_atomic(out / "model.xml", sm.to_xml())
+    clash = result.first_clash
+    if args.mode == "kinematic":
+        fr = run.fraction
+        keys = np.unique(np.linspace(0, fr.size - 1, min(30, fr.size)).round().astype(int))
+        clash_frame = None
+        if clash is not None:
+            keys = np.unique(np.r_[keys[keys < clash["sample"]], clash["sample"]])
+            clash_frame = int(np.flatnonzero(keys == clash["sample"])[0])
+        P, R = poses_along(sm, run.path.fold_angles[keys])
+        fracs = fr[keys]
+    else:
+        P, R, fracs = run.xpos, run.xmat, run.state_fraction
+        clash_frame = None
+        if clash is not None:
+            clash_frame = int(np.argmin(np.abs(run.time - clash["time_s"])))
+    write_gif(sm, P, R, fracs, out / "sim.gif",
+              clash_panels=None if clash is None else tuple(clash["panels"]),
+              clash_frame=clash_frame,
+              title=f"{thickness:g} mm {mat.name}: {result.verdict.value}")
+    if not getattr(args, "quiet", False):
+        print(result.message)
+    return 0 if result.success else 3
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """Usage errors as one line, exit 2 (as the rigidfold CLI does)."""
+
+    def error(self, message: str) -> None:  # noqa: D401 - argparse API
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``simulate`` standalone (``python -m sim.commands ...``) with the CLI's error
+    handling: one line on stderr and exit 2 for bad input."""
+    parser = _OneLineParser(prog="rigidfold simulate")
+    add_simulate_arguments(parser)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as done:
+        return int(done.code or 0)
+    try:
+        return cmd_simulate(args)
+    except InputError as err:
+        print(f"rigidfold simulate: error: {err}", file=sys.stderr)
+        return 2
+    except (FileNotFoundError, IsADirectoryError, PermissionError) as err:
+        what = {FileNotFoundError: "no such file", IsADirectoryError: "is a directory",
+                PermissionError: "permission denied"}[type(err)]
+        print(f"rigidfold simulate: error: {err.filename}: {what}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

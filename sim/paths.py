@@ -1,0 +1,174 @@
+"""The folding path a simulation follows: fold angles per sample and the path fraction.
+
+:func:`rigid_path` computes it on the fly from the kinematics module
+(:func:`rigidfold.kinematics.fold_path`, from flat towards the target, with the panels'
+rigid edges held); :func:`path_from_fold` reads the keyframes of a ``path.fold`` written
+by ``rigidfold fold``. Both are densified by :func:`densify` so that no crease turns by
+more than ``max_step`` between samples: intermediate states are linear in the fold angles
+and pulled back onto the loop closures by least-norm Newton steps (the same correction as
+the kinematics' corrector), so every sample is a rigid state to rounding.
+
+Fraction: ``1 - |rho_k - rho_end| / |rho_0 - rho_end|`` (2-norm over the creases), the
+kinematics module's own progress measure with the path's last state as target.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rigidfold import kinematics as K
+from rigidfold.errors import InputError
+from rigidfold.linalg import least_norm
+from rigidfold.pattern import Pattern
+
+__all__ = ["SimPath", "rigid_path", "path_from_fold", "densify"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class SimPath:
+    """Samples of a rigid folding motion of a flat crease pattern.
+
+    Attributes
+    ----------
+    fold_angles : (K, E) float
+        Radians, valley > 0; sample 0 is the start.
+    fraction : (K,) float
+        Path fraction of each sample (module docstring), 0 → 1.
+    loop_residual : (K,) float
+        ``max |Q_v - I|`` of each sample (kinematics' measure).
+    source : str
+        ``"kinematics"`` or the path file.
+    status, message : str
+        How the kinematic path ended (``fold_path``'s status), or ``"file"``.
+    """
+
+    fold_angles: FloatArray
+    fraction: FloatArray
+    loop_residual: FloatArray
+    source: str
+    status: str
+    message: str
+
+    def __post_init__(self) -> None:
+        for name in ("fold_angles", "fraction", "loop_residual"):
+            getattr(self, name).setflags(write=False)
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.fold_angles.shape[0])
+
+
+def _fractions(rho: FloatArray) -> FloatArray:
+    total = np.linalg.norm(rho[0] - rho[-1])
+    if total == 0.0:
+        return np.linspace(0.0, 1.0, rho.shape[0]) if rho.shape[0] > 1 else np.zeros(1)
+    return 1.0 - np.linalg.norm(rho - rho[-1], axis=1) / total
+
+
+def densify(pattern: Pattern, fold_angles: ArrayLike, *, max_step: float = math.radians(1.0),
+            rigid: str = "JF", polish_tol: float = 1e-12, polish_iterations: int = 8
+            ) -> tuple[FloatArray, FloatArray]:
+    """Insert polished states between samples so that no crease moves more than
+    ``max_step`` (radians) from one to the next.
+
+    Returns the fold angles (K', E) and the loop residual (K',) of every sample.
+    """
+    rho = np.asarray(fold_angles, dtype=np.float64)
+    L = K.linkage(pattern, held=rigid)
+    out, res = [rho[0]], [_residual(L, rho[0])]
+    for k in range(1, rho.shape[0]):
+        a, b = rho[k - 1], rho[k]
+        n = max(1, int(math.ceil(float(np.abs(b - a).max(initial=0.0)) / max_step)))
+        for i in range(1, n + 1):
+            s = i / n
+            r = (1.0 - s) * a + s * b
+            if i < n:
+                r = _polish(L, r, polish_tol, polish_iterations)
+            out.append(r)
+            res.append(_residual(L, r))
+    return np.array(out), np.array(res)
+
+
+def _residual(L: K.Linkage, rho: FloatArray) -> float:
+    return float(L.evaluate(rho)[2]) if L.n_constraints else 0.0
+
+
+def _polish(L: K.Linkage, rho: FloatArray, tol: float, iterations: int) -> FloatArray:
+    """Least-norm Newton steps towards the loop closures; a step that does not lower the
+    residual is refused (near the singular flat state the linear guess is better)."""
+    if not L.n_constraints or not L.n_variables:
+        return rho
+    g, C, res = L.evaluate(rho)
+    for _ in range(iterations):
+        if res <= tol or not np.isfinite(res):
+            break
+        dx = least_norm(C).step(g)
+        trial = rho.copy()
+        trial[L.free_edges] -= dx
+        g2, C2, res2 = L.evaluate(trial)
+        if not res2 < res:
+            break
+        rho, g, C, res = trial, g2, C2, res2
+    return rho
+
+
+def rigid_path(pattern: Pattern, target: ArrayLike, *, fold_limit: float = math.pi,
+               rigid: str = "JF", max_step: float = math.radians(1.0),
+               stiff_panels: bool = False) -> SimPath:
+    """The rigid folding path of the flat ``pattern`` from flat to ``target`` (E,) radians.
+
+    ``stiff_panels`` (for drawn patterns that miss rigid-foldability by rounding) makes
+    the panels' rigid edges stiff variables instead of held (see ``FoldOptions.stiff``).
+    """
+    if stiff_panels:
+        opts = K.FoldOptions(held="", stiff=rigid, fold_limit=fold_limit, max_steps=4000,
+                             compute_dof=False, record_coords=False,
+                             monitor_rank=False)
+    else:
+        opts = K.FoldOptions(held=rigid, fold_limit=fold_limit, compute_dof=False, record_coords=False, monitor_rank=False)
+    tgt = np.clip(np.asarray(target, dtype=np.float64), -fold_limit, fold_limit)
+    path = K.fold_path(pattern, to=1.0, target=tgt, start="flat", options=opts)
+    rho, res = densify(pattern, path.fold_angles, max_step=max_step,
+                       rigid="" if stiff_panels else rigid)
+    return SimPath(rho, _fractions(rho), res, "kinematics", path.status.value, path.message)
+
+
+def path_from_fold(pattern: Pattern, path_file: str, *, rigid: str = "JF",
+                   max_step: float = math.radians(1.0)) -> SimPath:
+    """The keyframes of a FOLD path file (``rigidfold fold``'s ``path.fold``): every frame
+    with 3D coordinates and the pattern's topology, in file order (the top level first if
+    it is one), densified.
+
+    Raises
+    ------
+    InputError
+        Unreadable file, no frame with the pattern's edges, fewer than two keyframes.
+    """
+    from rigidfold.fold import frame_to_pattern, read_fold
+
+    doc = read_fold(path_file)
+    states = []
+    for i in range(doc.n_frames):
+        try:
+            fp = frame_to_pattern(doc.frame(i), source=path_file)
+        except InputError:
+            continue
+        if (fp.n_edges != pattern.n_edges
+                or not np.array_equal(fp.edges_vertices, pattern.edges_vertices)):
+            continue
+        if float(np.abs(fp.vertices_coords[:, 2]).max(initial=0.0)) == 0.0 and i == 0:
+            states.append(np.zeros(pattern.n_edges))     # a flat top level: the flat state
+            continue
+        states.append(np.where(pattern.edges_faces[:, 1] >= 0, fp.fold_angles, 0.0))
+    if len(states) < 2:
+        raise InputError(f"expected at least two keyframes with the pattern's "
+                         f"{pattern.n_edges} edges, found {len(states)}", path_file)
+    rho, res = densify(pattern, np.array(states), max_step=max_step, rigid=rigid)
+    return SimPath(rho, _fractions(rho), res, str(path_file), "file",
+                   f"{len(states)} keyframes from {path_file}")

@@ -1,0 +1,285 @@
+"""One entry function: :func:`simulate` — can this sheet fold along this path?
+
+Kinematic mode (default) sweeps the rigid folding path through the model
+(:mod:`sim.kinematic`); dynamic mode drives it with servos under gravity with plastic
+creases (:mod:`sim.dynamic`). Either way the answer is a :class:`sim.result.SimResult`
+with a verdict and the reasons, each with its measured value:
+
+- **clash** — a penetration between two thick panels deeper than the clash tolerance
+  (1 % of t): infeasible, with the panels, the point and the path fraction;
+- **loops** — the largest connect-anchor gap must stay below ``loop_tol`` × the smallest
+  panel's size (1e-4): a larger gap means the model does not follow a rigid motion (a
+  path that is no rigid state, or, dynamically, constraints overpowered by the loads);
+- **path** — the rigid folding path must have ended at its target (reached, closest
+  rigid state, or the fold limit); blocked or stalled is infeasible;
+- dynamic only: **tracking** at the end of the hold within ``tracking_tol_deg`` (0.1°) of
+  the path (the sheet reached the target); **servos** never saturated; **MuJoCo**
+  reported no warnings.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from rigidfold.errors import InputError
+from rigidfold.pattern import Pattern
+
+from .dynamic import DynamicOptions, DynamicRun, run_dynamic
+from .kinematic import KinematicSweep, sweep
+from .materials import Sheet
+from .model import ModelOptions, SheetModel, build_model
+from .paths import SimPath, rigid_path
+from .result import SimResult, Verdict
+
+__all__ = ["SimOptions", "simulate"]
+
+_GOOD_PATH = ("reached", "closest", "fold limit", "file")
+
+
+@dataclass(frozen=True)
+class SimOptions:
+    """Checks and settings of :func:`simulate`.
+
+    Attributes
+    ----------
+    mode : {"kinematic", "dynamic"}
+    loop_tol : float
+        Largest loop error as a fraction of the smallest panel's size.
+    tracking_tol_deg : float
+    clash_tol_mm : float, optional
+        Default 1 % of the thickness.
+    max_step : float
+        Largest crease rotation between path samples (radians).
+    stiff_panels : bool
+        The path's panels are stiff rather than held (drawn patterns, see
+        :func:`sim.paths.rigid_path`).
+    model : ModelOptions
+    dynamic : DynamicOptions
+    """
+
+    mode: str = "kinematic"
+    loop_tol: float = 1e-4
+    tracking_tol_deg: float = 0.1
+    clash_tol_mm: float | None = None
+    max_step: float = math.radians(1.0)
+    stiff_panels: bool = False
+    model: ModelOptions = field(default_factory=ModelOptions)
+    dynamic: DynamicOptions = field(default_factory=DynamicOptions)
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("kinematic", "dynamic"):
+            raise InputError(f"mode must be 'kinematic' or 'dynamic', got {self.mode!r}")
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.1f} %"
+
+
+def _clash_reason(c: dict[str, Any], t: float) -> str:
+    a, b = c["panels"]
+    x, y, z = c["position_mm"]
+    return (f"clash: panels {a} and {b} of the {t:g} mm sheet penetrate by "
+            f"{c['depth_mm']:.3g} mm at {_pct(c['fraction'])} of the path, at "
+            f"({x:.1f}, {y:.1f}, {z:.1f}) mm")
+
+
+def _sheet_json(sheet: Sheet, sm: SheetModel) -> dict[str, Any]:
+    mp = sm.creases_plastic_moment
+    return {"thickness_mm": sheet.thickness_mm, "material": sheet.material.name,
+            "density_kg_m3": sheet.material.density_kg_m3,
+            "yield_stress_pa": sheet.material.yield_stress_pa,
+            "youngs_modulus_pa": sheet.material.youngs_modulus_pa,
+            "fold_limit_deg": math.degrees(sheet.fold_limit),
+            "plastic_moment_nm": {"min": float(mp.min(initial=np.inf)) if mp.size else None,
+                                  "max": float(mp.max(initial=0.0)) if mp.size else None}}
+
+
+def _model_json(sm: SheetModel) -> dict[str, Any]:
+    m = sm.model
+    ins = sm.creases_inset_mm
+    return {**sm.info, "bodies": int(m.nbody), "joints": int(m.njnt), "geoms": int(m.ngeom),
+            "equalities": int(m.neq), "actuators": int(m.nu),
+            "mass_kg": float(m.body_mass.sum()),
+            "panel_size_mm": {"min": float(sm.panel_size_mm.min()),
+                              "median": float(np.median(sm.panel_size_mm))},
+            "inset_mm": {"min": float(ins.min(initial=np.inf)) if ins.size else None,
+                         "max": float(ins.max(initial=0.0)) if ins.size else None},
+            "capped_insets": int(sm.capped_creases.size), "timestep_s": float(m.opt.timestep)}
+
+
+def simulate(pattern: Pattern, sheet: Sheet, *, target: ArrayLike | None = None,
+             path: SimPath | None = None, options: SimOptions | None = None,
+             progress: Callable[[dict[str, Any]], None] | None = None
+             ) -> tuple[SimResult, SheetModel, Any]:
+    """Simulate folding the flat crease pattern ``pattern`` cut from ``sheet``.
+
+    Parameters
+    ----------
+    pattern : Pattern
+        Flat crease pattern (mm).
+    sheet : Sheet
+    target : (E,) float, optional
+        Target fold angles (radians, valley > 0): the path is computed by the kinematics
+        module from flat to them. Needed unless ``path`` is given.
+    path : SimPath, optional
+    options : SimOptions, optional
+    progress : callable, optional
+
+    Returns
+    -------
+    result : SimResult
+    model : SheetModel
+        The model that ran (``model.to_xml()`` is the MJCF).
+    run : KinematicSweep or DynamicRun
+        The raw measurements (animation, tests).
+
+    Raises
+    ------
+    InputError
+        No faces, not flat, neither target nor path, or an unusable path.
+    """
+    o = options or SimOptions()
+    t0 = time.perf_counter()
+    if pattern.n_faces == 0:
+        raise InputError("the pattern has no faces: there is nothing to simulate")
+    if path is None:
+        if target is None:
+            raise InputError("simulate needs target fold angles or a path")
+        path = rigid_path(pattern, target, fold_limit=sheet.fold_limit, rigid=o.model.rigid,
+                          max_step=o.max_step, stiff_panels=o.stiff_panels)
+    if path.fold_angles.shape[1] != pattern.n_edges:
+        raise InputError(f"the path has {path.fold_angles.shape[1]} edges per sample, the "
+                         f"pattern {pattern.n_edges}")
+    path_json = {"source": path.source, "status": path.status, "message": path.message,
+                 "samples": path.n_samples,
+                 "max_fold_angle_deg": float(np.degrees(np.abs(path.fold_angles).max()))}
+    failed: list[str] = []
+    passed: list[str] = []
+    checks: dict[str, bool] = {}
+    if path.status not in _GOOD_PATH:
+        failed.append(f"path: the rigid folding path stopped ({path.status}): {path.message}")
+        checks["path"] = False
+    else:
+        checks["path"] = True
+        passed.append(f"path: {path.status} after {path.n_samples} samples, up to "
+                      f"{path_json['max_fold_angle_deg']:.1f}°")
+    t = sheet.thickness_mm
+    if o.mode == "kinematic":
+        sm = build_model(pattern, sheet, rho_max=np.abs(path.fold_angles).max(axis=0),
+                         options=o.model)
+        run: KinematicSweep | DynamicRun = sweep(sm, path, clash_tol_mm=o.clash_tol_mm,
+                                                 progress=progress)
+        loop = run.loop_error_mm
+        clash = run.first_clash
+        steps = tuple({"fraction": float(f), "loop_error_mm": float(le),
+                       "clearance_mm": None if not np.isfinite(c) else float(c),
+                       "penetration_mm": float(pe),
+                       "max_fold_angle_deg": float(np.degrees(np.abs(r).max()))}
+                      for f, le, c, pe, r in zip(run.fraction, run.loop_error_mm,
+                                                 run.clearance_mm, run.penetration_mm,
+                                                 path.fold_angles))
+        tracking = torques = None
+        nit = run.configurations
+        clear = run.clearance_mm
+        if clash is None:
+            cmin = np.nanmin(clear) if np.isfinite(clear).any() else np.nan
+            passed.append(f"clash: none between the {t:g} mm panels along the whole path "
+                          + (f"(smallest clearance {cmin:.3g} mm at "
+                             f"{_pct(run.fraction[int(np.nanargmin(clear))])})"
+                             if np.isfinite(cmin) else
+                             f"(no panels within {sm.info['clearance_mm']:g} mm)"))
+    else:
+        run = run_dynamic(pattern, sheet, path, model_options=o.model,
+                          options=o.dynamic, progress=progress)
+        sm = run.model
+        clash = run.first_clash
+        # after a clash the contact forces strain the loops: judge them before it
+        loop = run.loop_error_mm if clash is None else \
+            run.loop_error_mm[run.time < clash["time_s"]]
+        nit = run.steps
+        steps = tuple({"time_s": float(tt), "command_fraction": float(cf),
+                       "fraction": float(sf), "tracking_error_deg": float(te),
+                       "loop_error_mm": float(le), "penetration_mm": float(pe),
+                       "max_servo_torque_nm": float(np.abs(tq).max(initial=0.0))}
+                      for tt, cf, sf, te, le, pe, tq in zip(
+                          run.time, run.command_fraction, run.state_fraction,
+                          run.tracking_error_deg, run.loop_error_mm, run.penetration_mm,
+                          run.actuator_torque))
+        ramp = run.time <= o.dynamic.duration + 1e-12
+        tracking = {"max_during_ramp_deg": float(run.tracking_error_deg[ramp].max()),
+                    "final_deg": run.final_error_deg, "tolerance_deg": o.tracking_tol_deg,
+                    "duration_s": o.dynamic.duration, "hold_s": o.dynamic.hold,
+                    "drive": o.dynamic.drive, "servos": int(sm.model.nu)}
+        peak_tau = np.abs(run.actuator_torque).max(axis=0) if run.actuator_torque.size \
+            else np.zeros(0)
+        mp = sm.creases_plastic_moment
+        ratio = np.where(mp > 0, run.crease_peak_moment / np.where(mp > 0, mp, 1.0), 0.0)
+        torques = {
+            "servos": [{"edge": int(e), "peak_torque_nm": float(tq),
+                        "force_limit_nm": float(sm.model.actuator_forcerange[i, 1]),
+                        "saturated": bool(run.saturated[i])}
+                       for i, (e, tq) in enumerate(zip(sm.driven_edges, peak_tau))],
+            "creases": [{"edge": int(e), "assignment": str(pattern.edges_assignment[e]),
+                         "length_mm": float(L), "plastic_moment_nm": float(m_),
+                         "peak_moment_nm": float(pk), "peak_over_plastic": float(r_)}
+                        for e, L, m_, pk, r_ in zip(sm.creases, sm.creases_length_mm, mp,
+                                                    run.crease_peak_moment, ratio)],
+            "held_dof_torque_nm": [{"edge": int(e), "torque_nm": float(tq)}
+                                   for e, tq in zip(run.dof_edges, run.held_dof_torque)],
+            "max_peak_over_plastic": float(ratio.max(initial=0.0))}
+        ok_track = run.final_error_deg <= o.tracking_tol_deg
+        checks["tracking"] = bool(ok_track)
+        (passed if ok_track else failed).append(
+            f"tracking: the sheet ended {run.final_error_deg:.3g}° from the path's target "
+            f"(tolerance {o.tracking_tol_deg:g}°; up to "
+            f"{tracking['max_during_ramp_deg']:.3g}° while moving)")
+        sat = np.flatnonzero(run.saturated)
+        checks["servos"] = not sat.size
+        if sat.size:
+            failed.append(f"servos: {sat.size} servo(s) hit their force limit (edge "
+                          f"{int(sm.driven_edges[sat[0]])}, "
+                          f"{sm.model.actuator_forcerange[sat[0], 1]:.3g} N·m)")
+        else:
+            passed.append(f"servos: peak torque {peak_tau.max(initial=0.0):.3g} N·m, "
+                          "within every force limit")
+        checks["mujoco"] = not run.warnings
+        if run.warnings:
+            failed.append(f"mujoco: warnings {run.warnings}")
+        passed.append(f"creases: peak moment {torques['max_peak_over_plastic']:.3g} × the "
+                      "plastic moment M_p = sigma_y t² l / 4 (≥ 1: the crease yields, as "
+                      "folding metal must)")
+    max_loop = float(np.max(loop, initial=0.0))
+    size = float(sm.panel_size_mm.min())
+    ok_loop = max_loop <= o.loop_tol * size
+    checks["loops"] = bool(ok_loop)
+    (passed if ok_loop else failed).append(
+        f"loops: largest connect gap {max_loop:.3g} mm = {max_loop / size:.2g} of the "
+        f"smallest panel ({size:.3g} mm; tolerance {o.loop_tol:g})")
+    checks["clash"] = clash is None
+    if clash is not None:
+        failed.insert(0, _clash_reason(clash, t))
+    if sm.capped_creases.size:
+        passed.append(f"insets: {sm.capped_creases.size} of {sm.creases.size} creases "
+                      "need a relief wider than the cap (inset_cap × inradius); panels "
+                      "there clash where real thick panels would")
+    verdict = Verdict.INFEASIBLE if failed else Verdict.FEASIBLE
+    reasons = tuple(failed + passed)
+    if failed:
+        message = f"{verdict.value}: {failed[0]}"
+    else:
+        message = (f"{verdict.value}: the {t:g} mm {sheet.material.name} sheet folds along "
+                   f"the whole path ({o.mode}) without a clash, loops within "
+                   f"{max_loop:.2g} mm")
+    result = SimResult(
+        verdict=verdict, message=message, reasons=reasons, mode=o.mode,
+        max_loop_error_mm=max_loop, first_clash=clash, steps=steps,
+        sheet=_sheet_json(sheet, sm), model=_model_json(sm), path=path_json,
+        tracking=tracking, torques=torques, nit=int(nit),
+        wall_time=time.perf_counter() - t0, checks=checks)
+    return result, sm, run

@@ -1,0 +1,481 @@
+"""MuJoCo panels (sim/): issue 7's "Must hold" list with real MuJoCo.
+
+Independent references wherever possible: body placements against
+:func:`rigidfold.kinematics.fold_coords`, fold angles against the kinematic path, held
+torques against virtual work computed here from the loop-closure null space and
+:func:`fold_coords` (no MuJoCo), thick-panel clashes against
+:func:`rigidfold.clearance.thick_clashes`, plastic moments against sigma_y t² l / 4.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+mujoco = pytest.importorskip("mujoco")
+
+from rigidfold import kinematics as K  # noqa: E402
+from rigidfold.clearance import thick_clashes  # noqa: E402
+from rigidfold.errors import InputError  # noqa: E402
+from rigidfold.pattern import Pattern  # noqa: E402
+
+from sim.commands import add_simulate_arguments, cmd_simulate, main, parse_thickness  # noqa: E402
+from sim.dynamic import DynamicOptions, run_dynamic  # noqa: E402
+from sim.kinematic import sweep  # noqa: E402
+from sim.materials import MATERIALS, Sheet, material  # noqa: E402
+from sim.model import ModelOptions, build_model, panels_of  # noqa: E402
+from sim.paths import rigid_path  # noqa: E402
+from sim.simulate import SimOptions, simulate  # noqa: E402
+
+from test_kinematics import degree4_vertex, miura  # noqa: E402
+
+STEEL_1MM = Sheet(1.0, material("steel"))
+LOOP_REL = 1e-4          # loop error per panel size (issue 7)
+TRACK_DEG = 0.1          # fold-angle tracking (issue 7)
+VIRTUAL_WORK_REL = 0.01  # held torque vs virtual work (issue 7)
+
+
+def scaled(p: Pattern, s: float) -> Pattern:
+    return p.with_coords(p.vertices_coords * s)
+
+
+def mv_target(p: Pattern, deg: float) -> np.ndarray:
+    a = p.edges_assignment
+    r = math.radians(deg)
+    return np.where(a == "V", r, np.where(a == "M", -r, 0.0))
+
+
+def vertex4() -> Pattern:
+    return scaled(degree4_vertex(math.radians(70), math.radians(50)), 50.0)
+
+
+def miura3(size: float = 50.0) -> Pattern:
+    return scaled(miura(3, 3), size)
+
+
+@pytest.fixture(scope="module")
+def miura_path_120():
+    p = miura3()
+    return p, rigid_path(p, mv_target(p, 120), fold_limit=math.radians(120))
+
+
+@pytest.fixture(scope="module")
+def vertex_path_120():
+    p = vertex4()
+    return p, rigid_path(p, mv_target(p, 120), fold_limit=math.radians(120))
+
+
+# ============================================================================ materials
+def test_plastic_moment_is_sigma_t2_l_over_4():
+    for m in MATERIALS.values():
+        s = Sheet(0.8, m)
+        # sigma_y [Pa] * t^2 [m^2] * l [m] / 4
+        assert s.plastic_moment_nm(40.0) == pytest.approx(
+            m.yield_stress_pa * 0.8e-3 ** 2 * 40e-3 / 4, rel=1e-12)
+
+
+def test_unknown_material_lists_the_known_ones():
+    with pytest.raises(InputError) as err:
+        material("unobtainium")
+    for name in MATERIALS:
+        assert name in str(err.value)
+    assert material("Aluminum").name == "aluminium"
+
+
+@pytest.mark.parametrize("text, mm", [("0.5mm", 0.5), ("1 mm", 1.0), ("0.5", 0.5),
+                                      ("0.1cm", 1.0), (" 2e-1 mm ", 0.2)])
+def test_thickness_units(text, mm):
+    assert parse_thickness(text) == pytest.approx(mm)
+
+
+@pytest.mark.parametrize("text", ["0", "-1mm", "abc", "1 furlong", "nan"])
+def test_bad_thickness_is_an_input_error(text):
+    with pytest.raises(InputError):
+        parse_thickness(text)
+    with pytest.raises(InputError):
+        Sheet(float("nan") if text == "nan" else -1.0, material("steel"))
+
+
+# ============================================================================ the model
+def test_degree4_model_structure():
+    p = vertex4()
+    sm = build_model(p, STEEL_1MM)
+    m = sm.model
+    assert sm.n_panels == 4 and m.nbody == 5                # world + one per panel
+    assert m.njnt == 3                                      # spanning tree: P - 1 hinges
+    assert sm.connects.shape == (2, 4) and m.neq == 2       # one loop crease, 2 connects
+    # excluded pairs: exactly the 4 crease-sharing pairs
+    assert m.nexclude == 4
+    # every panel's mass is density * area * t (MuJoCo stores mesh vertices as float32)
+    areas = np.bincount(sm.faces_panel, weights=p.face_areas)
+    np.testing.assert_allclose(m.body_mass[sm.panel_body],
+                               7850.0 * areas * 1e-6 * 1e-3, rtol=1e-6)
+
+
+def test_miura_panels_join_the_j_triangles():
+    p = miura(3, 3)
+    n, faces_panel = panels_of(p)
+    assert n == 9 and np.all(np.bincount(faces_panel) == 2)
+
+
+def test_body_poses_place_every_vertex_where_kinematics_does(miura_path_120):
+    """Conventions (mid-plane hinges, +qpos = valley, tree, root) checked at once: the
+    MuJoCo bodies put every vertex where fold_coords puts it, for folded states."""
+    p, path = miura_path_120
+    sm = build_model(p, STEEL_1MM)
+    d = mujoco.MjData(sm.model)
+    root_face = int(np.flatnonzero(sm.faces_panel == sm.info["root_panel"])[0])
+    for k in (path.n_samples // 3, path.n_samples - 1):
+        rho = path.fold_angles[k]
+        d.qpos[:] = sm.qpos(rho)
+        mujoco.mj_kinematics(sm.model, d)
+        X = K.fold_coords(p, rho, root_face=root_face)
+        body = sm.panel_body[sm.faces_panel]
+        R = d.xmat.reshape(-1, 3, 3)[body]
+        flat = p.vertices_coords[p.faces_vertices] * 1e-3
+        placed = (np.einsum("fij,fkj->fki", R, flat) + d.xpos[body][:, None]) * 1e3
+        np.testing.assert_allclose(placed, X[p.faces_vertices], atol=1e-9)
+        # and the fold angles read back from the body rotations are the path's
+        np.testing.assert_allclose(sm.crease_angles(d.xmat), rho[sm.creases], atol=1e-12)
+
+
+def test_valley_lifts_the_left_face_to_the_front():
+    sq = Pattern.from_faces([[0, 0], [10, 0], [10, 10], [0, 10]], [[0, 1, 2], [0, 2, 3]],
+                            assignment={(0, 2): "V"})
+    sm = build_model(sq, Sheet(0.1, material("paper")))
+    d = mujoco.MjData(sm.model)
+    d.qpos[:] = 0.5
+    mujoco.mj_kinematics(sm.model, d)
+    child = sm.panel_body[[b for b in range(2) if sm.panel_parent[b] >= 0][0]]
+    # the child's far vertex (not on the crease) moved to z > 0
+    face = int(np.flatnonzero(sm.panel_body[sm.faces_panel] == child)[0])
+    v = [x for x in sq.faces_vertices[face] if x not in (0, 2)][0]
+    z = (d.xmat[child].reshape(3, 3) @ (sq.vertices_coords[v] * 1e-3) + d.xpos[child])[2]
+    assert z > 0 and sm.crease_angles(d.xmat)[0] == pytest.approx(0.5, abs=1e-12)
+
+
+def _corpus_patterns(corpus, names):
+    from rigidfold.svg import read_svg
+
+    return [(n, read_svg(corpus / "origamisimulator" / n).pattern) for n in names
+            if (corpus / "origamisimulator" / n).exists()]
+
+
+def _steps_one_second_cleanly(name: str, p: Pattern, sheet: Sheet) -> None:
+    sm = build_model(p, sheet)
+    m = sm.model
+    d = mujoco.MjData(m)
+    mujoco.mj_step(m, d, nstep=int(round(1.0 / m.opt.timestep)))
+    assert d.time == pytest.approx(1.0), name
+    warnings = {i: d.warning[i].number for i in range(len(d.warning)) if d.warning[i].number}
+    assert not warnings, (name, warnings)
+    assert np.all(np.isfinite(d.qpos)), name
+    # a clean MJCF round trip
+    m2 = mujoco.MjModel.from_xml_string(sm.to_xml())
+    assert (m2.nbody, m2.njnt, m2.neq, m2.ngeom) == (m.nbody, m.njnt, m.neq, m.ngeom), name
+
+
+def test_every_model_compiles_and_steps_one_second_without_warnings(corpus):
+    """Bundled examples (degree-4 vertex, Miura, a solved design's crease pattern, the
+    small corpus drawings and the 156-panel Miura drawing), default model (gravity,
+    plastic creases, capped insets), 1 s of simulated time; steel and card alternate."""
+    from rigidfold.develop import develop
+    from rigidfold.examples import example
+    from rigidfold.solve import solve
+    from rigidfold.tessellate import tessellate
+
+    cp = develop(solve(tessellate(example("dome:n=2"), scale=0.8)).pattern).pattern
+    models = [("vertex", vertex4()), ("miura", miura3()), ("dome:n=2", cp),
+              *_corpus_patterns(corpus, ("simpleVertex.svg", "singlesquaretwist.svg",
+                                         "squareBase.svg", "waterbombBase.svg",
+                                         "miura-ori.svg"))]
+    sheets = (STEEL_1MM, Sheet(0.3, material("card")), Sheet(0.5, material("aluminium")))
+    for i, (name, p) in enumerate(models):
+        _steps_one_second_cleanly(name, p, sheets[i % len(sheets)])
+
+
+@pytest.mark.slow
+def test_the_large_corpus_models_step_one_second_without_warnings(corpus):
+    """The 330- and 718-panel waterbombs (about 25 s)."""
+    for name, p in _corpus_patterns(corpus, ("waterbomb.svg", "huffmanWaterbomb.svg")):
+        _steps_one_second_cleanly(name, p, STEEL_1MM)
+
+
+# ============================================================================ loops, tracking
+@pytest.mark.parametrize("which", ["vertex", "miura"])
+def test_loops_close_while_folding_to_120_kinematic(which, miura_path_120, vertex_path_120):
+    p, path = miura_path_120 if which == "miura" else vertex_path_120
+    sm = build_model(p, STEEL_1MM, rho_max=np.abs(path.fold_angles).max(axis=0))
+    sw = sweep(sm, path)
+    # the path stops within FoldOptions.limit_tol (1e-3 rad) of the fold limit
+    assert np.degrees(np.abs(path.fold_angles[-1]).max()) == pytest.approx(120, abs=0.06)
+    assert sw.loop_error_mm.max() < LOOP_REL * sm.panel_size_mm.min()
+    assert sw.angle_error.max() < 1e-9
+    assert sw.first_clash is None
+
+
+@pytest.mark.parametrize("which", ["vertex", "miura"])
+def test_driven_along_the_path_loops_close_and_angles_track(which, miura_path_120,
+                                                            vertex_path_120):
+    """Servos on the tree creases follow the kinematic path (gravity and plastic creases
+    on): every crease — driven or not — within 0.1° of the kinematics module at every
+    record, loops within 1e-4 of the panel size."""
+    p, path = miura_path_120 if which == "miura" else vertex_path_120
+    run = run_dynamic(p, STEEL_1MM, path, options=DynamicOptions(duration=1.0, hold=0.2))
+    size = run.model.panel_size_mm.min()
+    assert run.loop_error_mm.max() < LOOP_REL * size
+    assert run.tracking_error_deg.max() < TRACK_DEG
+    assert run.final_error_deg < TRACK_DEG
+    assert not run.warnings and not run.saturated.any()
+    # the sheet really got there
+    assert np.degrees(np.abs(run.fold_angles[-1]).max()) == pytest.approx(120, abs=TRACK_DEG)
+
+
+def _virtual_work_torque(p: Pattern, sm, rho: np.ndarray, dof_edge: int,
+                         springs: bool) -> float:
+    """Quasi-static torque on the DOF crease from virtual work, without MuJoCo:
+    tau = sum_e M_p,e sign(rho_e) drho_e/dtheta + g sum_f m_f dz_f/dtheta, the tangent
+    from the loop-closure null space (one DOF), the heights from fold_coords about the
+    model's root panel, panel masses density * area * t at the triangles' centroids."""
+    L = K.linkage(p, held="JF")
+    _, C, _ = L.evaluate(rho)
+    N = sla.null_space(C.toarray(), rcond=1e-8)
+    assert N.shape[1] == 1
+    t = np.zeros(p.n_edges)
+    t[L.free_edges] = N[:, 0] / N[L.columns[dof_edge], 0]
+    tau = 0.0
+    if springs:
+        Mp = np.zeros(p.n_edges)
+        Mp[sm.creases] = sm.creases_plastic_moment
+        tau += float(np.sum(Mp * np.sign(rho) * t))
+    root_face = int(np.flatnonzero(sm.faces_panel == sm.info["root_panel"])[0])
+    mass = sm.sheet.material.density_kg_m3 * p.face_areas * 1e-6 * sm.sheet.thickness_m
+
+    def potential(r):
+        X = K.fold_coords(p, r, root_face=root_face)
+        return 9.81 * float(np.sum(mass * X[p.faces_vertices][:, :, 2].mean(axis=1) * 1e-3))
+
+    h = 1e-5
+    return tau + (potential(rho + h * t) - potential(rho - h * t)) / (2 * h)
+
+
+@pytest.mark.parametrize("drive, springs", [("all", True), ("dof", False)])
+def test_held_torque_matches_virtual_work(miura_path_120, drive, springs):
+    """Held quasi-statically at a folded state: the servos' torque on the DOF (their
+    virtual work when every tree crease is driven; the one servo's torque when one per
+    DOF is) equals virtual work of the plastic crease moments and gravity within 1 %."""
+    p, path = miura_path_120
+    end = path.n_samples * 2 // 3
+    run = run_dynamic(p, STEEL_1MM, path, model_options=ModelOptions(springs=springs),
+                      options=DynamicOptions(duration=1.0, hold=0.5, end_sample=end,
+                                             drive=drive, loop_springs=springs))
+    assert run.dof_edges.size == 1
+    predicted = _virtual_work_torque(p, run.model, path.fold_angles[end],
+                                     int(run.dof_edges[0]), springs)
+    assert abs(predicted) > 0
+    assert run.held_dof_torque[0] == pytest.approx(predicted, rel=VIRTUAL_WORK_REL)
+    if drive == "dof":
+        assert run.held_dof_torque[0] == pytest.approx(run.actuator_torque[-1, 0], rel=1e-9)
+
+
+# ============================================================================ thickness
+@pytest.fixture(scope="module")
+def miura_path_175():
+    p = miura3(size=20.0)
+    return p, rigid_path(p, mv_target(p, 175), fold_limit=math.radians(175))
+
+
+def _shared_vertices(p: Pattern, faces_panel, a: int, b: int) -> int:
+    va = set(p.faces_vertices[faces_panel == a].ravel().tolist())
+    vb = set(p.faces_vertices[faces_panel == b].ravel().tolist())
+    return len(va & vb)
+
+
+def test_thickness_makes_the_first_clash_come_earlier(miura_path_175):
+    """The Miura folds to 175° at (nearly) zero thickness; 1 mm panels clash before the
+    end and 2 mm ones earlier still; the first clash is between panels that share only
+    a vertex (crease neighbours are hinged, not clashing), our own thick-panel test
+    (clearance.thick_clashes) finds those panels clashing at that state too, and the
+    dynamic mode finds its first clash at the same place on the path, between panels the
+    kinematic sweep reports clashing there."""
+    from rigidfold.intersect import find_intersections
+
+    p, path = miura_path_175
+    assert np.degrees(np.abs(path.fold_angles[-1]).max()) == pytest.approx(175, abs=0.06)
+    for k in range(0, path.n_samples, 5):       # zero thickness: nothing penetrates
+        assert not find_intersections(K.fold_coords(p, path.fold_angles[k]),
+                                      p.faces_vertices).collides, k
+    thin, _, _ = simulate(p, Sheet(0.01, material("steel")), path=path)
+    assert thin.first_clash is None and thin.success
+    res = {}
+    for t in (1.0, 2.0):
+        r, sm, run = simulate(p, Sheet(t, material("steel")), path=path)
+        assert not r.success and r.first_clash is not None
+        a, b = r.first_clash["panels"]
+        assert _shared_vertices(p, sm.faces_panel, a, b) == 1
+        k = r.first_clash["sample"]
+        root_face = int(np.flatnonzero(sm.faces_panel == sm.info["root_panel"])[0])
+        X = K.fold_coords(p, path.fold_angles[k], root_face=root_face)
+        ours = {tuple(sorted((int(sm.faces_panel[i]), int(sm.faces_panel[j]))))
+                for i, j in thick_clashes(X, p.faces_vertices, t).pairs}
+        assert (a, b) in ours
+        res[t] = (r, sm)
+    assert res[2.0][0].first_clash_fraction < res[1.0][0].first_clash_fraction < 1.0
+    # dynamic mode agrees on where
+    for t in (1.0, 2.0):
+        kin, sm = res[t]
+        dyn, _, drun = simulate(p, Sheet(t, material("steel")), path=path,
+                                options=SimOptions(mode="dynamic",
+                                                   dynamic=DynamicOptions(duration=1.0)))
+        assert dyn.first_clash is not None
+        assert dyn.first_clash_fraction == pytest.approx(kin.first_clash_fraction, abs=0.01)
+        # the kinematic sweep's clashing pairs at the dynamic clash's path state
+        k = int(np.argmin(np.abs(path.fraction - dyn.first_clash_fraction)))
+        from sim.kinematic import _Probe, _clash_at
+
+        here = _clash_at(_Probe(sm), path.fold_angles[min(k + 1, path.n_samples - 1)],
+                         0.01 * t)
+        assert here is not None and dyn.first_clash["panels"] in here["pairs"]
+
+
+# ============================================================================ end to end
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="rigidfold simulate")
+    add_simulate_arguments(p)
+    return p
+
+
+@pytest.fixture(scope="module")
+def resch(tmp_path_factory):
+    """A solved Resch-type design written by `rigidfold design` (in-process)."""
+    from rigidfold.cli import main as rigidfold_main
+
+    out = tmp_path_factory.mktemp("resch")
+    rc = rigidfold_main(["design", "--example", "dome:n=2", "--scale", "0.8",
+                         "--fold-limit", "170deg", "-o", str(out), "-q"])
+    assert rc == 0
+    return out / "pattern.fold"
+
+
+def test_resch_design_builds_simulates_and_gets_a_verdict(resch, tmp_path):
+    args = _parser().parse_args([str(resch), "--thickness", "0.5mm", "--material", "steel",
+                                 "-o", str(tmp_path), "-q"])
+    rc = cmd_simulate(args)
+    rep = json.loads((tmp_path / "sim.json").read_text())
+    assert rc == (0 if rep["verdict"] == "feasible" else 3)
+    assert rep["verdict"] in ("feasible", "infeasible") and rep["reasons"]
+    assert rep["max_loop_error_mm"] < LOOP_REL * rep["model"]["panel_size_mm"]["min"]
+    assert "first_clash_fraction" in rep
+    assert (rep["first_clash_fraction"] is None) == (rep["first_clash"] is None)
+    assert len(rep["steps"]) == rep["path"]["samples"]
+    m = mujoco.MjModel.from_xml_path(str(tmp_path / "model.xml"))
+    assert m.nbody == rep["model"]["bodies"]
+    assert (tmp_path / "sim.gif").read_bytes()[:4] == b"GIF8"
+    assert not list(tmp_path.glob(".*.tmp*"))          # atomic writes left nothing behind
+
+
+def test_svg_input_dynamic_end_to_end(corpus, tmp_path):
+    svg = corpus / "origamisimulator" / "simpleVertex.svg"
+    rc = main([str(svg), "--thickness", "1 mm", "--mode", "dynamic", "--duration", "0.5",
+               "-o", str(tmp_path), "-q"])
+    rep = json.loads((tmp_path / "sim.json").read_text())
+    assert rc in (0, 3) and rep["mode"] == "dynamic"
+    assert rep["tracking"]["final_deg"] >= 0 and rep["torques"]["creases"]
+    for c in rep["torques"]["creases"]:
+        assert c["plastic_moment_nm"] == pytest.approx(250e6 * 1e-6 * c["length_mm"] * 1e-3 / 4)
+
+
+# ============================================================================ bad input
+def _empty_fold(path):
+    path.write_text(json.dumps({"file_spec": 1.1, "vertices_coords": [[0, 0], [1, 0], [0, 1]],
+                                "faces_vertices": [], "edges_vertices": []}))
+
+
+@pytest.mark.parametrize("case", ["no faces", "thickness 0", "negative thickness",
+                                  "unknown material", "missing file", "garbage file"])
+def test_bad_input_exits_2_with_one_line(case, tmp_path, capsys, corpus):
+    good = str(corpus / "origamisimulator" / "simpleVertex.svg")
+    argv = [good, "--thickness", "1mm"]
+    name = good
+    if case == "no faces":
+        f = tmp_path / "empty.fold"
+        _empty_fold(f)
+        argv, name = [str(f), "--thickness", "1mm"], str(f)
+    elif case == "thickness 0":
+        argv = [good, "--thickness", "0"]
+        name = "thickness"
+    elif case == "negative thickness":
+        argv = [good, "--thickness=-1mm"]
+        name = "thickness"
+    elif case == "unknown material":
+        argv = [good, "--thickness", "1mm", "--material", "unobtainium"]
+        name = "unobtainium"
+    elif case == "missing file":
+        argv, name = [str(tmp_path / "nope.fold"), "--thickness", "1mm"], "nope.fold"
+    elif case == "garbage file":
+        f = tmp_path / "bad.fold"
+        f.write_text("{ not json")
+        argv, name = [str(f), "--thickness", "1mm"], str(f)
+    rc = main(argv + ["-o", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and name in lines[0] and "Traceback" not in err
+    assert not (tmp_path / "out" / "sim.json").exists()
+
+
+def test_without_mujoco_the_command_names_the_extra(tmp_path, corpus):
+    code = f"""
+import sys
+class Blocker:
+    def find_spec(self, name, path=None, target=None):
+        if name.split('.')[0] == 'mujoco':
+            raise ImportError('blocked for this test')
+sys.meta_path.insert(0, Blocker())
+import sim
+from sim.commands import main
+sys.exit(main([{str(corpus / 'origamisimulator' / 'simpleVertex.svg')!r}, '--thickness', '1mm',
+               '-o', {str(tmp_path)!r}]))
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 2
+    assert "pip install 'rigidfold[sim]'" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_path_from_rigidfold_fold_is_followed(resch, tmp_path):
+    """`rigidfold fold` unfolds the design; `simulate --path` sweeps those keyframes (in
+    their order: folded at 0, flat at 1) and their loops close in the model."""
+    from rigidfold.cli import main as rigidfold_main
+
+    assert rigidfold_main(["fold", str(resch), "-o", str(tmp_path / "fold"), "-q"]) == 0
+    rc = main([str(resch), "--thickness", "0.5mm", "--path", str(tmp_path / "fold" / "path.fold"),
+               "-o", str(tmp_path), "-q"])
+    rep = json.loads((tmp_path / "sim.json").read_text())
+    assert rc in (0, 3) and rep["path"]["status"] == "file"
+    assert rep["steps"][0]["fraction"] == 0.0 and rep["steps"][-1]["fraction"] == 1.0
+    assert rep["steps"][0]["max_fold_angle_deg"] > 90 > rep["steps"][-1]["max_fold_angle_deg"]
+    assert rep["max_loop_error_mm"] < LOOP_REL * rep["model"]["panel_size_mm"]["min"]
+
+
+@pytest.mark.slow
+def test_the_issue_example_dome_design(tmp_path):
+    """`rigidfold design --example dome:n=6 --scale 0.8 --fold-limit 170deg`, then
+    `rigidfold simulate ... --thickness 0.5mm --material steel` (828 panels, ~10 s)."""
+    from rigidfold.cli import main as rigidfold_main
+
+    assert rigidfold_main(["design", "--example", "dome:n=6", "--scale", "0.8",
+                           "--fold-limit", "170deg", "-o", str(tmp_path), "-q"]) == 0
+    rc = main([str(tmp_path / "pattern.fold"), "--thickness", "0.5mm", "--material", "steel",
+               "-o", str(tmp_path), "-q"])
+    rep = json.loads((tmp_path / "sim.json").read_text())
+    assert rc == (0 if rep["verdict"] == "feasible" else 3) and rep["reasons"]
+    assert rep["max_loop_error_mm"] < LOOP_REL * rep["model"]["panel_size_mm"]["min"]
+    if rep["first_clash"] is not None:
+        assert rep["reasons"][0].startswith("clash: panels")
