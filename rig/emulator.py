@@ -99,6 +99,7 @@ class Emulator:
         # fault injection for tests: replies to lines vanish / the controller falls silent
         self.drop_replies = False
         self.mute = False
+        self.spindle_stopped = False           # 0x9E in a hold
         self._boot()
         self._out += BANNER
 
@@ -123,13 +124,18 @@ class Emulator:
                 if self._planner:
                     self.hold = True
                 self.realtime.append(b)
-            elif b == 0x7E:                 # '~'
+            elif b == 0x7E:                 # '~' (restores a stopped spindle first)
                 self.hold = False
+                self.spindle_stopped = False
                 self.realtime.append(b)
             elif b == 0x18:
                 self.realtime.append(b)
                 self.soft_reset()
-            elif b >= 0x80:                 # overrides, safety door, jog cancel: ignored
+            elif b == 0x9E:                 # spindle / laser stop override, hold only
+                if self.hold:             # (the emulator's hold completes at once)
+                    self.spindle_stopped = not self.spindle_stopped
+                self.realtime.append(b)
+            elif b >= 0x80:                 # other overrides, safety door, jog cancel
                 self.realtime.append(b)
             elif len(self._ring) >= self.rx_size:
                 self.dropped += 1

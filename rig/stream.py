@@ -22,9 +22,11 @@ The facts this relies on are in ../shared/GRBL.md. The decisions:
 - **Stopping**: on ``error:N`` the sender stops at once and then holds and resets the
   controller, because grbl still executes the lines already in its buffer (GRBL.md). A
   user abort is the same hold-then-reset (``!``, wait for the hold to complete so that
-  no position is lost, then 0x18). A pause is a feed hold ``!``; grbl 1.1 in laser mode
-  turns the laser off while held (its default build's ``DISABLE_LASER_DURING_HOLD``),
-  and resume is ``~``.
+  no position is lost, then 0x18). A pause is a feed hold ``!``; in a laser job, once
+  the controller reports the hold complete (``Hold:0``), the spindle-stop override 0x9E
+  switches the laser off explicitly (grbl 1.1's default build already disables the
+  laser in a hold, ``DISABLE_LASER_DURING_HOLD``; other builds may not), and resume
+  ``~`` restores it before motion continues.
 - **Watchdogs**: ``?`` is polled at ``poll_hz``; no byte at all for ``silence_s`` means
   the controller stopped answering; lines in flight with no acknowledgement for
   ``ack_s`` while the controller reports ``Idle`` means acknowledgements were lost. Both
@@ -56,6 +58,10 @@ from .transport import SerialLink
 
 __all__ = ["Job", "prepare_job", "ControllerInfo", "connect", "preflight", "StreamOptions",
            "StreamStatus", "StreamResult", "stream_job", "GRBL_MAX_LINE"]
+
+SPINDLE_STOP = b"\x9e"
+"""grbl 1.1's spindle-stop override: toggles the spindle / laser off, only in a completed
+hold; resuming (``~``) restores it before motion continues."""
 
 GRBL_MAX_LINE = 80
 """Characters per line grbl accepts after removing spaces and comments."""
@@ -463,6 +469,7 @@ def stream_job(link: SerialLink, job: Job, info: ControllerInfo,
     planner_empty_after_ack = False
     bytes0 = link.bytes_written
     aborted = False
+    laser_off_due = False
     lost: str | None = None
     try:
         while not (s.done or s.stopped):
@@ -473,6 +480,7 @@ def stream_job(link: SerialLink, job: Job, info: ControllerInfo,
                         link.write(s.resume())
                     else:
                         link.write(s.pause())
+                        laser_off_due = job.laser
                 elif key == "r" and s.paused:
                     link.write(s.resume())
                 elif key in "aq\x1b":
@@ -495,6 +503,9 @@ def stream_job(link: SerialLink, job: Job, info: ControllerInfo,
                     status_after_ack = planner_empty_after_ack = False
                 elif isinstance(ev, Status):
                     last_status = ev
+                    if laser_off_due and s.paused and ev.state == "Hold:0":
+                        link.write(SPINDLE_STOP)   # laser off while held; ~ restores it
+                        laser_off_due = False
                     status_after_ack = True
                     bf = ev.get("Bf")
                     if bf and info.planner_blocks is not None:

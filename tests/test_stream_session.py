@@ -222,8 +222,9 @@ def test_vanished_port_raises_port_lost(job_file):
 
 
 def test_pause_resume_abort_send_exactly_the_realtime_bytes(job_file):
-    """p pauses (``!``: no new line is sent while held), p resumes (``~``), a aborts
-    (``!``, the hold completes, then 0x18)."""
+    """p pauses (``!``: no new line is sent while held; once the hold is complete the
+    laser is switched off with 0x9E), p resumes (``~``), a aborts (``!``, the hold
+    completes, then 0x18)."""
     emu = Emulator()
     script = []
     state = {"t": None, "sent_at_pause": None}
@@ -236,6 +237,7 @@ def test_pause_resume_abort_send_exactly_the_realtime_bytes(job_file):
             state["sent_at_pause"] = n
             return "p"
         if script == ["p"] and time.monotonic() - state["t"] > 0.3:
+            state["laser_off_in_hold"] = emu.spindle_stopped and emu.hold
             script.append("p2")
             state["held_lines"] = n
             return "p"
@@ -247,8 +249,9 @@ def test_pause_resume_abort_send_exactly_the_realtime_bytes(job_file):
         job, r = _stream(pe.port, job_file, keys=keys)
     assert r.status is StreamStatus.ABORTED
     # (a leading 0x18 is connect's soft reset when pyserial's open flushed the banner)
-    assert emu.realtime in ([ord("!"), ord("~"), ord("!"), 0x18],
-                            [0x18, ord("!"), ord("~"), ord("!"), 0x18])
+    assert emu.realtime in ([ord("!"), 0x9E, ord("~"), ord("!"), 0x18],
+                            [0x18, ord("!"), 0x9E, ord("~"), ord("!"), 0x18])
+    assert state["laser_off_in_hold"] and not emu.spindle_stopped
     # while held, at most what was already in the ring got parsed
     assert state["held_lines"] - state["sent_at_pause"] <= 128 // 4
     assert emu.alarm_code is None            # reset after the hold completed: no ALARM:3
@@ -431,3 +434,12 @@ def test_two_sided_cli_writes_front_and_back(tmp_path, corpus):
         job = prepare_job(tmp_path / name)
         assert job.laser and np.all(np.asarray(job.extent_min) >= 0)
     assert not (tmp_path / "cp.gcode").exists()
+
+
+def test_gcode_unknown_machine_exit_2_one_line(job_file, capsys):
+    fold = job_file.with_name("cp.fold")
+    assert main(["gcode", str(fold), "--machine", "laser-9000", "-o",
+                 str(job_file.with_name("x.gcode"))]) == 2
+    err = capsys.readouterr().err
+    assert "unknown machine 'laser-9000'" in err and "laser-grbl" in err
+    assert err.count("\n") == 1 and not job_file.with_name("x.gcode").exists()
