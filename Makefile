@@ -39,6 +39,10 @@ demo: $(STAMP)
 	$(VENV)/bin/rigidfold design --example dome:n=6 --scale 0.8 --fold-limit 170deg -o $(DEMO)
 	$(VENV)/bin/rigidfold info $(DEMO)/pattern.fold --json $(DEMO)/info.json --plot $(DEMO)/folded.png
 	$(VENV)/bin/rigidfold fold $(DEMO)/pattern.fold -o $(DEMO)
+	$(VENV)/bin/rigidfold gcode $(DEMO)/pattern.fold --machine laser-grbl -o $(DEMO)/dome.gcode
+	$(VENV)/bin/rigidfold stream $(DEMO)/dome.gcode --port 'grblemu://' --check -q
+	@# exit 3 is a verdict ("infeasible", with reasons in sim.json), not a failure of the demo
+	$(VENV)/bin/rigidfold simulate $(DEMO)/pattern.fold --thickness 0.5mm --material steel -o $(DEMO) || test $$? -eq 3
 	@echo "demo written to $(DEMO)/"
 
 test: $(STAMP)
