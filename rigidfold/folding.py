@@ -431,6 +431,8 @@ def _animation(report: FoldReport, gif: Path, mp4: Path | None, frames: int = 30
     from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
     from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
+    from .render import fit_view, view_box
+
     from .atomic import atomic_path
 
     path = report.path
@@ -439,8 +441,7 @@ def _animation(report: FoldReport, gif: Path, mp4: Path | None, frames: int = 30
     hit_faces = (np.unique(np.asarray(report.first_collision["faces"]).ravel())
                  if report.first_collision else np.empty(0, dtype=np.int64))
     allX = path.coords[keys]
-    lo, hi = allX.reshape(-1, 3).min(axis=0), allX.reshape(-1, 3).max(axis=0)
-    span = np.maximum(hi - lo, 1e-3 * max(float((hi - lo).max()), 1e-9))
+    box = view_box(allX)
     fig = plt.figure(figsize=(6, 5))
     ax = fig.add_subplot(projection="3d")
 
@@ -459,11 +460,7 @@ def _animation(report: FoldReport, gif: Path, mp4: Path | None, frames: int = 30
             if sel.any():
                 ax.add_collection3d(Line3DCollection(X[p.edges_vertices[sel]],
                                                      colors=colour, linewidths=0.6))
-        ax.set_xlim(lo[0], lo[0] + span[0])
-        ax.set_ylim(lo[1], lo[1] + span[1])
-        ax.set_zlim(lo[2], lo[2] + span[2])
-        ax.set_box_aspect(span / span.max())
-        ax.view_init(elev=35, azim=-60)
+        fit_view(ax, box)
         ax.set_axis_off()
         title = f"{100 * path.fraction[k]:.1f} % of the path"
         if last and hit_faces.size:

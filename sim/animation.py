@@ -56,6 +56,8 @@ def write_gif(sm: SheetModel, xpos: NDArray, xmat: NDArray, fractions: NDArray,
     from matplotlib.animation import FuncAnimation, PillowWriter
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
+    from rigidfold.render import fit_view, view_box
+
     from rigidfold.atomic import atomic_path
 
     K = xpos.shape[0]
@@ -63,8 +65,7 @@ def write_gif(sm: SheetModel, xpos: NDArray, xmat: NDArray, fractions: NDArray,
     if clash_frame is not None and clash_frame not in keys:
         keys = sorted(set(keys) | {int(clash_frame)})
     allX = np.concatenate([_coords(sm, xpos[k], xmat[k]).reshape(-1, 3) for k in keys])
-    lo, hi = allX.min(axis=0), allX.max(axis=0)
-    span = np.maximum(hi - lo, 1e-3 * max(float((hi - lo).max()), 1e-9))
+    box = view_box(allX)
     fig = plt.figure(figsize=(6, 5))
     ax = fig.add_subplot(projection="3d")
     faces_hit = np.zeros(sm.pattern.n_faces, dtype=bool)
@@ -81,11 +82,7 @@ def write_gif(sm: SheetModel, xpos: NDArray, xmat: NDArray, fractions: NDArray,
         ax.add_collection3d(Poly3DCollection(T, facecolors=list(colours),
                                              edgecolors="#505860", linewidths=0.2,
                                              alpha=0.9))
-        ax.set_xlim(lo[0], lo[0] + span[0])
-        ax.set_ylim(lo[1], lo[1] + span[1])
-        ax.set_zlim(lo[2], lo[2] + span[2])
-        ax.set_box_aspect(span / span.max())
-        ax.view_init(elev=35, azim=-60)
+        fit_view(ax, box)
         ax.set_axis_off()
         label = f"{100 * fractions[k]:.1f} % of the path"
         if clash_frame is not None and k >= clash_frame:
