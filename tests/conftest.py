@@ -36,3 +36,22 @@ def grid_triangles(n: int, m: int, rng: np.random.Generator | None = None, z: fl
     c, d = idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
     F = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
     return V, F
+
+
+def run_without(modules: tuple[str, ...], code: str):
+    """Run ``code`` in a fresh interpreter in which importing any of ``modules`` (top-level
+    names, e.g. ``("mujoco", "serial")``) fails: how a machine without an extra behaves."""
+    import subprocess
+    import sys
+    import textwrap
+
+    blocker = textwrap.dedent(f"""
+        import sys
+        class _Blocker:
+            def find_spec(self, name, path=None, target=None):
+                if name.split('.')[0] in {tuple(modules)!r}:
+                    raise ImportError(f'{{name}} is blocked for this test')
+        sys.meta_path.insert(0, _Blocker())
+        """)
+    return subprocess.run([sys.executable, "-c", blocker + textwrap.dedent(code)],
+                          capture_output=True, text=True)

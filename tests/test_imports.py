@@ -1,15 +1,9 @@
 """The core must import and run without the optional extras (DESIGN.md, STYLE.md 10)."""
 
-import subprocess
-import sys
+from conftest import run_without
 
-BLOCK = """
+CORE = """
 import sys
-class Blocker:
-    def find_spec(self, name, path=None, target=None):
-        if name.split('.')[0] in ('mujoco', 'serial'):
-            raise ImportError(f'{name} is blocked for this test')
-sys.meta_path.insert(0, Blocker())
 import rigidfold, rigidfold.cli, rigidfold.tessellate, rigidfold.fold, rigidfold.mesh
 import rigidfold.examples, rigidfold.constraints, sim, rig
 from rigidfold.examples import example
@@ -21,7 +15,7 @@ print(p.n_faces)
 
 
 def test_core_runs_with_mujoco_and_pyserial_blocked():
-    r = subprocess.run([sys.executable, "-c", BLOCK], capture_output=True, text=True)
+    r = run_without(("mujoco", "serial"), CORE)
     assert r.returncode == 0, r.stderr
     assert int(r.stdout) > 0
 

@@ -12,8 +12,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -432,19 +430,15 @@ def test_bad_input_exits_2_with_one_line(case, tmp_path, capsys, corpus):
 
 
 def test_without_mujoco_the_command_names_the_extra(tmp_path, corpus):
-    code = f"""
-import sys
-class Blocker:
-    def find_spec(self, name, path=None, target=None):
-        if name.split('.')[0] == 'mujoco':
-            raise ImportError('blocked for this test')
-sys.meta_path.insert(0, Blocker())
-import sim
-from sim.commands import main
-sys.exit(main([{str(corpus / 'origamisimulator' / 'simpleVertex.svg')!r}, '--thickness', '1mm',
-               '-o', {str(tmp_path)!r}]))
-"""
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    from conftest import run_without
+
+    svg = corpus / "origamisimulator" / "simpleVertex.svg"
+    r = run_without(("mujoco",), f"""
+        import sys
+        import sim
+        from sim.commands import main
+        sys.exit(main([{str(svg)!r}, '--thickness', '1mm', '-o', {str(tmp_path)!r}]))
+        """)
     assert r.returncode == 2
     assert "pip install 'rigidfold[sim]'" in r.stderr and "Traceback" not in r.stderr
 

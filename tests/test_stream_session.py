@@ -394,20 +394,13 @@ def test_cli_stream_check_and_done_exit_codes(job_file, capsys):
 
 
 def test_stream_without_pyserial_names_the_extra(job_file):
-    import subprocess
-    import sys
+    from conftest import run_without
 
-    code = f"""
-import sys
-class Blocker:
-    def find_spec(self, name, path=None, target=None):
-        if name.split('.')[0] == 'serial':
-            raise ImportError('blocked')
-sys.meta_path.insert(0, Blocker())
-from rigidfold.cli import main
-sys.exit(main(['stream', {str(job_file)!r}, '--port', '/dev/ttyUSB0']))
-"""
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    r = run_without(("serial",), f"""
+        import sys
+        from rigidfold.cli import main
+        sys.exit(main(['stream', {str(job_file)!r}, '--port', '/dev/ttyUSB0']))
+        """)
     assert r.returncode == 2, r.stderr
     assert "pip install 'rigidfold[rig]'" in r.stderr and r.stderr.count("\n") == 1
 
