@@ -3,7 +3,8 @@
 ::
 
     rigidfold simulate IN.fold|IN.svg --thickness 0.5mm --material steel
-                       [--path PATH.fold] [--mode kinematic|dynamic] [-o DIR]
+                       [--vertex-relief R] [--path PATH.fold] [--mode kinematic|dynamic]
+                       [-o DIR]
 
 writes ``DIR/sim.json`` (``verdict``, ``reasons``, ``max_loop_error_mm``,
 ``first_clash_fraction`` and the per-step log), ``DIR/sim.gif`` and ``DIR/model.xml``
@@ -14,7 +15,8 @@ file and exits 2). :func:`main` runs the command standalone with the same handli
 Input: an Origami Simulator SVG (its target fold angles), a FOLD crease pattern with
 ``edges_foldAngle``, or a FOLD folded form with a ``creasePattern`` frame (the target is
 the folded form's fold angles). Lengths are mm; thickness units are converted here, at
-the edge ("0.5mm", "1 mm", "0.05 cm", bare numbers are mm).
+the edge ("0.5mm", "1 mm", "0.05 cm", bare numbers are mm), the vertex relief radius too
+(``--vertex-relief``, >= 0, default 0: none).
 """
 
 from __future__ import annotations
@@ -31,10 +33,30 @@ import numpy as np
 
 from rigidfold.errors import InputError
 
-__all__ = ["add_simulate_arguments", "cmd_simulate", "parse_thickness", "load_input", "main"]
+__all__ = ["add_simulate_arguments", "cmd_simulate", "parse_length", "parse_thickness",
+           "load_input", "main"]
 
 _UNITS_MM = {"": 1.0, "mm": 1.0, "cm": 10.0, "m": 1000.0, "um": 1e-3, "µm": 1e-3,
              "in": 25.4}
+
+
+def parse_length(text: str | float, option: str = "--thickness", *,
+                 zero: bool = False) -> float:
+    """A length in mm from ``"0.5mm"``, ``"1 mm"``, ``"0.5"`` (mm), ``"0.02in"``: > 0, or
+    >= 0 with ``zero``; else :class:`InputError` naming ``option``."""
+    if isinstance(text, (int, float)):
+        value, unit = float(text), ""
+    else:
+        m = re.fullmatch(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([a-zA-Zµ]*)\s*",
+                         str(text))
+        if not m or m.group(2).lower() not in _UNITS_MM:
+            raise InputError(f"{option}: expected a length like 0.5mm, 1 mm or 0.5 (mm), "
+                             f"got {text!r}")
+        value, unit = float(m.group(1)), m.group(2).lower()
+    t = value * _UNITS_MM[unit]
+    if not (math.isfinite(t) and (t >= 0.0 if zero else t > 0.0)):
+        raise InputError(f"{option} must be {'>=' if zero else '>'} 0, got {text!r}")
+    return t
 
 
 def parse_thickness(text: str | float) -> float:
@@ -43,19 +65,7 @@ def parse_thickness(text: str | float) -> float:
     >>> parse_thickness("0.5mm"), parse_thickness("1 mm"), parse_thickness("0.5")
     (0.5, 1.0, 0.5)
     """
-    if isinstance(text, (int, float)):
-        value, unit = float(text), ""
-    else:
-        m = re.fullmatch(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([a-zA-Zµ]*)\s*",
-                         str(text))
-        if not m or m.group(2).lower() not in _UNITS_MM:
-            raise InputError(f"--thickness: expected a length like 0.5mm, 1 mm or 0.5 (mm), "
-                             f"got {text!r}")
-        value, unit = float(m.group(1)), m.group(2).lower()
-    t = value * _UNITS_MM[unit]
-    if not (math.isfinite(t) and t > 0.0):
-        raise InputError(f"--thickness must be > 0, got {text!r}")
-    return t
+    return parse_length(text, "--thickness")
 
 
 def _angle(text: str) -> float:
@@ -75,6 +85,9 @@ def add_simulate_arguments(p: argparse.ArgumentParser) -> None:
                    help="sheet thickness: 0.5mm, 1 mm, or a bare number in mm")
     p.add_argument("--material", default="steel",
                    help="steel, stainless, aluminium, card or paper (default steel)")
+    p.add_argument("--vertex-relief", default="0", metavar="R",
+                   help="radius of the relief hole cut at every vertex shared by two or more "
+                        "panels: 0.5mm, 1 mm or a bare number in mm (default 0: none)")
     p.add_argument("--path", default=None, metavar="PATH.fold",
                    help="a folding path from `rigidfold fold` (default: computed from flat "
                         "to the target)")
@@ -144,12 +157,14 @@ def _simulate_command(args: argparse.Namespace) -> int:
     from .animation import poses_along, write_gif
     from .dynamic import DynamicOptions
     from .materials import Sheet, material
+    from .model import ModelOptions
     from .paths import path_from_fold
     from .simulate import SimOptions, simulate
     from rigidfold.atomic import write_text_atomic
 
     src = args.input
     thickness = parse_thickness(args.thickness)
+    relief = parse_length(getattr(args, "vertex_relief", "0"), "--vertex-relief", zero=True)
     mat = material(args.material)
     require_mujoco()
     pattern, target, drawn = load_input(src)
@@ -161,6 +176,7 @@ def _simulate_command(args: argparse.Namespace) -> int:
         raise InputError("a flat crease pattern needs edges_foldAngle (its target) or "
                          "--path", src)
     opts = SimOptions(mode=args.mode, stiff_panels=drawn,
+                      model=ModelOptions(vertex_relief_mm=relief),
                       dynamic=DynamicOptions(duration=args.duration, drive=args.drive))
     result, sm, run = simulate(pattern, sheet, target=target, path=path, options=opts)
     out = Path(args.output) if args.output else Path(src).resolve().parent

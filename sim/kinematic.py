@@ -13,10 +13,20 @@ is farther apart), and the deepest penetration. A **clash** is a penetration dee
 accurate, the tolerance only ignores touching). The first clash is bracketed between two
 samples and bisected on the linear interpolation of the fold angles (12 halvings), and
 reported with the two panels, the contact point (mm, folded coordinates) and its depth.
+
+**Diagnosis** (:func:`diagnose_clash`): what the two panels share. Panels hinged on a
+crease never collide (excluded); panels that share only a vertex overlap near it, within
+a distance that scales with the thickness — the layers a real thick sheet clears with a
+vertex relief. Then the nearest shared vertex, the contact point's distance from it, and
+the smallest relief radius that separates the two panels *at that state*, measured (not
+estimated): the two panels' relieved collision prisms are placed at the clash state in a
+two-body MuJoCo model and collided, bisecting the radius. Deeper folding later on the
+path may need more: re-run with the suggestion to know.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -27,7 +37,7 @@ from ._mujoco import require_mujoco
 from .model import MM, SheetModel
 from .paths import SimPath
 
-__all__ = ["KinematicSweep", "sweep"]
+__all__ = ["KinematicSweep", "diagnose_clash", "sweep"]
 
 FloatArray = NDArray[np.float64]
 
@@ -51,7 +61,7 @@ class KinematicSweep:
     first_clash : dict or None
         ``fraction``, ``sample`` (the first colliding sample), ``panels``, ``position_mm``,
         ``depth_mm``, ``bracket`` (fractions), ``pairs`` (every colliding panel pair at that
-        state).
+        state) and the diagnosis of :func:`diagnose_clash`.
     configurations : int
         Model configurations evaluated (samples + bisection).
     clash_tol_mm : float
@@ -102,7 +112,8 @@ def _clash_at(p: _Probe, rho: FloatArray, tol: float) -> dict[str, Any] | None:
     pairs = sorted({(int(a), int(b)) for a, b in pan[hit]})
     return {"panels": [int(pan[k, 0]), int(pan[k, 1])],
             "position_mm": pos[k].tolist(), "depth_mm": float(-dist[k]),
-            "pairs": [list(q) for q in pairs]}
+            "pairs": [list(q) for q in pairs],
+            "_pose": (np.array(p.d.xpos), np.array(p.d.xmat))}
 
 
 def sweep(sm: SheetModel, path: SimPath, *, clash_tol_mm: float | None = None,
@@ -142,6 +153,9 @@ def sweep(sm: SheetModel, path: SimPath, *, clash_tol_mm: float | None = None,
             pen[k] = float(max(0.0, -dist.min()))
         if first is None and dist.size and float(dist.min()) < -tol:
             first = _bisect(p, path, k, tol, bisect_steps)
+            xpos, xmat = first.pop("_pose")
+            first.update(diagnose_clash(sm, first["panels"], first["position_mm"], xpos,
+                                        xmat, tol))
         if progress is not None:
             progress({"sample": k, "of": Kn})
     return KinematicSweep(path.fraction, loop, ang, clear, pen, first, p.n, tol, path)
@@ -165,7 +179,109 @@ def _bisect(p: _Probe, path: SimPath, k: int, tol: float, steps: int) -> dict[st
         else:
             hi, hit = mid, info
     assert hit is not None
+    hit = dict(hit)
     f = lambda s: float(frac[k - 1] + s * (frac[k] - frac[k - 1]))  # noqa: E731
     return {**hit, "fraction": f(hi), "sample": int(k), "bracket": [f(lo), f(hi)],
             "fold_angle_max_deg": float(np.degrees(np.abs((1 - hi) * a + hi * b).max()))}
 
+
+
+# ============================================================================ diagnosis
+def _panel_vertices(sm: SheetModel, panel: int) -> set[int]:
+    fv = sm.pattern.faces_vertices
+    return set(fv[sm.faces_panel == panel].ravel().tolist())
+
+
+def pair_penetration_mm(sm: SheetModel, panels: tuple[int, int] | list[int], relief_mm: float,
+                        xpos: Any, xmat: Any) -> float:
+    """Deepest penetration (mm, 0 if none) between the collision prisms of two panels
+    relieved by ``relief_mm`` (:meth:`SheetModel.relief_polygons`), placed at the bodies'
+    poses ``xpos`` (nbody, 3) and ``xmat`` (nbody, 9): a two-body MuJoCo model, free
+    bodies (static ones are never collided), margin 0."""
+    from .model import _prism
+
+    mj = require_mujoco()
+    spec = mj.MjSpec()
+    spec.option.gravity = [0.0, 0.0, 0.0]
+    t_m = sm.sheet.thickness_m
+    P = np.asarray(xpos).reshape(-1, 3)
+    R = np.asarray(xmat).reshape(-1, 9)
+    for p in panels:
+        b = int(sm.panel_body[p])
+        q = np.zeros(4)
+        mj.mju_mat2Quat(q, R[b])
+        body = spec.worldbody.add_body(name=f"panel{p}", pos=list(P[b]), quat=list(q))
+        body.add_freejoint()
+        for i, Q in enumerate(sm.relief_polygons(int(p), relief_mm)):
+            mesh = spec.add_mesh(name=f"p{p}_{i}", uservert=list(_prism(Q * MM, t_m).ravel()))
+            body.add_geom(type=mj.mjtGeom.mjGEOM_MESH, meshname=mesh.name, contype=1,
+                          conaffinity=1, condim=1, margin=0.0, gap=0.0)
+    m = spec.compile()
+    d = mj.MjData(m)
+    mj.mj_kinematics(m, d)
+    mj.mj_collision(m, d)
+    nc = d.ncon
+    if not nc:
+        return 0.0
+    return float(max(0.0, -np.min(np.array(d.contact.dist[:nc])) / MM))
+
+
+def _round_up(x: float, digits: int = 2) -> float:
+    if x <= 0:
+        return 0.0
+    e = math.floor(math.log10(x)) - digits + 1
+    return round(math.ceil(x / 10.0 ** e - 1e-9) * 10.0 ** e, 12)
+
+
+def diagnose_clash(sm: SheetModel, panels: list[int], position_mm: Any, xpos: Any,
+                   xmat: Any, tol_mm: float, *, steps: int = 12,
+                   margin: float = 1.1) -> dict[str, Any]:
+    """What the clashing panels share, and for panels sharing only vertices the relief
+    that would separate them at this state (see the module notes).
+
+    Returns ``shared`` (``"crease"``, ``"vertex"`` or ``"nothing"``),
+    ``shared_vertices``; for ``"vertex"`` also ``vertex`` (the shared vertex nearest the
+    contact), ``vertex_distance_mm`` (contact point to it, folded), ``vertex_radius_mm``
+    (the larger of its distances from the vertex within the two panels' planes: the hole
+    radius that would reach it), ``relief_clears_mm``
+    (the smallest relief radius, to 1/2^steps of the bracket, at which the two relieved
+    panels penetrate by no more than ``tol_mm`` here; None if no radius up to 4 × the
+    distance + 2 t does) and ``suggested_relief_mm`` (that × ``margin``, rounded up to two
+    digits).
+    """
+    a, b = int(panels[0]), int(panels[1])
+    shared = sorted(_panel_vertices(sm, a) & _panel_vertices(sm, b))
+    hinged = {(int(min(x, y)), int(max(x, y))) for x, y in sm.creases_panels}
+    kind = ("crease" if (min(a, b), max(a, b)) in hinged else
+            "vertex" if shared else "nothing")
+    out: dict[str, Any] = {"shared": kind, "shared_vertices": shared}
+    if kind != "vertex":
+        return out
+    P = np.asarray(xpos).reshape(-1, 3)
+    R = np.asarray(xmat).reshape(-1, 3, 3)
+    X = sm.pattern.vertices_coords[shared] * MM
+    folded = 0.5 * sum(np.einsum("ij,vj->vi", R[sm.panel_body[p]], X) + P[sm.panel_body[p]]
+                       for p in (a, b)) / MM
+    dist = np.linalg.norm(folded - np.asarray(position_mm)[None], axis=1)
+    k = int(np.argmin(dist))
+    w = np.asarray(position_mm) - folded[k]
+    radial = max(float(np.linalg.norm(w - (w @ n) * n))
+                 for n in (R[sm.panel_body[p]][:, 2] for p in (a, b)))
+    out.update(vertex=int(shared[k]), vertex_distance_mm=float(dist[k]),
+               vertex_radius_mm=radial)
+    lo = float(sm.options.vertex_relief_mm)
+    hi = 4.0 * float(dist[k]) + 2.0 * sm.sheet.thickness_mm + lo
+    clears = None
+    if pair_penetration_mm(sm, (a, b), lo, xpos, xmat) <= tol_mm:
+        clears = lo                     # the model's own relief already separates them
+    elif pair_penetration_mm(sm, (a, b), hi, xpos, xmat) <= tol_mm:
+        for _ in range(steps):
+            mid = 0.5 * (lo + hi)
+            if pair_penetration_mm(sm, (a, b), mid, xpos, xmat) <= tol_mm:
+                hi = mid
+            else:
+                lo = mid
+        clears = hi
+    out.update(relief_clears_mm=clears,
+               suggested_relief_mm=None if clears is None else _round_up(margin * clears))
+    return out

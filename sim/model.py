@@ -42,6 +42,20 @@ Panels and bodies
   thickness), ``rho_max`` that crease's largest |fold angle| on the path (the fold limit
   when no path is given), capped at ``inset_cap`` × the polygon's inradius; cut sides
   are inset by the margin. Capped sides are listed in :attr:`SheetModel.capped_creases`.
+- **Vertex reliefs** (``vertex_relief_mm = r > 0``; default 0, none): the hole of radius
+  ``r`` that sheet-metal practice cuts at a vertex. Near a vertex shared by panels that
+  meet only there, two mid-plane-hinged slabs overlap within a distance proportional to
+  ``t`` of the vertex whatever ``t`` is (the insets scale with ``t`` too), so without a
+  relief every thickness clashes there. Every corner (of both the collision and the mass
+  polygons) at a vertex of two or more panels that lies within ``r`` of the vertex is
+  chamfered along the chord where the circle of radius ``r`` about the vertex crosses
+  its two sides (:func:`relieve`). Polygons stay convex, and the chord removes only
+  points inside the disc: the model keeps at least the real relieved panel's material
+  (a clash it misses, the real sheet misses too). A vertex inside a straight side first
+  splits the polygon along the side's normal through it (a V notch). A chamfer reaches at
+  most ``relief_cap`` (0.4) of a side from its corner, so two never meet; such corners are
+  narrower than ``r`` and listed in :attr:`SheetModel.capped_reliefs`. The mass prisms are
+  cut too: on the 8 mm triangles of the demo dome a 2 mm relief is ~20 % of the mass.
 - **Contacts**: pairs of panels that share a crease are excluded (MuJoCo's parent–child
   filter does not apply below a static root); pairs sharing only a vertex are not — that
   is where stacked layers collide. Contacts are frictionless (``condim = 1``): they only
@@ -69,7 +83,8 @@ from rigidfold.pattern import Pattern
 from ._mujoco import require_mujoco
 from .materials import Sheet
 
-__all__ = ["ModelOptions", "SheetModel", "build_model", "panels_of"]
+__all__ = ["CollisionPiece", "ModelOptions", "SheetModel", "build_model", "panels_of",
+           "relieve"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -93,6 +108,12 @@ class ModelOptions:
         the polygon's inradius.
     clearance_mm : float
         Contact margin (= gap): distances below it are measured.
+    vertex_relief_mm : float
+        Radius (mm) of the relief hole cut at every crease-pattern vertex shared by two or
+        more panels (0: none). Collision and mass polygons are chamfered where the circle
+        crosses their sides (:func:`relieve`).
+    relief_cap : float
+        A chamfer reaches at most this fraction (< 0.5) of a side from its corner.
     gravity : bool
     springs : bool
         Elasto-plastic crease springs on the hinges.
@@ -108,6 +129,8 @@ class ModelOptions:
     inset_margin_mm: float = 0.0
     inset_cap: float = 0.3
     clearance_mm: float | None = None
+    vertex_relief_mm: float = 0.0
+    relief_cap: float = 0.4
     gravity: bool = True
     springs: bool = True
     armature_factor: float = 4.0
@@ -128,6 +151,10 @@ class ModelOptions:
                              f"({2 * self.timestep} s)")
         if not 0.0 < self.inset_cap < 0.5:
             raise InputError(f"inset_cap must lie in (0, 0.5), got {self.inset_cap}")
+        if not (math.isfinite(self.vertex_relief_mm) and self.vertex_relief_mm >= 0.0):
+            raise InputError(f"vertex_relief_mm must be >= 0 mm, got {self.vertex_relief_mm}")
+        if not 0.0 < self.relief_cap < 0.5:
+            raise InputError(f"relief_cap must lie in (0, 0.5), got {self.relief_cap}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -170,6 +197,14 @@ class SheetModel:
         The largest |fold angle| the insets were sized for.
     driven_edges : (A,) int
         Edge driven by every actuator, in actuator order.
+    collision_pieces : tuple of tuple of CollisionPiece
+        Per panel, its convex collision polygons before the vertex reliefs.
+    relieved_vertices : (V,) bool
+        Vertices shared by two or more panels: where reliefs are cut.
+    relieved_corners : int
+        Collision-polygon corners chamfered by the relief.
+    capped_reliefs : (k, 2) int
+        ``(panel, vertex)`` where a chamfer hit ``relief_cap`` (narrower than the radius).
     """
 
     spec: Any
@@ -194,6 +229,19 @@ class SheetModel:
     rho_max: FloatArray
     driven_edges: IntArray
     info: dict[str, Any] = field(default_factory=dict)
+    collision_pieces: tuple[tuple[CollisionPiece, ...], ...] = ()
+    relieved_vertices: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, bool))
+    relieved_corners: int = 0
+    capped_reliefs: IntArray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
+
+    def relief_polygons(self, panel: int, r_mm: float) -> list[FloatArray]:
+        """The collision polygons (flat, mm) of ``panel`` with a relief of radius
+        ``r_mm`` at its shared vertices (the model's own: ``options.vertex_relief_mm``)."""
+        X2 = self.pattern.vertices_coords[:, :2]
+        out: list[FloatArray] = []
+        for pc in self.collision_pieces[panel]:
+            out += relieve(pc, X2, r_mm, self.relieved_vertices, self.options.relief_cap)[0]
+        return out
 
     @property
     def n_panels(self) -> int:
@@ -338,9 +386,10 @@ def _inset(P: FloatArray, d: FloatArray) -> FloatArray | None:
 
 
 def _drop_collinear(P: FloatArray, off: FloatArray, tol: float
-                    ) -> tuple[FloatArray, FloatArray]:
-    """Merge consecutive collinear sides (keeping the larger offset)."""
-    keep_P, keep_d = list(P), list(off)
+                    ) -> tuple[FloatArray, FloatArray, IntArray]:
+    """Merge consecutive collinear sides (keeping the larger offset); also returns the
+    indices (into P) of the corners kept."""
+    keep_P, keep_d, keep_i = list(P), list(off), list(range(len(P)))
     changed = True
     while changed and len(keep_P) > 3:
         changed = False
@@ -350,10 +399,145 @@ def _drop_collinear(P: FloatArray, off: FloatArray, tol: float
             u, v = b - a, c - b
             if abs(_cross2(u, v)) <= tol * np.linalg.norm(u) * np.linalg.norm(v):
                 keep_d[i - 1] = max(keep_d[i - 1], keep_d[i])
-                del keep_P[i], keep_d[i]
+                del keep_P[i], keep_d[i], keep_i[i]
                 changed = True
                 break
-    return np.array(keep_P), np.array(keep_d)
+    return np.array(keep_P), np.array(keep_d), np.array(keep_i, dtype=np.int64)
+
+
+# ============================================================================ reliefs
+@dataclass(frozen=True, eq=False)
+class CollisionPiece:
+    """One convex collision polygon of a panel before vertex reliefs (flat, mm).
+
+    Attributes
+    ----------
+    polygon : (n, 2) float
+        CCW corners, inset from the creases.
+    corner_vertex : (n,) int
+        The crease-pattern vertex each corner was inset from (-1: none).
+    side_vertices : tuple of (int, int)
+        ``(side i, vertex)`` for crease-pattern vertices inside side i (``polygon[i] ->
+        polygon[i + 1]``): corners with a straight angle, merged away.
+    """
+
+    polygon: FloatArray
+    corner_vertex: IntArray
+    side_vertices: tuple[tuple[int, int], ...] = ()
+
+
+def _clip(Q: FloatArray, owner: IntArray, a: FloatArray, b: float
+          ) -> tuple[FloatArray, IntArray]:
+    """The part ``a . x >= b`` of a convex polygon; new corners get owner -2."""
+    s = Q @ a - b
+    out, own = [], []
+    n = len(Q)
+    for i in range(n):
+        j = (i + 1) % n
+        if s[i] >= 0:
+            out.append(Q[i])
+            own.append(owner[i])
+        if (s[i] >= 0) != (s[j] >= 0) and s[i] != s[j]:
+            lam = s[i] / (s[i] - s[j])
+            if 0.0 < lam < 1.0:
+                out.append(Q[i] + lam * (Q[j] - Q[i]))
+                own.append(-2)
+    return np.array(out).reshape(-1, 2), np.array(own, dtype=np.int64)
+
+
+def _chamfer(Q: FloatArray, owner: IntArray, X2: FloatArray, r: float, cap: float
+             ) -> tuple[FloatArray, list[int], list[int]]:
+    """Cut every corner of a convex CCW polygon within ``r`` of its owner vertex back to
+    the chord between the points where the circle of radius ``r`` about the vertex
+    crosses its two sides. Each crossing is at most ``cap`` (< 0.5) of its side from the
+    corner, so two chamfers never meet on a side. Returns the polygon, the vertices
+    relieved and those whose crossing was capped (nearer than ``r``)."""
+    n = len(Q)
+    out: list[FloatArray] = []
+    done: list[int] = []
+    capped: list[int] = []
+    for j in range(n):
+        v = int(owner[j])
+        w = Q[j] - X2[v] if v >= 0 else None
+        if w is None or float(w @ w) >= r * r:
+            out.append(Q[j])
+            continue
+        short = False
+        ends = []
+        for k in (j - 1, (j + 1) % n):
+            e = Q[k] - Q[j]
+            L = float(np.linalg.norm(e))
+            u = e / L
+            bb = float(u @ w)
+            s = -bb + math.sqrt(max(bb * bb - float(w @ w) + r * r, 0.0))
+            if s > cap * L:
+                s, short = cap * L, True
+            ends.append(Q[j] + s * u)
+        out.extend(ends)
+        done.append(v)
+        if short:
+            capped.append(v)
+    P = np.array(out)
+    keep = np.ones(len(P), dtype=bool)
+    d = np.linalg.norm(P - np.roll(P, 1, axis=0), axis=1)
+    keep &= d > 1e-12 * max(1.0, float(np.abs(P).max()))
+    return P[keep], done, capped
+
+
+def relieve(piece: CollisionPiece, X2: FloatArray, r: float, relieved: NDArray,
+            cap: float = 0.4) -> tuple[list[FloatArray], list[int], list[int]]:
+    """The convex polygons (mm) of ``piece`` with a vertex relief of radius ``r`` at
+    every vertex ``v`` with ``relieved[v]``: each corner at such a vertex chamfered
+    (:func:`_chamfer`); a vertex inside a side (a straight angle) first splits the
+    polygon along the side's normal through it, so that both halves have a corner there.
+
+    The chamfer removes only points inside the disc (its chord joins two points on the
+    circle), so the result contains the polygon minus the discs: it errs on the side of
+    material, never clears a clash the real relief hole would not. Returns the polygons,
+    the vertices relieved and those capped (relief narrower than ``r`` there).
+    """
+    Q, own = piece.polygon, piece.corner_vertex.copy()
+    if r <= 0.0:
+        return [Q], [], []
+    own = np.where((own >= 0) & relieved[np.maximum(own, 0)], own, -1)
+    pieces = [(Q, own)]
+    for i, v in piece.side_vertices:
+        if not relieved[v]:
+            continue
+        e = Q[(i + 1) % len(Q)] - Q[i]
+        t = e / np.linalg.norm(e)
+        c = X2[v]
+        nrm = np.array([-t[1], t[0]])
+        foot = c + float(nrm @ (Q[i] - c)) * nrm        # c projected on side i of Q
+        tol = 1e-9 * max(1.0, float(np.abs(Q).max()))
+        nxt = []
+        for R, ow in pieces:
+            for sgn in (1.0, -1.0):
+                S, so = _clip(R, ow, sgn * t, sgn * float(t @ c))
+                if len(S) < 3:
+                    continue
+                so = np.where((so == -2) & (np.linalg.norm(S - foot, axis=1) <= tol), v,
+                              np.where(so == -2, -1, so))
+                area = 0.5 * float(np.sum(_cross2(S, np.roll(S, -1, axis=0))))
+                if area > tol * tol:
+                    nxt.append((S, so))
+        pieces = nxt
+    polys, done, capped = [], [], []
+    for R, ow in pieces:
+        P, d, cp = _chamfer(R, ow, X2, r, cap)
+        polys.append(P)
+        done += d
+        capped += cp
+    return polys, sorted(set(done)), sorted(set(capped))
+
+
+def _between(a: int, b: int, n: int) -> list[int]:
+    """Indices strictly between a and b going forwards round a loop of n."""
+    out, j = [], (a + 1) % n
+    while j != b:
+        out.append(j)
+        j = (j + 1) % n
+    return out
 
 
 def _prism(P: FloatArray, t: float) -> FloatArray:
@@ -467,7 +651,15 @@ def build_model(pattern: Pattern, sheet: Sheet, *, rho_max: ArrayLike | None = N
     crease_index = np.full(pattern.n_edges, -1, dtype=np.int64)
     crease_index[creases] = np.arange(C)
     used_inset = np.zeros(pattern.n_edges)
-    pieces: list[list[tuple[FloatArray, FloatArray]]] = []   # per panel: (full, inset)
+    # vertices of two or more panels get the relief
+    vp = np.unique(np.c_[fv.ravel(), np.repeat(faces_panel, fv.shape[1])], axis=0)
+    shared_v = np.bincount(vp[:, 0], minlength=pattern.n_vertices) >= 2
+    X2 = X[:, :2]
+    r_relief = o.vertex_relief_mm
+    relieved_corners = 0
+    capped_relief: set[tuple[int, int]] = set()
+    cpieces: list[tuple[CollisionPiece, ...]] = []
+    pieces: list[tuple[list[FloatArray], list[FloatArray]]] = []   # per panel: mass, hit
     size = np.zeros(n_pan)
     for p in range(n_pan):
         fs = faces_by_panel[p]
@@ -485,7 +677,7 @@ def build_model(pattern: Pattern, sheet: Sheet, *, rho_max: ArrayLike | None = N
             internal = np.isin(asg[sides], list(o.rigid)) & \
                 (pattern.edges_faces[sides, 1] >= 0)
             d = np.where(internal, 0.0, inset_e[sides])
-            Pm, dm = _drop_collinear(P, d, 1e-9)
+            Pm, dm, kept = _drop_collinear(P, d, 1e-9)
             area = 0.5 * abs(float(np.sum(_cross2(Pm, np.roll(Pm, -1, axis=0)))))
             per = float(np.linalg.norm(np.roll(Pm, -1, axis=0) - Pm, axis=1).sum())
             cap = o.inset_cap * 2.0 * area / per
@@ -505,8 +697,22 @@ def build_model(pattern: Pattern, sheet: Sheet, *, rho_max: ArrayLike | None = N
                     used_inset[s] = max(used_inset[s], min(inset_e[s], cap) * shrink)
                     if inset_e[s] > cap * shrink + 1e-12:
                         capped.add(int(crease_index[s]))
-            out.append((P, Q))
-        pieces.append(out)
+            nk = len(kept)
+            side_v = tuple((i, int(poly[j])) for i in range(nk)
+                           for j in _between(int(kept[i]), int(kept[(i + 1) % nk]), len(poly)))
+            out.append((P, CollisionPiece(Q, np.asarray(poly)[kept].astype(np.int64), side_v),
+                        np.asarray(poly, dtype=np.int64)))
+        mass_polys: list[FloatArray] = []
+        hit_polys: list[FloatArray] = []
+        for P, pc, poly in out:
+            mp_, _, _ = relieve(CollisionPiece(P, poly), X2, r_relief, shared_v, o.relief_cap)
+            mass_polys += mp_
+            hp, done, cp = relieve(pc, X2, r_relief, shared_v, o.relief_cap)
+            hit_polys += hp
+            relieved_corners += len(done)
+            capped_relief.update((p, v) for v in cp)
+        cpieces.append(tuple(pc for _, pc, _ in out))
+        pieces.append((mass_polys, hit_polys))
         V = X[np.unique(fv[fs].ravel()), :2]
         size[p] = float(np.max(np.linalg.norm(V[:, None] - V[None], axis=2)))
 
@@ -570,13 +776,15 @@ def build_model(pattern: Pattern, sheet: Sheet, *, rho_max: ArrayLike | None = N
                 jnt.springyield = float(mp[c]) / k
                 jnt.damping = [2.0 * o.damping_ratio * math.sqrt(k * jnt.armature), 0.0, 0.0]
             creases_joint[c] = -2 - p        # placeholder: body p's joint
-        for i, (P, Q) in enumerate(pieces[p]):
+        mass_polys, hit_polys = pieces[p]
+        for i, P in enumerate(mass_polys):
             full = spec.add_mesh(name=f"panel{p}_{i}", uservert=list(_prism(P * MM, t_m).ravel()))
             full.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_CONVEX
             g = body.add_geom(name=f"panel{p}_{i}_mass", type=mujoco.mjtGeom.mjGEOM_MESH,
                               meshname=full.name, density=rho_mat, contype=0, conaffinity=0,
                               group=1, rgba=[0.72, 0.74, 0.78, 1.0])
             geom_panel.append(p)
+        for i, Q in enumerate(hit_polys):
             ins = spec.add_mesh(name=f"panel{p}_{i}_inset",
                                 uservert=list(_prism(Q * MM, t_m).ravel()))
             g = body.add_geom(name=f"panel{p}_{i}_hit", type=mujoco.mjtGeom.mjGEOM_MESH,
@@ -636,8 +844,13 @@ def build_model(pattern: Pattern, sheet: Sheet, *, rho_max: ArrayLike | None = N
         capped_creases=np.array(sorted(capped), dtype=np.int64),
         connects=np.array(connects, dtype=np.int64).reshape(-1, 4),
         geom_panel=gp, panel_size_mm=size, rho_max=rmax, driven_edges=driven,
+        collision_pieces=tuple(cpieces), relieved_vertices=shared_v,
+        relieved_corners=relieved_corners,
+        capped_reliefs=np.array(sorted(capped_relief), dtype=np.int64).reshape(-1, 2),
         info={"root_panel": int(root), "panels": n_pan, "creases": int(C),
               "tree_creases": int((creases_joint >= 0).sum()),
               "loop_creases": int((creases_joint < 0).sum()),
               "connects": len(connects), "excluded_pairs": len(pairs),
-              "clearance_mm": clear_m / MM})
+              "clearance_mm": clear_m / MM, "vertex_relief_mm": r_relief,
+              "relieved_corners": relieved_corners,
+              "capped_reliefs": len(capped_relief)})

@@ -6,12 +6,17 @@ creases (:mod:`sim.dynamic`). Either way the answer is a :class:`sim.result.SimR
 with a verdict and the reasons, each with its measured value:
 
 - **clash** — a penetration between two thick panels deeper than the clash tolerance
-  (1 % of t): infeasible, with the panels, the point and the path fraction;
+  (1 % of t): infeasible, with the panels, the point and the path fraction, and what the
+  panels share (:func:`sim.kinematic.diagnose_clash`): panels sharing only a vertex get
+  its number, the contact's distance from it and the vertex relief radius measured to
+  separate them at that state (``ModelOptions.vertex_relief_mm``, ``--vertex-relief``);
 - **loops** — the largest connect-anchor gap must stay below ``loop_tol`` × the smallest
   panel's size (1e-4): a larger gap means the model does not follow a rigid motion (a
   path that is no rigid state, or, dynamically, constraints overpowered by the loads);
 - **path** — the rigid folding path must have ended at its target (reached, closest
   rigid state, or the fold limit); blocked or stalled is infeasible;
+- **relief** (when ``vertex_relief_mm > 0``): the radius, the corners chamfered and those
+  capped;
 - dynamic only: **tracking** at the end of the hold within ``tracking_tol_deg`` (0.1°) of
   the path (the sheet reached the target); **servos** never saturated; **MuJoCo**
   reported no warnings.
@@ -31,7 +36,7 @@ from rigidfold.errors import InputError
 from rigidfold.pattern import Pattern
 
 from .dynamic import DynamicOptions, DynamicRun, run_dynamic
-from .kinematic import KinematicSweep, sweep
+from .kinematic import KinematicSweep, diagnose_clash, sweep
 from .materials import Sheet
 from .model import ModelOptions, SheetModel, build_model
 from .paths import SimPath, rigid_path
@@ -81,17 +86,35 @@ def _pct(x: float) -> str:
     return f"{100 * x:.1f} %"
 
 
-def _clash_reason(c: dict[str, Any], t: float) -> str:
+def _clash_reason(c: dict[str, Any], t: float, relief: float = 0.0) -> str:
     a, b = c["panels"]
     x, y, z = c["position_mm"]
-    return (f"clash: panels {a} and {b} of the {t:g} mm sheet penetrate by "
+    with_relief = f" with {relief:g} mm vertex reliefs" if relief > 0 else ""
+    text = (f"clash: panels {a} and {b} of the {t:g} mm sheet{with_relief} penetrate by "
             f"{c['depth_mm']:.3g} mm at {_pct(c['fraction'])} of the path, at "
             f"({x:.1f}, {y:.1f}, {z:.1f}) mm")
+    shared = c.get("shared")
+    if shared == "vertex":
+        text += (f"; they share only vertex {c['vertex']} and touch "
+                 f"{c['vertex_distance_mm']:.3g} mm from it "
+                 f"({c['vertex_radius_mm']:.3g} mm radially)")
+        if c.get("suggested_relief_mm") is not None:
+            text += (f": a vertex relief of about {c['suggested_relief_mm']:g} mm "
+                     f"(--vertex-relief) would separate them there (measured: clear from "
+                     f"{c['relief_clears_mm']:.3g} mm; folding further may need more)")
+        else:
+            text += ": no vertex relief the panels can take separates them there"
+    elif shared == "nothing":
+        text += "; they share no vertex (separate layers meeting)"
+    elif shared == "crease":
+        text += "; they share a crease"
+    return text
 
 
 def _sheet_json(sheet: Sheet, sm: SheetModel) -> dict[str, Any]:
     mp = sm.creases_plastic_moment
     return {"thickness_mm": sheet.thickness_mm, "material": sheet.material.name,
+            "vertex_relief_mm": float(sm.options.vertex_relief_mm),
             "density_kg_m3": sheet.material.density_kg_m3,
             "yield_stress_pa": sheet.material.yield_stress_pa,
             "youngs_modulus_pa": sheet.material.youngs_modulus_pa,
@@ -199,6 +222,11 @@ def simulate(pattern: Pattern, sheet: Sheet, *, target: ArrayLike | None = None,
                           options=o.dynamic, progress=progress)
         sm = run.model
         clash = run.first_clash
+        if clash is not None:
+            i = int(np.argmin(np.abs(run.time - clash["time_s"])))
+            clash = {**clash, **diagnose_clash(
+                sm, clash["panels"], clash["position_mm"], run.xpos[i], run.xmat[i],
+                0.01 * sheet.thickness_mm if o.clash_tol_mm is None else o.clash_tol_mm)}
         # after a clash the contact forces strain the loops: judge them before it
         loop = run.loop_error_mm if clash is None else \
             run.loop_error_mm[run.time < clash["time_s"]]
@@ -263,7 +291,13 @@ def simulate(pattern: Pattern, sheet: Sheet, *, target: ArrayLike | None = None,
         f"smallest panel ({size:.3g} mm; tolerance {o.loop_tol:g})")
     checks["clash"] = clash is None
     if clash is not None:
-        failed.insert(0, _clash_reason(clash, t))
+        failed.insert(0, _clash_reason(clash, t, o.model.vertex_relief_mm))
+    if o.model.vertex_relief_mm > 0:
+        ncap = int(sm.capped_reliefs.shape[0])
+        passed.append(f"relief: {o.model.vertex_relief_mm:g} mm vertex reliefs chamfer "
+                      f"{sm.relieved_corners} panel corners at shared vertices"
+                      + (f"; {ncap} capped at {sm.options.relief_cap:g} of a side (narrower "
+                         "there)" if ncap else ""))
     if sm.capped_creases.size:
         passed.append(f"insets: {sm.capped_creases.size} of {sm.creases.size} creases "
                       "need a relief wider than the cap (inset_cap × inradius); panels "

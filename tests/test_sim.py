@@ -473,3 +473,216 @@ def test_the_issue_example_dome_design(tmp_path):
     assert rep["max_loop_error_mm"] < LOOP_REL * rep["model"]["panel_size_mm"]["min"]
     if rep["first_clash"] is not None:
         assert rep["reasons"][0].startswith("clash: panels")
+
+
+# ============================================================================ vertex reliefs
+from sim.commands import parse_length  # noqa: E402
+from sim.kinematic import diagnose_clash, pair_penetration_mm  # noqa: E402
+from sim.model import CollisionPiece, relieve  # noqa: E402
+from sim.paths import SimPath  # noqa: E402
+
+
+def _area(P: np.ndarray) -> float:
+    x, y = P[:, 0], P[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def _inside(P: np.ndarray, pts: np.ndarray, tol: float) -> np.ndarray:
+    """Points inside (or within tol of) a convex CCW polygon."""
+    e = np.roll(P, -1, axis=0) - P
+    n = np.stack([-e[:, 1], e[:, 0]], axis=1) / np.linalg.norm(e, axis=1)[:, None]
+    return np.all(pts @ n.T - np.einsum("kj,kj->k", n, P)[None] >= -tol, axis=1)
+
+
+def _check_relief(piece: CollisionPiece, X2: np.ndarray, r: float, relieved: np.ndarray,
+                  cap: float = 0.4) -> tuple[list, list]:
+    """The invariants of a relieved piece: convex CCW pieces with disjoint interiors
+    inside the original; every corner >= r from every relieved vertex of the piece
+    (unless reported capped); only points inside the discs removed (conservative)."""
+    polys, done, capped = relieve(piece, X2, r, relieved, cap)
+    Q = piece.polygon
+    scale = float(np.ptp(Q, axis=0).max())
+    tol = 1e-9 * scale
+    verts = [int(v) for v in piece.corner_vertex if v >= 0 and relieved[v]] + \
+        [v for _, v in piece.side_vertices if relieved[v]]
+    for P in polys:
+        assert _area(P) > 0                                   # CCW, not degenerate
+        e = np.roll(P, -1, axis=0) - P
+        assert np.all(e[:, 0] * np.roll(e, -1, axis=0)[:, 1]
+                      - e[:, 1] * np.roll(e, -1, axis=0)[:, 0] >= -tol * scale)   # convex
+        assert np.all(_inside(Q, P, tol))                    # inside the original
+        for v in verts:
+            if v not in capped:
+                assert np.linalg.norm(P - X2[v], axis=1).min() >= r - tol, (v, r)
+    assert sum(_area(P) for P in polys) <= _area(Q) + tol * scale
+    # conservative: sample the original; a point outside every disc is still material
+    rng = np.random.default_rng(7)
+    w = rng.dirichlet(np.ones(len(Q)), size=4000)
+    pts = w @ Q
+    far = np.all(np.linalg.norm(pts[:, None] - X2[verts][None], axis=2) > r + tol, axis=1) \
+        if verts else np.ones(len(pts), bool)
+    kept = np.zeros(len(pts), bool)
+    for P in polys:
+        kept |= _inside(P, pts, tol)
+    assert np.all(kept[far])
+    return done, capped
+
+
+def test_relief_chamfers_stay_inside_and_clear_of_the_vertices():
+    """Geometric invariant on every collision polygon of a real model (the 10 mm degree-4
+    vertex, 1 mm sheet, several radii) and on a synthetic square with a straight-angle
+    vertex inside a side and a side shorter than the relief (capped, and reported)."""
+    p = scaled(degree4_vertex(math.radians(70), math.radians(50)), 10.0)
+    sm = build_model(p, STEEL_1MM)
+    X2 = p.vertices_coords[:, :2]
+    assert sm.relieved_vertices.tolist() == [True] * 5      # every vertex is in 2+ panels
+    for r in (0.5, 2.0, 3.0, 6.0):
+        for pcs in sm.collision_pieces:
+            for pc in pcs:
+                _check_relief(pc, X2, r, sm.relieved_vertices)
+    # synthetic: unit square 0-1-2-3 with vertex 4 inside the bottom side (merged away)
+    X2 = np.array([[0, 0], [10, 0], [10, 10], [0, 10], [4, 0], [0, 1]], dtype=float)
+    piece = CollisionPiece(np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float),
+                           np.array([0, 1, 2, 3]), ((0, 4),))
+    relieved = np.array([True, True, False, True, True, False])
+    done, capped = _check_relief(piece, X2, 1.5, relieved)
+    assert done == [0, 1, 3, 4] and capped == []
+    polys, _, _ = relieve(piece, X2, 1.5, relieved)
+    assert len(polys) == 2                                   # split at the side vertex
+    # a short side (0 -> 5 is 1 mm) takes a chamfer of at most cap × its length
+    tri = CollisionPiece(np.array([[0, 0], [10, 0], [0, 1]], float), np.array([0, 1, 5]))
+    done, capped = _check_relief(tri, X2, 1.5, np.ones(6, bool))
+    assert 0 in capped and 5 in capped
+    # no relief: the polygon itself
+    same, _, _ = relieve(tri, X2, 0.0, np.ones(6, bool))
+    assert len(same) == 1 and np.array_equal(same[0], tri.polygon)
+
+
+@pytest.fixture(scope="module")
+def vertex_clash():
+    """The 10 mm degree-4 vertex of a 1 mm steel sheet folded towards 170°: its
+    opposite panels (sharing only the centre vertex) clash; the path up to the bisected
+    clash state, and the clash."""
+    p = scaled(degree4_vertex(math.radians(70), math.radians(50)), 10.0)
+    path = rigid_path(p, mv_target(p, 170), fold_limit=math.radians(170))
+    sm = build_model(p, STEEL_1MM, rho_max=np.abs(path.fold_angles).max(axis=0))
+    c = sweep(sm, path).first_clash
+    assert c is not None
+    k = c["sample"]
+    s = (c["fraction"] - path.fraction[k - 1]) / (path.fraction[k] - path.fraction[k - 1])
+    rho = np.vstack([path.fold_angles[:k], (1 - s) * path.fold_angles[k - 1]
+                     + s * path.fold_angles[k]])
+    frac = np.r_[path.fraction[:k], c["fraction"]]
+    upto = SimPath(rho, frac, np.zeros(k + 1), "test", "reached", "up to the clash")
+    return p, path, upto, c
+
+
+def _first_clash(p, path, relief):
+    sm = build_model(p, STEEL_1MM, rho_max=np.abs(path.fold_angles).max(axis=0),
+                     options=ModelOptions(vertex_relief_mm=relief))
+    return sweep(sm, path).first_clash
+
+
+def test_a_vertex_relief_wider_than_the_contact_separates_a_vertex_only_clash(vertex_clash):
+    """Without relief the opposite panels clash near the shared vertex; a relief wider
+    than the contact's distance from it separates them on the path up to that state, a
+    narrower one does not (the same pair clashes again); and the diagnosis' measured
+    radius is the one the full model agrees with (within ±3 %)."""
+    p, _, upto, c = vertex_clash
+    pair = sorted(c["panels"])
+    assert c["shared"] == "vertex" and c["shared_vertices"] == [0] and c["vertex"] == 0
+    assert 0 < c["vertex_radius_mm"] <= c["vertex_distance_mm"]
+    clears = c["relief_clears_mm"]
+    assert clears is not None and c["suggested_relief_mm"] >= 1.1 * clears
+    assert _first_clash(p, upto, 0.0) is not None                      # as found
+    assert _first_clash(p, upto, 1.2 * c["vertex_distance_mm"]) is None
+    assert _first_clash(p, upto, c["suggested_relief_mm"]) is None
+    again = _first_clash(p, upto, 0.5 * c["vertex_radius_mm"])
+    assert again is not None and sorted(again["panels"]) == pair
+    assert _first_clash(p, upto, 1.03 * clears) is None
+    below = _first_clash(p, upto, 0.97 * clears)
+    assert below is not None and sorted(below["panels"]) == pair
+
+
+def test_the_clash_reason_names_the_vertex_and_the_relief(vertex_clash):
+    p, path, _, c = vertex_clash
+    res, sm, _ = simulate(p, STEEL_1MM, path=path)
+    why = res.reasons[0]
+    assert why.startswith("clash: panels") and not res.success
+    assert f"share only vertex {c['vertex']}" in why and "--vertex-relief" in why
+    assert f"{c['suggested_relief_mm']:g} mm" in why
+    # with a relief the reason says so, and the relief is reported
+    res, sm, _ = simulate(p, STEEL_1MM, path=path,
+                          options=SimOptions(model=ModelOptions(vertex_relief_mm=1.0)))
+    assert "with 1 mm vertex reliefs" in res.reasons[0]
+    assert any(r.startswith("relief: 1 mm vertex reliefs chamfer") for r in res.reasons)
+    assert res.sheet["vertex_relief_mm"] == 1.0 and res.model["vertex_relief_mm"] == 1.0
+    # the pair's measured penetration at the clash state, relieved by the diagnosis'
+    # radius, is within the tolerance; without the relief it is not
+    sw = sweep(sm, path)
+    d = mujoco.MjData(sm.model)
+    d.qpos[:] = sm.qpos(path.fold_angles[sw.first_clash["sample"]])
+    mujoco.mj_kinematics(sm.model, d)
+    assert pair_penetration_mm(sm, sw.first_clash["panels"], 0.0, d.xpos, d.xmat) > 0.01
+    again = diagnose_clash(sm, sw.first_clash["panels"], sw.first_clash["position_mm"],
+                           d.xpos, d.xmat, 0.01)
+    assert pair_penetration_mm(sm, sw.first_clash["panels"], again["relief_clears_mm"],
+                               d.xpos, d.xmat) <= 0.01
+
+
+def test_relief_cuts_the_mass_too():
+    """The mass prisms carry the same chamfers: a relieved panel weighs density × its
+    chamfered area × t; no relief gives exactly the unrelieved model."""
+    p = vertex4()
+    plain = build_model(p, STEEL_1MM)
+    cut = build_model(p, STEEL_1MM, options=ModelOptions(vertex_relief_mm=2.0))
+    m0, m1 = plain.model.body_mass[plain.panel_body], cut.model.body_mass[cut.panel_body]
+    assert np.all(m1 < m0)
+    X2 = p.vertices_coords[:, :2]
+    for q in range(cut.n_panels):
+        f = np.flatnonzero(cut.faces_panel == q)
+        assert f.size == 1
+        polys, _, _ = relieve(CollisionPiece(X2[p.faces_vertices[f[0]]],
+                                             p.faces_vertices[f[0]]), X2, 2.0,
+                              cut.relieved_vertices)
+        area = sum(_area(P) for P in polys)
+        assert m1[q] == pytest.approx(7850.0 * area * 1e-6 * 1e-3, rel=1e-5)
+    same = build_model(p, STEEL_1MM, options=ModelOptions(vertex_relief_mm=0.0))
+    assert same.to_xml() == plain.to_xml() and same.relieved_corners == 0
+
+
+@pytest.mark.parametrize("text, mm", [("0.5mm", 0.5), ("1 mm", 1.0), ("0.2", 0.2),
+                                      ("0", 0.0), ("0.01in", 0.254)])
+def test_vertex_relief_units(text, mm):
+    assert parse_length(text, "--vertex-relief", zero=True) == pytest.approx(mm)
+
+
+@pytest.mark.parametrize("text, mm", [("0.5mm", 0.5), ("0", 0.0)])
+def test_vertex_relief_cli_round_trip(text, mm, corpus, tmp_path):
+    svg = corpus / "origamisimulator" / "simpleVertex.svg"
+    rc = main([str(svg), "--thickness", "1 mm", "--vertex-relief", text,
+               "-o", str(tmp_path), "-q"])
+    rep = json.loads((tmp_path / "sim.json").read_text())
+    assert rc == (0 if rep["verdict"] == "feasible" else 3)
+    assert rep["sheet"]["vertex_relief_mm"] == pytest.approx(mm)
+    assert rep["model"]["vertex_relief_mm"] == pytest.approx(mm)
+    relief = [r for r in rep["reasons"] if r.startswith("relief:")]
+    if mm > 0:
+        assert len(relief) == 1 and f"{mm:g} mm vertex reliefs" in relief[0]
+        assert rep["model"]["relieved_corners"] > 0
+    else:
+        assert not relief and rep["model"]["relieved_corners"] == 0
+
+
+@pytest.mark.parametrize("text", ["-1mm", "-0.1", "abc", "1 furlong", "nan", "inf"])
+def test_bad_vertex_relief_exits_2_with_one_line(text, corpus, tmp_path, capsys):
+    svg = corpus / "origamisimulator" / "simpleVertex.svg"
+    rc = main([str(svg), "--thickness", "1mm", f"--vertex-relief={text}",
+               "-o", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "--vertex-relief" in lines[0] and "Traceback" not in err
+    assert not (tmp_path / "out" / "sim.json").exists()
+    with pytest.raises(InputError):
+        ModelOptions(vertex_relief_mm=-1.0)
