@@ -39,10 +39,11 @@ demo: $(STAMP)
 	$(VENV)/bin/rigidfold design --example dome:n=6 --scale 0.8 --fold-limit 170deg -o $(DEMO)
 	$(VENV)/bin/rigidfold info $(DEMO)/pattern.fold --json $(DEMO)/info.json --plot $(DEMO)/folded.png
 	$(VENV)/bin/rigidfold fold $(DEMO)/pattern.fold -o $(DEMO)
-	$(VENV)/bin/rigidfold gcode $(DEMO)/pattern.fold --machine laser-grbl -o $(DEMO)/dome.gcode
-	$(VENV)/bin/rigidfold stream $(DEMO)/dome.gcode --port 'grblemu://' --check -q
+	@# 0.5 mm relief holes at the vertices: what `simulate` below says 0.5 mm steel panels need
+	$(VENV)/bin/rigidfold gcode $(DEMO)/pattern.fold --machine laser-grbl --vertex-relief 0.5 -o $(DEMO)/dome.gcode
+	$(VENV)/bin/rigidfold stream $(DEMO)/dome.gcode --port 'grblemu://?baud=1000000' --check -q
 	@# exit 3 is a verdict ("infeasible", with reasons in sim.json), not a failure of the demo
-	$(VENV)/bin/rigidfold simulate $(DEMO)/pattern.fold --thickness 0.5mm --material steel -o $(DEMO) || test $$? -eq 3
+	$(VENV)/bin/rigidfold simulate $(DEMO)/pattern.fold --thickness 0.5mm --material steel --vertex-relief 0.5 -o $(DEMO) || test $$? -eq 3
 	@echo "demo written to $(DEMO)/"
 
 test: $(STAMP)

@@ -50,6 +50,10 @@ def add_gcode_arguments(p: argparse.ArgumentParser) -> None:
                         "(default: the profile's)")
     p.add_argument("--valley", choices=("front", "back"), default=None,
                    help="side of the sheet the valley creases are scored on")
+    p.add_argument("--vertex-relief", type=float, default=0.0, metavar="MM",
+                   help="cut a relief hole of this radius at every vertex where panels "
+                        "meet (with the C operation; `rigidfold simulate --vertex-relief` "
+                        "tells the radius thick panels need)")
     p.add_argument("--registration-mm", type=float, default=5.0, metavar="MM",
                    help="two-sided jobs: registration crosses this far outside the pattern")
     p.add_argument("--scale-mm", type=float, default=None, metavar="MM",
@@ -78,12 +82,15 @@ def cmd_gcode(args: argparse.Namespace) -> int:
     profile = load_profile(args.machine)
     if args.registration_mm is not None and not args.registration_mm >= 0:
         raise InputError(f"--registration-mm must be >= 0, got {args.registration_mm}")
+    if not args.vertex_relief >= 0:
+        raise InputError(f"--vertex-relief must be >= 0 mm, got {args.vertex_relief}")
     sides = _sides(profile, args)
     cp = crease_pattern_from(args.input, scale_mm=args.scale_mm)
     stem = _output_stem(args.output)
     creases = {k: v for k, v in sides.items() if k in ("M", "V")}
     if "back" not in sides.values():
-        jobs = [("", build_job(cp, profile, scale_mm=args.scale_mm), None)]
+        jobs = [("", build_job(cp, profile, scale_mm=args.scale_mm,
+                               vertex_relief_mm=args.vertex_relief), None)]
     else:
         # Two sides, run front first, then flip the sheet left-right. Borders and cuts go
         # last, in the back job: cut free earlier, the sheet would lose its registration.
@@ -91,10 +98,12 @@ def cmd_gcode(args: argparse.Namespace) -> int:
         back = "".join(k for k, v in creases.items() if v == "back")
         back += "".join(k for k in ("C", "B") if k in sides)
         reg = args.registration_mm
+        relief = args.vertex_relief
         jobs = [(".front", build_job(cp, profile, scale_mm=args.scale_mm, letters=front,
-                                     registration_mm=reg), "front"),
+                                     registration_mm=reg, vertex_relief_mm=relief), "front"),
                 (".back", build_job(cp, profile, scale_mm=args.scale_mm, letters=back,
-                                    mirror=True, registration_mm=reg), "back")]
+                                    mirror=True, registration_mm=reg,
+                                    vertex_relief_mm=relief), "back")]
     written = []
     for suffix, job, side in jobs:
         program = gcode_program(job, profile)
@@ -105,7 +114,9 @@ def cmd_gcode(args: argparse.Namespace) -> int:
                         "laser": profile.laser,
                         "travel_before_mm": job.travel_before_mm,
                         "travel_after_mm": job.travel_after_mm,
-                        "estimated_seconds": seconds, "dropped_creases": job.dropped})
+                        "estimated_seconds": seconds, "dropped_creases": job.dropped,
+                        "vertex_relief_mm": args.vertex_relief,
+                        "relief_holes": sum(p.kind == "relief" for p in job.paths)})
         if side is not None:
             sidecar.update({"side": side, "run_order": 1 if side == "front" else 2,
                             "mirrored": side == "back",

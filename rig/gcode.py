@@ -77,7 +77,7 @@ class Program:
                 "header_lines": self.header_lines,
                 "paths": [{"path": k + 1, "letter": p.letter, "first_line": a + 1,
                            "last_line": b + 1, "edges": list(p.edges),
-                           "kind": "crease" if p.edges else "registration"}
+                           "kind": p.kind}
                           for k, ((a, b), p) in enumerate(zip(self.path_lines, self.paths))]}
 
 

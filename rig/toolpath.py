@@ -26,18 +26,22 @@ machine origin (0, 0)); a job that leaves the bed raises InputError naming the o
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from rigidfold.errors import InputError
-from rigidfold.export import crease_segments
+from rigidfold.export import crease_segments, mm_per_unit
 from rigidfold.pattern import Pattern
 
 from .profiles import Profile
 
 __all__ = ["ToolPath", "Job", "build_job", "travel_length", "REGISTRATION_ARM_MM"]
+
+RELIEF_CHORD_MM = 0.01
+"""Largest distance between a relief hole's polygon and its circle (mm)."""
 
 REGISTRATION_ARM_MM = 3.0
 """Half-length of each arm of a registration cross (mm)."""
@@ -54,13 +58,16 @@ class ToolPath:
     """One polyline the tool follows without lifting.
 
     points : (K, 2) float64 mm, machine coordinates (read-only); closed loops repeat the
-    first point at the end. edges : pattern edge indices it covers.
+    first point at the end. edges : pattern edge indices it covers. kind : ``"crease"``
+    (a crease, cut or border of the pattern), ``"registration"`` (a two-sided job's
+    cross) or ``"relief"`` (a hole at a vertex).
     """
 
     letter: str
     points: FloatArray
     edges: tuple[int, ...]
     closed: bool
+    kind: str = "crease"
 
     @property
     def start(self) -> FloatArray:
@@ -73,7 +80,7 @@ class ToolPath:
     def reversed(self) -> "ToolPath":
         p = self.points[::-1].copy()
         p.setflags(write=False)
-        return ToolPath(self.letter, p, self.edges[::-1], self.closed)
+        return ToolPath(self.letter, p, self.edges[::-1], self.closed, self.kind)
 
     def segments(self) -> FloatArray:
         """(K-1, 2, 2) segments ``[[x0, y0], [x1, y1]]`` in mm."""
@@ -247,7 +254,8 @@ def _two_opt(seq: list[ToolPath], origin: FloatArray, max_rounds: int) -> list[T
 def build_job(pattern: Pattern, profile: Profile, *, scale_mm: float | None = None,
               offset_mm: tuple[float, float] | None = (0.0, 0.0), side: str | None = None,
               letters: str | None = None, mirror: bool = False,
-              registration_mm: float | None = None, max_2opt_rounds: int = 20) -> Job:
+              registration_mm: float | None = None, vertex_relief_mm: float = 0.0,
+              max_2opt_rounds: int = 20) -> Job:
     """Ordered tool paths of a flat crease pattern on ``profile``'s machine.
 
     Parameters
@@ -275,6 +283,12 @@ def build_job(pattern: Pattern, profile: Profile, *, scale_mm: float | None = No
         with the profile's C operation (B if it has none); the pattern moves in by the
         margin so the crosses stay on the bed. Mirrored with the rest, so the crosses of
         the back job fall on those the front job cut once the sheet is flipped.
+    vertex_relief_mm : float
+        Cut a relief hole of this radius (a polygon within ``RELIEF_CHORD_MM`` of the
+        circle) at every vertex where panels meet — an end of an M, V, U or C edge — with
+        the C operation, when C is selected: the material that thick panels meeting only
+        at a vertex would otherwise clash on (``rigidfold simulate --vertex-relief``
+        measures the radius a design needs). The pattern moves in by the radius.
     max_2opt_rounds : int
         Bound on the 2-opt sweeps per group.
 
@@ -287,7 +301,10 @@ def build_job(pattern: Pattern, profile: Profile, *, scale_mm: float | None = No
     letters_all = np.where(pattern.edges_assignment == "F", "U", pattern.edges_assignment)
     allpts = np.concatenate([s.reshape(-1, 2) for s in segs.values()]) if segs else \
         np.zeros((1, 2))
+    if not vertex_relief_mm >= 0:
+        raise InputError(f"the vertex relief must be >= 0 mm, got {vertex_relief_mm!r}")
     pad = 0.0 if registration_mm is None else registration_mm + REGISTRATION_ARM_MM
+    pad = max(pad, vertex_relief_mm)
     shift = np.zeros(2) if offset_mm is None else \
         np.asarray(offset_mm) + pad - allpts.min(axis=0)
     lo_box, hi_box = allpts.min(axis=0) + shift, allpts.max(axis=0) + shift
@@ -335,11 +352,24 @@ def build_job(pattern: Pattern, profile: Profile, *, scale_mm: float | None = No
                 d = np.array(d) * REGISTRATION_ARM_MM
                 P = np.array([c - d, c + d])
                 P.setflags(write=False)
-                marks.append(ToolPath(mark_letter, P, (), False))
+                marks.append(ToolPath(mark_letter, P, (), False, "registration"))
         groups.setdefault("_marks", marks)
+    want_c = "C" in letters if letters is not None else (
+        "C" in profile.ops and (side is None or profile.ops["C"].side == side))
+    if vertex_relief_mm > 0 and want_c:
+        if "C" not in profile.ops:
+            raise InputError(f"machine {profile.name} has no C operation to cut vertex "
+                             "reliefs with")
+        s_mm = mm_per_unit(pattern, scale_mm)
+        XY = pattern.vertices_coords[:, :2] * s_mm + shift
+        XY = XY * flip + centre
+        ends = np.unique(pattern.edges_vertices[np.isin(pattern.edges_assignment,
+                                                        list("MVUC"))])
+        groups.setdefault("C", []).extend(_relief_holes(XY[ends], vertex_relief_mm))
     _check_bed(groups, profile)
     groups.pop("_marks", None)
-    natural = marks + sorted((p for g in groups.values() for p in g), key=lambda p: min(p.edges))
+    natural = marks + sorted((p for g in groups.values() for p in g),
+                             key=lambda p: min(p.edges, default=-1))
     ordered: list[ToolPath] = []
     pos = np.zeros(2)
     if marks:
@@ -353,15 +383,47 @@ def build_job(pattern: Pattern, profile: Profile, *, scale_mm: float | None = No
             ordered += seq
             pos = seq[-1].end
 
-    def bbox_area(p: ToolPath) -> float:
-        w = p.points.max(axis=0) - p.points.min(axis=0)
-        return float(w[0] * w[1])
-    # closed cuts, then borders, each smallest box first: a contour inside another has the
-    # smaller box, so inner contours are cut before the outer ones that would free them
-    ordered += sorted((p for p in cuts if p.closed), key=bbox_area)
-    ordered += sorted(groups.get("B", []), key=bbox_area)
+    # closed cuts (holes included), then borders, innermost first: a contour is cut
+    # only after every contour inside it, which it would otherwise cut free
+    for loops in (_nesting_levels([p for p in cuts if p.closed]),
+                  _nesting_levels(groups.get("B", []))):
+        for group in loops:
+            seq = _two_opt(_order(group, pos), pos, max_2opt_rounds)
+            ordered += seq
+            pos = seq[-1].end
     return Job(tuple(ordered), (float(shift[0]), float(shift[1])), travel_length(natural),
                travel_length(ordered), dropped)
+
+
+def _relief_holes(centres: FloatArray, r: float) -> list[ToolPath]:
+    """Closed polygons within ``RELIEF_CHORD_MM`` (sagitta) of circles of radius ``r``."""
+    n = max(8, math.ceil(math.pi / math.acos(max(-1.0, 1.0 - RELIEF_CHORD_MM / r))))
+    t = np.linspace(0.0, 2.0 * math.pi, n + 1)
+    t[-1] = 0.0                                   # closed exactly: the last point is the first
+    ring = np.stack([np.cos(t), np.sin(t)], axis=1) * r
+    out = []
+    for c in centres:
+        P = np.ascontiguousarray(c + ring)
+        P.setflags(write=False)
+        out.append(ToolPath("C", P, (), True, "relief"))
+    return out
+
+
+def _nesting_levels(loops: list[ToolPath]) -> list[list[ToolPath]]:
+    """Closed loops grouped by how many other loops' boxes strictly contain theirs,
+    deepest first (a loop inside another has its box inside the other's box)."""
+    if not loops:
+        return []
+    lo = np.array([p.points.min(axis=0) for p in loops])
+    hi = np.array([p.points.max(axis=0) for p in loops])
+    eps = 1e-9
+    inside = ((lo[:, None, :] >= lo[None, :, :] - eps).all(-1)
+              & (hi[:, None, :] <= hi[None, :, :] + eps).all(-1)
+              & ~((np.abs(lo[:, None] - lo[None]) <= eps).all(-1)
+                  & (np.abs(hi[:, None] - hi[None]) <= eps).all(-1)))
+    depth = inside.sum(axis=1)
+    return [[p for p, d in zip(loops, depth) if d == k]
+            for k in sorted(set(depth.tolist()), reverse=True)]
 
 
 def _check_bed(groups: dict[str, list[ToolPath]], profile: Profile) -> None:

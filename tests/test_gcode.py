@@ -326,3 +326,62 @@ def test_inner_cuts_before_the_contours_around_them(profile):
     assert letters == ["C", "C", "B"]               # the boundary ring is the border
     assert sizes == sorted(sizes)                   # inner first
     assert job.paths[-1].letter == "B"
+
+
+def test_vertex_relief_holes(profile):
+    """One closed hole per vertex where panels meet (an end of an M/V/U/C edge), every
+    polygon vertex on the circle and every chord within RELIEF_CHORD_MM of it; the holes
+    are cut after the creases and before the border, on the bed, and re-parse from the
+    G-code as cutting moves with the C operation's setting."""
+    from rig.toolpath import RELIEF_CHORD_MM
+
+    cp = miura_grid(4, 20.0)
+    r = 0.6
+    job = build_job(cp, profile, vertex_relief_mm=r)
+    plain = build_job(cp, profile)
+    holes = [q for q in job.paths if q.kind == "relief"]
+    ends = np.unique(cp.edges_vertices[np.isin(cp.edges_assignment, list("MVUC"))])
+    assert len(holes) == len(ends)
+    shift = np.asarray(job.offset_mm) - cp.vertices_coords[:, :2].min(axis=0)
+    centres = cp.vertices_coords[ends, :2] + shift
+    got = np.array([q.points[:-1].mean(axis=0) for q in holes])
+    np.testing.assert_allclose(_canon(np.stack([got, got], 1)),
+                               _canon(np.stack([centres, centres], 1)), atol=1e-9)
+    for q, c in zip(holes, got):
+        assert q.closed and q.letter == "C" and np.array_equal(q.points[0], q.points[-1])
+        rad = np.linalg.norm(q.points - c, axis=1)
+        np.testing.assert_allclose(rad, r, atol=1e-12)
+        mids = 0.5 * (q.points[:-1] + q.points[1:])
+        assert (r - np.linalg.norm(mids - c, axis=1)).max() <= RELIEF_CHORD_MM + 1e-12
+    kinds = [q.letter for q in job.paths]
+    first_hole = next(i for i, q in enumerate(job.paths) if q.kind == "relief")
+    assert set(kinds[:first_hole]) <= {"M", "V"} and kinds[-1] == "B"
+    assert all(q.letter in ("C", "B") for q in job.paths[first_hole:])
+    P = np.concatenate([q.points for q in job.paths])
+    assert P.min() >= -1e-9                       # the pattern moved in by r
+    assert job.offset_mm[0] == pytest.approx(plain.offset_mm[0] + r)
+    parsed = parse_gcode(gcode_lines(job, profile), laser=profile.laser)
+    key = _key(profile, "C")                      # borders may share the setting
+    want = sum((len(q.points) - 1) * profile.ops[q.letter].passes for q in job.paths
+               if _key(profile, q.letter) == key)
+    assert len(parsed[key]) == want
+    holes_cut = {tuple(np.round(s[0], 3)) for s in parsed[key]}
+    assert all(tuple(np.round(q.points[0], 3)) in holes_cut for q in holes)
+
+
+def test_vertex_relief_cli(tmp_path, capsys):
+    from rigidfold.cli import main
+    from rigidfold.fold import write_fold
+
+    write_fold(tmp_path / "cp.fold", miura_grid(3, 20.0))
+    assert main(["gcode", str(tmp_path / "cp.fold"), "--machine", "laser-grbl",
+                 "--vertex-relief", "0.5", "-o", str(tmp_path / "cp.gcode"), "-q"]) == 0
+    import json
+
+    side = json.loads((tmp_path / "cp.json").read_text())
+    assert side["vertex_relief_mm"] == 0.5
+    assert side["relief_holes"] == sum(p["kind"] == "relief" for p in side["paths"]) > 0
+    assert main(["gcode", str(tmp_path / "cp.fold"), "--machine", "laser-grbl",
+                 "--vertex-relief=-1", "-o", str(tmp_path / "x.gcode")]) == 2
+    assert "--vertex-relief must be >= 0" in capsys.readouterr().err
+    assert not (tmp_path / "x.gcode").exists()
