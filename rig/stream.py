@@ -475,14 +475,12 @@ def stream_job(link: SerialLink, job: Job, info: ControllerInfo,
         while not (s.done or s.stopped):
             now = clock()
             for key in (keys() if keys else ""):
-                if key in "p ":
-                    if s.paused:
-                        link.write(s.resume())
-                    else:
-                        link.write(s.pause())
-                        laser_off_due = job.laser
-                elif key == "r" and s.paused:
+                if key in "p " and not s.paused:
+                    link.write(s.pause())
+                    laser_off_due = job.laser
+                elif key in "pr " and s.paused:
                     link.write(s.resume())
+                    last_ack = clock()    # the ack watchdog restarts after a pause
                 elif key in "aq\x1b":
                     aborted = True
             if aborted:

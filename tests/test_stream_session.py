@@ -436,3 +436,23 @@ def test_gcode_unknown_machine_exit_2_one_line(job_file, capsys):
     err = capsys.readouterr().err
     assert "unknown machine 'laser-9000'" in err and "laser-grbl" in err
     assert err.count("\n") == 1 and not job_file.with_name("x.gcode").exists()
+
+
+def test_a_pause_longer_than_the_ack_watchdog_then_resume_finishes(job_file):
+    """Held for longer than ``ack_s``: no watchdog fires, and the job completes."""
+    emu = Emulator()
+    state: dict = {}
+
+    def keys() -> str:
+        if "t" not in state and len(emu.received_lines) > 40:
+            state["t"] = time.monotonic()
+            return "p"
+        if "t" in state and "resumed" not in state and \
+                time.monotonic() - state["t"] > 2 * FAST.ack_s:
+            state["resumed"] = True
+            return "r"
+        return ""
+    with PtyEmulator(emu, ack_latency_s=0.002) as pe:
+        job, r = _stream(pe.port, job_file, keys=keys)
+    assert state.get("resumed") and r.status is StreamStatus.DONE, r.message
+    assert emu.responses == len(emu.received_lines)
