@@ -18,17 +18,18 @@ reported with the two panels, the contact point (mm, folded coordinates) and its
 crease never collide (excluded); panels that share only a vertex overlap near it, within
 a distance that scales with the thickness — the layers a real thick sheet clears with a
 vertex relief. Then the nearest shared vertex, the contact point's distance from it, and
-the smallest relief radius that separates the two panels *at that state*, measured (not
-estimated): the two panels' relieved collision prisms are placed at the clash state in a
-two-body MuJoCo model and collided, bisecting the radius. Deeper folding later on the
-path may need more: re-run with the suggestion to know.
+the smallest relief radius that separates the two panels from that state to the end of
+the path, measured (not estimated): the two panels' relieved collision prisms are placed
+at the clash state and at every later sample in a two-body MuJoCo model and collided,
+bisecting the radius. Other pairs may clash later with that relief: re-run with the
+suggestion to know.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -141,6 +142,7 @@ def sweep(sm: SheetModel, path: SimPath, *, clash_tol_mm: float | None = None,
     clear = np.full(Kn, np.nan)
     pen = np.zeros(Kn)
     first = None
+    later: list[tuple[FloatArray, FloatArray]] = []   # poses from the first clash on
     creases = sm.creases
     for k in range(Kn):
         rho = path.fold_angles[k]
@@ -151,13 +153,19 @@ def sweep(sm: SheetModel, path: SimPath, *, clash_tol_mm: float | None = None,
         if dist.size:
             clear[k] = float(dist.min())
             pen[k] = float(max(0.0, -dist.min()))
-        if first is None and dist.size and float(dist.min()) < -tol:
+        if first is not None:
+            later.append((np.array(p.d.xpos), np.array(p.d.xmat)))
+        elif dist.size and float(dist.min()) < -tol:
             first = _bisect(p, path, k, tol, bisect_steps)
-            xpos, xmat = first.pop("_pose")
-            first.update(diagnose_clash(sm, first["panels"], first["position_mm"], xpos,
-                                        xmat, tol))
+            first_pose = first.pop("_pose")
+            p.set(rho)                                 # back to sample k after bisecting
+            later.append((np.array(p.d.xpos), np.array(p.d.xmat)))
         if progress is not None:
             progress({"sample": k, "of": Kn})
+    if first is not None:
+        # the relief the clashing pair needs from the clash to the end of the path
+        first.update(diagnose_clash(sm, first["panels"], first["position_mm"], *first_pose,
+                                    tol, later=later))
     return KinematicSweep(path.fraction, loop, ang, clear, pen, first, p.n, tol, path)
 
 
@@ -193,24 +201,22 @@ def _panel_vertices(sm: SheetModel, panel: int) -> set[int]:
 
 
 def pair_penetration_mm(sm: SheetModel, panels: tuple[int, int] | list[int], relief_mm: float,
-                        xpos: Any, xmat: Any) -> float:
+                        xpos: Any, xmat: Any, *, later: Sequence[tuple[Any, Any]] = ()
+                        ) -> float:
     """Deepest penetration (mm, 0 if none) between the collision prisms of two panels
     relieved by ``relief_mm`` (:meth:`SheetModel.relief_polygons`), placed at the bodies'
-    poses ``xpos`` (nbody, 3) and ``xmat`` (nbody, 9): a two-body MuJoCo model, free
-    bodies (static ones are never collided), margin 0."""
+    poses ``xpos`` (nbody, 3) and ``xmat`` (nbody, 9) and at every further pose pair in
+    ``later``: a two-body MuJoCo model (free bodies: static ones are never collided),
+    margin 0, compiled once and moved through the poses."""
     from .model import _prism
 
     mj = require_mujoco()
     spec = mj.MjSpec()
     spec.option.gravity = [0.0, 0.0, 0.0]
     t_m = sm.sheet.thickness_m
-    P = np.asarray(xpos).reshape(-1, 3)
-    R = np.asarray(xmat).reshape(-1, 9)
+    bodies = [int(sm.panel_body[p]) for p in panels]
     for p in panels:
-        b = int(sm.panel_body[p])
-        q = np.zeros(4)
-        mj.mju_mat2Quat(q, R[b])
-        body = spec.worldbody.add_body(name=f"panel{p}", pos=list(P[b]), quat=list(q))
+        body = spec.worldbody.add_body(name=f"panel{p}")
         body.add_freejoint()
         for i, Q in enumerate(sm.relief_polygons(int(p), relief_mm)):
             mesh = spec.add_mesh(name=f"p{p}_{i}", uservert=list(_prism(Q * MM, t_m).ravel()))
@@ -218,12 +224,20 @@ def pair_penetration_mm(sm: SheetModel, panels: tuple[int, int] | list[int], rel
                           conaffinity=1, condim=1, margin=0.0, gap=0.0)
     m = spec.compile()
     d = mj.MjData(m)
-    mj.mj_kinematics(m, d)
-    mj.mj_collision(m, d)
-    nc = d.ncon
-    if not nc:
-        return 0.0
-    return float(max(0.0, -np.min(np.array(d.contact.dist[:nc])) / MM))
+    worst = 0.0
+    q = np.zeros(4)
+    for pos, mat in ((xpos, xmat), *later):
+        P = np.asarray(pos).reshape(-1, 3)
+        R = np.asarray(mat).reshape(-1, 9)
+        for j, b in enumerate(bodies):       # free joint qpos: world position, quaternion
+            mj.mju_mat2Quat(q, R[b])
+            d.qpos[7 * j:7 * j + 3] = P[b]
+            d.qpos[7 * j + 3:7 * j + 7] = q
+        mj.mj_kinematics(m, d)
+        mj.mj_collision(m, d)
+        if d.ncon:
+            worst = max(worst, float(-np.min(np.array(d.contact.dist[:d.ncon])) / MM))
+    return worst
 
 
 def _round_up(x: float, digits: int = 2) -> float:
@@ -234,8 +248,8 @@ def _round_up(x: float, digits: int = 2) -> float:
 
 
 def diagnose_clash(sm: SheetModel, panels: list[int], position_mm: Any, xpos: Any,
-                   xmat: Any, tol_mm: float, *, steps: int = 12,
-                   margin: float = 1.1) -> dict[str, Any]:
+                   xmat: Any, tol_mm: float, *, later: Sequence[tuple[Any, Any]] = (),
+                   steps: int = 12, margin: float = 1.1) -> dict[str, Any]:
     """What the clashing panels share, and for panels sharing only vertices the relief
     that would separate them at this state (see the module notes).
 
@@ -245,9 +259,10 @@ def diagnose_clash(sm: SheetModel, panels: list[int], position_mm: Any, xpos: An
     (the larger of its distances from the vertex within the two panels' planes: the hole
     radius that would reach it), ``relief_clears_mm``
     (the smallest relief radius, to 1/2^steps of the bracket, at which the two relieved
-    panels penetrate by no more than ``tol_mm`` here; None if no radius up to 4 × the
-    distance + 2 t does) and ``suggested_relief_mm`` (that × ``margin``, rounded up to two
-    digits).
+    panels penetrate by no more than ``tol_mm`` here and at every pose in ``later`` —
+    the rest of the path, when the sweep gives it; None if no radius up to 4 × the
+    distance + 2 t does), ``suggested_relief_mm`` (that × ``margin``, rounded up to two
+    digits) and ``relief_states`` (how many states the radius was measured on).
     """
     a, b = int(panels[0]), int(panels[1])
     shared = sorted(_panel_vertices(sm, a) & _panel_vertices(sm, b))
@@ -271,17 +286,20 @@ def diagnose_clash(sm: SheetModel, panels: list[int], position_mm: Any, xpos: An
                vertex_radius_mm=radial)
     lo = float(sm.options.vertex_relief_mm)
     hi = 4.0 * float(dist[k]) + 2.0 * sm.sheet.thickness_mm + lo
+
+    def clear(r: float) -> bool:
+        return pair_penetration_mm(sm, (a, b), r, xpos, xmat, later=later) <= tol_mm
     clears = None
-    if pair_penetration_mm(sm, (a, b), lo, xpos, xmat) <= tol_mm:
+    if clear(lo):
         clears = lo                     # the model's own relief already separates them
-    elif pair_penetration_mm(sm, (a, b), hi, xpos, xmat) <= tol_mm:
+    elif clear(hi):
         for _ in range(steps):
             mid = 0.5 * (lo + hi)
-            if pair_penetration_mm(sm, (a, b), mid, xpos, xmat) <= tol_mm:
+            if clear(mid):
                 hi = mid
             else:
                 lo = mid
         clears = hi
-    out.update(relief_clears_mm=clears,
+    out.update(relief_clears_mm=clears, relief_states=1 + len(later),
                suggested_relief_mm=None if clears is None else _round_up(margin * clears))
     return out

@@ -99,9 +99,12 @@ def _clash_reason(c: dict[str, Any], t: float, relief: float = 0.0) -> str:
                  f"{c['vertex_distance_mm']:.3g} mm from it "
                  f"({c['vertex_radius_mm']:.3g} mm radially)")
         if c.get("suggested_relief_mm") is not None:
+            rest = c.get("relief_states", 1) > 1
             text += (f": a vertex relief of about {c['suggested_relief_mm']:g} mm "
-                     f"(--vertex-relief) would separate them there (measured: clear from "
-                     f"{c['relief_clears_mm']:.3g} mm; folding further may need more)")
+                     f"(--vertex-relief) would separate them "
+                     + ("from there to the end of the path" if rest else "there")
+                     + f" (measured: clear from {c['relief_clears_mm']:.3g} mm"
+                     + ("" if rest else "; folding further may need more") + ")")
         else:
             text += ": no vertex relief the panels can take separates them there"
     elif shared == "nothing":

@@ -586,9 +586,10 @@ def _first_clash(p, path, relief):
 def test_a_vertex_relief_wider_than_the_contact_separates_a_vertex_only_clash(vertex_clash):
     """Without relief the opposite panels clash near the shared vertex; a relief wider
     than the contact's distance from it separates them on the path up to that state, a
-    narrower one does not (the same pair clashes again); and the diagnosis' measured
-    radius is the one the full model agrees with (within ±3 %)."""
-    p, _, upto, c = vertex_clash
+    narrower one does not (the same pair clashes again); and the diagnosis' radius,
+    measured from the clash to the end of the path, is the one the full model agrees
+    with on the whole path (within ±3 %)."""
+    p, path, upto, c = vertex_clash
     pair = sorted(c["panels"])
     assert c["shared"] == "vertex" and c["shared_vertices"] == [0] and c["vertex"] == 0
     assert 0 < c["vertex_radius_mm"] <= c["vertex_distance_mm"]
@@ -599,9 +600,11 @@ def test_a_vertex_relief_wider_than_the_contact_separates_a_vertex_only_clash(ve
     assert _first_clash(p, upto, c["suggested_relief_mm"]) is None
     again = _first_clash(p, upto, 0.5 * c["vertex_radius_mm"])
     assert again is not None and sorted(again["panels"]) == pair
+    assert c["relief_states"] == path.n_samples - c["sample"] + 1
     assert _first_clash(p, upto, 1.03 * clears) is None
-    below = _first_clash(p, upto, 0.97 * clears)
-    assert below is not None and sorted(below["panels"]) == pair
+    assert _first_clash(p, path, 1.03 * clears) is None
+    below = _first_clash(p, path, 0.97 * clears)
+    assert below is not None and pair in [sorted(q) for q in below["pairs"]]
 
 
 def test_the_clash_reason_names_the_vertex_and_the_relief(vertex_clash):
