@@ -208,32 +208,12 @@ def _simulate_command(args: argparse.Namespace) -> int:
     return 0 if result.success else 3
 
 
-class _OneLineParser(argparse.ArgumentParser):
-    """Usage errors as one line, exit 2 (as the rigidfold CLI does)."""
-
-    def error(self, message: str) -> None:  # noqa: D401 - argparse API
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
-
-
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``simulate`` standalone (``python -m sim.commands ...``) with the CLI's error
-    handling: one line on stderr and exit 2 for bad input."""
-    parser = _OneLineParser(prog="rigidfold simulate")
-    add_simulate_arguments(parser)
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as done:
-        return int(done.code or 0)
-    try:
-        return cmd_simulate(args)
-    except InputError as err:
-        print(f"rigidfold simulate: error: {err}", file=sys.stderr)
-        return 2
-    except (FileNotFoundError, IsADirectoryError, PermissionError) as err:
-        what = {FileNotFoundError: "no such file", IsADirectoryError: "is a directory",
-                PermissionError: "permission denied"}[type(err)]
-        print(f"rigidfold simulate: error: {err.filename}: {what}", file=sys.stderr)
-        return 2
+    """Run ``simulate`` standalone (``python -m sim.commands ...``): the ``rigidfold
+    simulate`` command itself, with the CLI's error handling (one line, exit 2)."""
+    from rigidfold.cli import main as rigidfold_main
+
+    return rigidfold_main(["simulate", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":  # pragma: no cover
