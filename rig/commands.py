@@ -242,13 +242,14 @@ def _line_seconds(job, info) -> list[float]:
         prof = load_profile(job.machine) if job.machine else None
     except InputError:
         prof = None
-    accel = min(s.get(120, 0) or 1e9, s.get(121, 0) or 1e9)
-    if accel >= 1e9:
-        accel = prof.acceleration_mm_s2 if prof else 500.0
-    rate = min(s.get(110, 0) or 1e9, s.get(111, 0) or 1e9)
-    if rate >= 1e9:
-        rate = prof.max_feed_mm_min if prof else 6000.0
-    jd = s.get(11) or (prof.junction_deviation_mm if prof else 0.01)
+
+    def slowest(keys: tuple[int, ...], fallback: float) -> float:
+        """The smallest positive X/Y setting; else the profile's value."""
+        vals = [s[k] for k in keys if s.get(k, 0) > 0]
+        return min(vals) if vals else fallback
+    accel = slowest((120, 121), prof.acceleration_mm_s2 if prof else 500.0)
+    rate = slowest((110, 111), prof.max_feed_mm_min if prof else 6000.0)
+    jd = slowest((11,), prof.junction_deviation_mm if prof else 0.01)
     t = line_times([ln for ln in job.lines if ln], accel, rate, jd)
     return list(np.cumsum(t[::-1])[::-1]) + [0.0]
 
