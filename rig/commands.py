@@ -27,7 +27,7 @@ def crease_pattern_from(path: str, *, scale_mm: float | None = None) -> Pattern:
 
         return read_svg(path).pattern
     from rigidfold.export import crease_pattern_of
-    from rigidfold.fold import frame_to_pattern, read_fold
+    from rigidfold.foldfile import frame_to_pattern, read_fold
 
     doc = read_fold(path)
     folded = frame_to_pattern(doc.frame(None), source=doc.source)

@@ -47,7 +47,7 @@ def _load_surface(args: argparse.Namespace):
 
 
 def cmd_tessellate(args: argparse.Namespace) -> int:
-    from .fold import write_fold
+    from .foldfile import write_fold
     from .tessellate import tessellate
 
     surface = _load_surface(args)
@@ -68,7 +68,7 @@ def cmd_tessellate(args: argparse.Namespace) -> int:
 def cmd_design(args: argparse.Namespace) -> int:
     from .develop import develop
     from .export import flat_noise_zeroed, write_design_fold, write_dxf, write_pdf
-    from .fold import write_fold
+    from .foldfile import write_fold
     from .progress import TerminalProgress
     from .solve import SolveOptions, solve
     from .svg import write_svg
@@ -161,7 +161,7 @@ def _lazy(module: str, name: str) -> Callable[[argparse.Namespace], int]:
 
 cmd_develop = _lazy("rigidfold.export", "cmd_develop")
 cmd_export = _lazy("rigidfold.export", "cmd_export")
-cmd_fold = _lazy("rigidfold.folding", "cmd_fold")
+cmd_fold = _lazy("rigidfold.motion_collisions", "cmd_fold")
 cmd_gcode = _lazy("rig.commands", "cmd_gcode")
 cmd_machines = _lazy("rig.commands", "cmd_machines")
 cmd_stream = _lazy("rig.commands", "cmd_stream")
@@ -222,7 +222,7 @@ def pattern_summary(pattern) -> dict[str, Any]:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    from .fold import read_pattern
+    from .foldfile import read_pattern
 
     pattern = read_pattern(args.fold, frame=args.frame)
     info = pattern_summary(pattern)
@@ -419,7 +419,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_export_arguments(p)
     p.set_defaults(run=cmd_export)
 
-    from .folding import add_fold_arguments
+    from .motion_collisions import add_fold_arguments
 
     p = sub.add_parser("fold", formatter_class=fmt,
                        help="fold rigidly between flat and folded, checking global collisions",

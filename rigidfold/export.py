@@ -245,7 +245,7 @@ def write_design_fold(path: str | os.PathLike, folded: Pattern, crease_pattern: 
     Parameters
     ----------
     path : str or PathLike
-        Written atomically (:func:`rigidfold.fold.write_fold`).
+        Written atomically (:func:`rigidfold.foldfile.write_fold`).
     folded : Pattern
         The folded form: the top level, ``frame_classes ["foldedForm"]``, with its
         ``edges_foldAngle`` and ``meta``.
@@ -265,7 +265,7 @@ def write_design_fold(path: str | os.PathLike, folded: Pattern, crease_pattern: 
     InputError
         The crease pattern is not flat or not the same sheet (other faces).
     """
-    from .fold import write_fold
+    from .foldfile import write_fold
 
     _check_flat(crease_pattern, "crease pattern")
     frames: list[tuple[Any, Any, str | None]] = [
@@ -582,7 +582,7 @@ def cmd_develop(args: argparse.Namespace) -> int:
     :meth:`Development.to_json`.
     """
     from .develop import DevelopTolerances, develop
-    from .fold import read_fold, frame_to_pattern
+    from .foldfile import read_fold, frame_to_pattern
 
     doc = read_fold(args.fold)
     folded = frame_to_pattern(doc.frame(args.frame), source=doc.source)
@@ -635,7 +635,7 @@ def crease_pattern_of(doc: Any, folded: Pattern, source: str) -> tuple[Pattern, 
     """The file's crease pattern frame, the folded frame itself if flat, or its
     development (returned second, else None)."""
     from .develop import develop
-    from .fold import frame_to_pattern
+    from .foldfile import frame_to_pattern
 
     for k in range(doc.n_frames):
         if "creasePattern" in doc.frame_classes(k):
@@ -658,7 +658,7 @@ def _target_angles_deg(doc: Any, frame: Any, folded: Pattern,
     that contradict an M/V assignment by less than 1e-6° (rounding around a flat crease)
     are set to 0; None when the topologies differ or the file gives no angles.
     """
-    from .fold import frame_fold_angles_deg
+    from .foldfile import frame_fold_angles_deg
 
     if cp.n_edges != folded.n_edges or not np.array_equal(cp.edges_vertices,
                                                           folded.edges_vertices):
@@ -689,7 +689,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     is flat, else its development. Exit 0 done; 3 when the development made on the fly is
     not valid (files still written); 2 bad input (InputError, raised to the CLI).
     """
-    from .fold import frame_to_pattern, read_fold
+    from .foldfile import frame_to_pattern, read_fold
 
     outputs = [o for o in ("dxf", "pdf", "svg", "obj", "glb", "stl") if getattr(args, o)]
     if not outputs:

@@ -756,7 +756,7 @@ class FoldStatus(enum.Enum):
     #: ``max_steps`` accepted steps.
     STEP_LIMIT = "step limit"
     #: Facets penetrate (or a crease folded through): the path is cut before it. Set by
-    #: :func:`rigidfold.folding.fold_with_collisions`, never by :func:`fold_path` itself.
+    #: :func:`rigidfold.motion_collisions.fold_with_collisions`, never by :func:`fold_path` itself.
     COLLISION = "collision"
 
 

@@ -1138,7 +1138,7 @@ def read_svg(stream_or_path: PathOrStream, *, unit_mm: float | None = None,
     as are elements without a stroke. See the module notes for the planar-graph
     construction.
     """
-    from .fold import read_source
+    from .foldfile import read_source
 
     data, source = read_source(stream_or_path)
     try:
@@ -1828,7 +1828,7 @@ def cmd_import(args: Any) -> int:
         SvgTolerances(snap_rel=float(args.snap))
     res = read_svg(args.svg, unit_mm=getattr(args, "unit_mm", None),
                    ignore_unknown=bool(getattr(args, "ignore_unknown", False)), tolerances=tol)
-    from .fold import write_fold
+    from .foldfile import write_fold
 
     write_fold(args.output, res.pattern, frame_classes=("creasePattern",),
                fold_angles_deg=res.fold_angles_deg)

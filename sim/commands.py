@@ -109,7 +109,7 @@ def add_simulate_arguments(p: argparse.ArgumentParser) -> None:
 def load_input(path: str):
     """The flat crease pattern, its target fold angles (radians) and whether it was drawn
     (SVG: panels stiff rather than exactly rigid)."""
-    from rigidfold.fold import frame_fold_angles_deg, frame_to_pattern, read_fold
+    from rigidfold.foldfile import frame_fold_angles_deg, frame_to_pattern, read_fold
 
     if str(path).lower().endswith(".svg"):
         from rigidfold.svg import read_svg

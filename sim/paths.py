@@ -150,7 +150,7 @@ def path_from_fold(pattern: Pattern, path_file: str, *, rigid: str = "JF",
     InputError
         Unreadable file, no frame with the pattern's edges, fewer than two keyframes.
     """
-    from rigidfold.fold import frame_to_pattern, read_fold
+    from rigidfold.foldfile import frame_to_pattern, read_fold
 
     doc = read_fold(path_file)
     states = []

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from rigidfold.cli import main
-from rigidfold.fold import read_fold, read_pattern
+from rigidfold.foldfile import read_fold, read_pattern
 
 
 def run(args, capsys):
@@ -263,7 +263,7 @@ def test_simulate_is_wired_and_bad_input_exits_2(tmp_path, capsys):
     """`rigidfold simulate` reaches sim.commands through the CLI's lazy import; bad input
     (a missing file, a zero thickness, an unknown material) is one line and exit 2."""
     from rigidfold.cli import main as cli_main
-    from rigidfold.fold import write_fold
+    from rigidfold.foldfile import write_fold
 
     from conftest import grid_triangles
     from rigidfold.pattern import Pattern

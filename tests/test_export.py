@@ -19,7 +19,7 @@ import pytest
 from rigidfold import export
 from rigidfold.develop import develop
 from rigidfold.errors import InputError
-from rigidfold.fold import read_fold, read_pattern, write_fold
+from rigidfold.foldfile import read_fold, read_pattern, write_fold
 from rigidfold.pattern import Pattern
 
 from test_develop import cone_strip, pleated

@@ -371,7 +371,7 @@ def test_vertex_relief_holes(profile):
 
 def test_vertex_relief_cli(tmp_path, capsys):
     from rigidfold.cli import main
-    from rigidfold.fold import write_fold
+    from rigidfold.foldfile import write_fold
 
     write_fold(tmp_path / "cp.fold", miura_grid(3, 20.0))
     assert main(["gcode", str(tmp_path / "cp.fold"), "--machine", "laser-grbl",

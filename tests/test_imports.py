@@ -4,7 +4,7 @@ from conftest import run_without
 
 CORE = """
 import sys
-import rigidfold, rigidfold.cli, rigidfold.tessellate, rigidfold.fold, rigidfold.mesh
+import rigidfold, rigidfold.cli, rigidfold.tessellate, rigidfold.foldfile, rigidfold.mesh
 import rigidfold.examples, rigidfold.constraints, sim, rig
 from rigidfold.examples import example
 from rigidfold.tessellate import tessellate

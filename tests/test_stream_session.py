@@ -14,7 +14,7 @@ from hypothesis import given, settings, strategies as st
 
 from rigidfold.cli import main
 from rigidfold.errors import InputError, MachineError
-from rigidfold.fold import write_fold
+from rigidfold.foldfile import write_fold
 from rig.emulator import Emulator, PtyEmulator
 from rig.stream import (StreamOptions, StreamStatus, connect, preflight, prepare_job,
                         stream_job)

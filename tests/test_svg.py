@@ -22,7 +22,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rigidfold import fold
+from rigidfold import foldfile
 from rigidfold.errors import InputError
 from rigidfold.pattern import Pattern, edge_index
 from rigidfold.svg import (DRAWN_SNAP_REL, EXACT_SNAP_REL, SVG_COLOURS, SvgTolerances,
@@ -208,10 +208,10 @@ def import_args(svg: Path, out: Path, **kw) -> argparse.Namespace:
 
 
 def read_back(path: Path) -> tuple[Pattern, np.ndarray]:
-    doc = fold.read_fold(path)
+    doc = foldfile.read_fold(path)
     fr = doc.frame(0)
-    p = fold.frame_to_pattern(fr, source=str(path))
-    return p, fold.frame_fold_angles_deg(fr, p)
+    p = foldfile.frame_to_pattern(fr, source=str(path))
+    return p, foldfile.frame_fold_angles_deg(fr, p)
 
 
 def svg_of(*body: str, head: str = SVG_HEAD, border: str = BORDER) -> str:
@@ -359,8 +359,8 @@ def test_exact_miura_through_svg_satisfies_kawasaki_to_1e9(tmp_path: Path) -> No
 # ============================================================================ round trips
 def test_round_trip_fold_svg_fold_is_exact(tmp_path: Path) -> None:
     cp, angles = miura_pattern()
-    fold.write_fold(tmp_path / "cp.fold", cp, frame_classes=("creasePattern",))
-    p = fold.read_pattern(tmp_path / "cp.fold")
+    foldfile.write_fold(tmp_path / "cp.fold", cp, frame_classes=("creasePattern",))
+    p = foldfile.read_pattern(tmp_path / "cp.fold")
     a = np.empty(p.n_edges)
     a[edge_index(p.edges_vertices, cp.edges_vertices, p.n_vertices)] = angles
     write_svg(tmp_path / "cp.svg", p, fold_angles_deg=a)

@@ -1,4 +1,4 @@
-"""Tests of rigidfold.folding: rigid folding with global collision detection, outputs, CLI."""
+"""Tests of rigidfold.motion_collisions: rigid folding with global collision detection, outputs, CLI."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import pytest
 from rigidfold import cli
 from rigidfold import kinematics as K
 from rigidfold.errors import InputError
-from rigidfold.fold import read_fold, write_fold
-from rigidfold.folding import fold_with_collisions
+from rigidfold.foldfile import read_fold, write_fold
+from rigidfold.motion_collisions import fold_with_collisions
 from rigidfold.kinematics import FoldStatus
 from rigidfold.pattern import Pattern
 

@@ -1,4 +1,4 @@
-"""Tests of rigidfold.fold: the FOLD corpus, exact round trips, the fold-angle sign,
+"""Tests of rigidfold.foldfile: the FOLD corpus, exact round trips, the fold-angle sign,
 frame inheritance, malformed inputs and atomic writes.
 
 Expected values come from the raw JSON (parsed independently with ``json``), from
@@ -20,7 +20,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rigidfold import fold, geometry
+from rigidfold import foldfile, geometry
 from rigidfold.errors import InputError
 from rigidfold.pattern import ROLES, Pattern
 
@@ -36,8 +36,8 @@ needs_corpus = pytest.mark.skipif(not CORPUS, reason=f"no FOLD corpus in {_corpu
 
 
 # ---------------------------------------------------------------------------- helpers
-def _read_dict(d: dict, **kw) -> fold.FoldDocument:
-    return fold.read_fold(io.StringIO(json.dumps(d)), **kw)
+def _read_dict(d: dict, **kw) -> foldfile.FoldDocument:
+    return foldfile.read_fold(io.StringIO(json.dumps(d)), **kw)
 
 
 def _square(**extra) -> dict:
@@ -101,7 +101,7 @@ def test_corpus_is_present():
 @pytest.mark.parametrize("path", CORPUS, ids=lambda p: p.name)
 def test_corpus_reads_with_facts_of_the_raw_json(path: Path):
     raw = json.loads(path.read_text())
-    doc = fold.read_fold(path)
+    doc = foldfile.read_fold(path)
     assert doc.source == str(path)
     assert doc.n_frames == 1 + len(raw.get("file_frames", []))
     assert dict(doc.metadata) == {k: v for k, v in raw.items()
@@ -134,16 +134,16 @@ def test_corpus_converts_to_pattern_when_manifold(path: Path):
     coords = _coords3(raw["vertices_coords"])
     if not _raw_is_oriented_manifold(faces):
         with pytest.raises(InputError, match="manifold|oriented|repeats a vertex") as exc:
-            fold.read_pattern(path)
+            foldfile.read_pattern(path)
         assert exc.value.source == str(path)
         return
     if not _raw_strictly_convex(coords, faces):
         try:
-            fold.read_pattern(path)
+            foldfile.read_pattern(path)
         except InputError as exc:  # a fan may still work for a non-convex polygon
             assert "not convex and must be triangulated" in str(exc)
         return
-    p = fold.read_pattern(path)
+    p = foldfile.read_pattern(path)
     n_poly = len(faces)
     extra_diagonals = sum(len(f) - 3 for f in faces)
     raw_edges = {frozenset(s) for s in _raw_sides(faces)}
@@ -167,7 +167,7 @@ def test_corpus_converts_to_pattern_when_manifold(path: Path):
     assert (p.edges_assignment == "J").sum() == extra_diagonals + file_j
     assert p.meta["unit"] == raw.get("frame_unit", "unit")
     assert p.meta["source"] == str(path)
-    angles = fold.frame_fold_angles_deg(fold.read_fold(path).frames[0], p)
+    angles = foldfile.frame_fold_angles_deg(foldfile.read_fold(path).frames[0], p)
     if "edges_foldAngle" in raw:
         idx = [p.edges_vertices.tolist().index(e) if e in p.edges_vertices.tolist()
                else p.edges_vertices.tolist().index(e[::-1]) for e in raw["edges_vertices"]]
@@ -225,7 +225,7 @@ def _assert_same_pattern(q: Pattern, p: Pattern) -> None:
 
 @settings(deadline=None, max_examples=25)
 @given(seed=st.integers(0, 2 ** 32 - 1), m=st.integers(2, 5), n=st.integers(2, 5),
-       n_frames=st.integers(0, 3), unit=st.sampled_from(fold.FOLD_UNITS),
+       n_frames=st.integers(0, 3), unit=st.sampled_from(foldfile.FOLD_UNITS),
        meta=st.dictionaries(st.text(max_size=6).filter(lambda k: k not in ("unit", "source")),
                             json_values, max_size=4),
        title=st.none() | st.text(max_size=12))
@@ -243,20 +243,20 @@ def test_round_trip_is_exact_with_frames(seed, m, n, n_frames, unit, meta, title
         else:
             states.append((Y, "foldedForm", f"keyframe {k}"))
     buf = io.StringIO()
-    fold.write_fold(buf, p, frames=states, title=title)
+    foldfile.write_fold(buf, p, frames=states, title=title)
     text = buf.getvalue()
     raw = json.loads(text)
-    doc = fold.read_fold(io.StringIO(text))
+    doc = foldfile.read_fold(io.StringIO(text))
     assert doc.n_frames == 1 + n_frames
     assert doc.metadata.get("file_title") == title
-    _assert_same_pattern(fold.frame_to_pattern(doc.frames[0]), p)
+    _assert_same_pattern(foldfile.frame_to_pattern(doc.frames[0]), p)
     # edges_foldAngle is the pattern's fold angle in degrees, valley positive
     assert raw["edges_foldAngle"] == np.degrees(p.fold_angles).tolist()
     for k, (state, classes, ftitle) in enumerate(states, start=1):
         Y = state.vertices_coords if isinstance(state, Pattern) else state
-        q = fold.frame_to_pattern(doc.frames[k])
+        q = foldfile.frame_to_pattern(doc.frames[k])
         _assert_same_pattern(q, p.with_coords(Y))
-        assert np.array_equal(fold.frame_fold_angles_deg(doc.frames[k], q),
+        assert np.array_equal(foldfile.frame_fold_angles_deg(doc.frames[k], q),
                               np.degrees(q.fold_angles))
         entry = raw["file_frames"][k - 1]
         per_state = {"frame_parent", "frame_inherit", "frame_classes", "frame_attributes",
@@ -272,22 +272,22 @@ def test_round_trip_is_exact_with_frames(seed, m, n, n_frames, unit, meta, title
 def test_round_trip_through_a_path_sets_source_and_keeps_arrays(tmp_path: Path):
     p = _random_pattern(7, 4, 3, "mm", {"tuck": "star", "scale": 0.8})
     path = tmp_path / "pattern.fold"
-    fold.write_fold(path, p, frames=[(p.vertices_coords * [1, 1, 0], ["creasePattern"], "cp")])
-    q = fold.read_pattern(path)
+    foldfile.write_fold(path, p, frames=[(p.vertices_coords * [1, 1, 0], ["creasePattern"], "cp")])
+    q = foldfile.read_pattern(path)
     assert q.meta["source"] == str(path)
     _assert_same_pattern(q, p.with_coords(p.vertices_coords, source=str(path)))
-    cp = fold.read_pattern(path, frame="creasePattern")
+    cp = foldfile.read_pattern(path, frame="creasePattern")
     assert np.array_equal(cp.vertices_coords, p.vertices_coords * [1, 1, 0])
-    assert fold.read_fold(path).frame_index("foldedForm") == 0
+    assert foldfile.read_fold(path).frame_index("foldedForm") == 0
     # a source already in meta (the surface it came from) is kept
-    fold.write_fold(path, p.with_coords(p.vertices_coords, source="dome.obj"))
-    assert fold.read_pattern(path).meta["source"] == "dome.obj"
+    foldfile.write_fold(path, p.with_coords(p.vertices_coords, source="dome.obj"))
+    assert foldfile.read_pattern(path).meta["source"] == "dome.obj"
 
 
 def test_written_file_uses_only_standard_or_namespaced_keys():
     p = _random_pattern(3, 3, 3, "mm", {})
     buf = io.StringIO()
-    fold.write_fold(buf, p, frames=[(p.vertices_coords, ["foldedForm"], "again")])
+    foldfile.write_fold(buf, p, frames=[(p.vertices_coords, ["foldedForm"], "again")])
     raw = json.loads(buf.getvalue())
     standard = {"file_spec", "file_creator", "file_classes", "file_title", "file_frames",
                 "frame_classes", "frame_attributes", "frame_unit", "frame_title",
@@ -295,7 +295,7 @@ def test_written_file_uses_only_standard_or_namespaced_keys():
                 "edges_vertices", "edges_faces", "edges_assignment", "edges_foldAngle"}
     for d in [raw] + raw["file_frames"]:
         assert all(k in standard or ":" in k for k in d)
-    assert raw["file_spec"] == fold.FILE_SPEC and raw["file_classes"] == ["singleModel"]
+    assert raw["file_spec"] == foldfile.FILE_SPEC and raw["file_classes"] == ["singleModel"]
     assert raw["frame_unit"] == "mm" and raw["frame_classes"] == ["foldedForm"]
     # edges_faces: [left, right] inside, [left] on the boundary, never null or -1
     for faces, (l, r) in zip(raw["edges_faces"], p.edges_faces.tolist()):
@@ -309,10 +309,10 @@ def test_written_file_uses_only_standard_or_namespaced_keys():
 def test_binary_and_text_streams_write_the_same_bytes():
     p = _random_pattern(5, 2, 3, "cm", {"a": [1, 2.5]})
     t, b = io.StringIO(), io.BytesIO()
-    fold.write_fold(t, p)
-    fold.write_fold(b, p)
+    foldfile.write_fold(t, p)
+    foldfile.write_fold(b, p)
     assert b.getvalue() == t.getvalue().encode("utf-8")
-    _assert_same_pattern(fold.read_pattern(io.BytesIO(b.getvalue())), p)
+    _assert_same_pattern(foldfile.read_pattern(io.BytesIO(b.getvalue())), p)
 
 
 # ---------------------------------------------------------------------------- fold angles
@@ -324,7 +324,7 @@ def test_valley_is_written_positive_and_equals_the_dihedral_formula():
     X = np.array([[0, 0, h], [1, 0, 0], [1, 1, h], [0, 1, 0]], dtype=float)
     p = Pattern.from_faces(X, [[0, 1, 3], [1, 2, 3]], assignment={(1, 3): "V"})
     buf = io.StringIO()
-    fold.write_fold(buf, p)
+    foldfile.write_fold(buf, p)
     raw = json.loads(buf.getvalue())
     crease = [k for k, a in enumerate(raw["edges_assignment"]) if a == "V"]
     assert len(crease) == 1
@@ -367,7 +367,7 @@ def test_frame_inherit_resolves_chains():
     # without frame_inherit nothing is inherited
     assert set(alone) == {"frame_parent", "frame_inherit", "frame_title"}
     assert doc.frame_index("creasePattern") == 1 and doc.frame_index(None) == 0
-    cpp = fold.frame_to_pattern(doc.frame("creasePattern"))
+    cpp = foldfile.frame_to_pattern(doc.frame("creasePattern"))
     assert np.array_equal(cpp.vertices_coords[:, 2], np.zeros(4)) and cpp.meta["unit"] == "cm"
     with pytest.raises(InputError, match="no frame has class 'graph'"):
         doc.frame_index("graph")
@@ -483,20 +483,20 @@ def test_malformed_fields_raise_naming_field_and_index(mutate, match):
 ])
 def test_unparseable_text_raises(text, match):
     with pytest.raises(InputError, match=match):
-        fold.read_fold(io.StringIO(text))
+        foldfile.read_fold(io.StringIO(text))
 
 
 def test_errors_from_a_path_are_attributed_to_the_file(tmp_path: Path):
     path = tmp_path / "bad.fold"
     path.write_text("[]")
     with pytest.raises(InputError) as exc:
-        fold.read_fold(path)
+        foldfile.read_fold(path)
     assert exc.value.source == str(path) and str(exc.value).startswith(f"{path}: ")
     path.write_bytes(b"\xff\xfe{")
     with pytest.raises(InputError, match="not UTF-8"):
-        fold.read_fold(path)
+        foldfile.read_fold(path)
     with pytest.raises(InputError, match="cannot read the file") as exc:
-        fold.read_fold(tmp_path / "missing.fold")
+        foldfile.read_fold(tmp_path / "missing.fold")
     assert exc.value.source == str(tmp_path / "missing.fold")
 
 
@@ -507,15 +507,15 @@ def test_lower_case_letters_and_legacy_names_are_accepted():
     doc = _read_dict(d)
     assert doc.frames[0]["edges_assignment"].tolist() == list("BBBBM")
     assert doc.frames[0]["edges_foldAngle"].tolist() == [0, 0, 0, 0, 90]
-    p = fold.frame_to_pattern(doc.frames[0])
+    p = foldfile.frame_to_pattern(doc.frames[0])
     assert p.counts()["edges_assignment"] == {"B": 4, "M": 1}
 
 
 def test_a_raw_frame_dict_is_checked_by_frame_to_pattern():
-    p = fold.frame_to_pattern(_square())
+    p = foldfile.frame_to_pattern(_square())
     assert p.n_faces == 2 and p.meta["unit"] == "unit"
     with pytest.raises(InputError, match=r"faces_vertices\[1\] refers to vertex 9"):
-        fold.frame_to_pattern(_square(faces_vertices=[[0, 1, 2], [0, 2, 9]]))
+        foldfile.frame_to_pattern(_square(faces_vertices=[[0, 1, 2], [0, 2, 9]]))
 
 
 QUAD = {"vertices_coords": [[0, 0], [2, 0], [2, 2], [0, 2]], "faces_vertices": [[0, 1, 2, 3]]}
@@ -551,17 +551,17 @@ QUAD = {"vertices_coords": [[0, 0], [2, 0], [2, 2], [0, 2]], "faces_vertices": [
 def test_frames_that_are_no_pattern_raise(d, match, tmp_path: Path):
     path = tmp_path / "frame.fold"
     path.write_text(json.dumps(d))
-    doc = fold.read_fold(path)  # valid FOLD
+    doc = foldfile.read_fold(path)  # valid FOLD
     with pytest.raises(InputError, match=match) as exc:
-        fold.read_pattern(path)
+        foldfile.read_pattern(path)
     assert exc.value.source == str(path)
     with pytest.raises(InputError, match=match):
-        fold.frame_to_pattern(doc.frames[0])
+        foldfile.frame_to_pattern(doc.frames[0])
 
 
 def test_a_non_convex_polygon_whose_fan_is_valid_is_accepted():
     d = {**QUAD, "vertices_coords": [[0, 0], [2, 0], [0.5, 0.5], [0, 2]]}
-    p = fold.frame_to_pattern(d)
+    p = foldfile.frame_to_pattern(d)
     # the fan from vertex 0 covers the dart exactly: area 2 * (1/2 * 2 * 0.5)
     assert math.isclose(p.face_areas.sum(), 1.0, rel_tol=1e-12)
     assert (p.face_normals[:, 2] > 0).all()
@@ -572,7 +572,7 @@ def test_quads_are_fanned_with_join_diagonals_and_inherit_roles():
          "faces_vertices": [[0, 1, 4, 5], [1, 2, 3, 4]],
          "edges_vertices": [[1, 4]], "edges_assignment": ["V"],
          "rigidfold:faces_role": ["surface", "tuck"]}
-    p = fold.frame_to_pattern(d)
+    p = foldfile.frame_to_pattern(d)
     assert p.faces_role.tolist() == ["surface", "surface", "tuck", "tuck"]
     letter = {frozenset(e): a for e, a in zip(p.edges_vertices.tolist(), p.edges_assignment)}
     assert letter[frozenset((0, 4))] == "J" and letter[frozenset((1, 3))] == "J"
@@ -597,7 +597,7 @@ def test_unserialisable_meta_leaves_no_file(tmp_path: Path, existing: bool):
         path.write_text("old")
     for bad in ({"obj": _Opaque()}, {"x": float("nan")}):
         with pytest.raises(InputError, match="pattern.meta cannot be written as JSON"):
-            fold.write_fold(path, p.with_coords(p.vertices_coords, **bad))
+            foldfile.write_fold(path, p.with_coords(p.vertices_coords, **bad))
     assert _dir_listing(tmp_path) == ({"out.fold"} if existing else set())
     if existing:
         assert path.read_text() == "old"
@@ -614,7 +614,7 @@ def test_failure_while_writing_leaves_old_file_and_no_temp(tmp_path: Path, monke
 
     monkeypatch.setattr(os, step, boom)
     with pytest.raises(OSError, match="disk full"):
-        fold.write_fold(path, p)
+        foldfile.write_fold(path, p)
     monkeypatch.undo()
     assert _dir_listing(tmp_path) == {"out.fold"}
     assert path.read_text() == "old"
@@ -623,14 +623,14 @@ def test_failure_while_writing_leaves_old_file_and_no_temp(tmp_path: Path, monke
 def test_atomic_write_replaces_and_uses_ordinary_permissions(tmp_path: Path):
     p = _random_pattern(4, 3, 2, "mm", {})
     path = tmp_path / "out.fold"
-    fold.write_fold(path, p)
+    foldfile.write_fold(path, p)
     assert _dir_listing(tmp_path) == {"out.fold"}
     umask = os.umask(0)
     os.umask(umask)
     assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask
-    fold.write_fold(str(path), p.with_coords(p.vertices_coords * 2))
+    foldfile.write_fold(str(path), p.with_coords(p.vertices_coords * 2))
     assert _dir_listing(tmp_path) == {"out.fold"}
-    assert np.array_equal(fold.read_pattern(path).vertices_coords, p.vertices_coords * 2)
+    assert np.array_equal(foldfile.read_pattern(path).vertices_coords, p.vertices_coords * 2)
 
 
 def test_write_rejects_bad_states():
@@ -638,15 +638,15 @@ def test_write_rejects_bad_states():
     other = _random_pattern(6, 3, 4, "mm", {})
     buf = io.StringIO()
     with pytest.raises(InputError, match=r"frames\[0\] is a pattern with other faces"):
-        fold.write_fold(buf, p, frames=[(other, ["foldedForm"], None)])
+        foldfile.write_fold(buf, p, frames=[(other, ["foldedForm"], None)])
     with pytest.raises(InputError, match=r"frames\[0\] has coordinates of shape \(2, 3\)"):
-        fold.write_fold(buf, p, frames=[(np.zeros((2, 3)), ["foldedForm"], None)])
+        foldfile.write_fold(buf, p, frames=[(np.zeros((2, 3)), ["foldedForm"], None)])
     with pytest.raises(InputError, match=r"frames\[0\] must be \(coords or Pattern"):
-        fold.write_fold(buf, p, frames=[p.vertices_coords])
+        foldfile.write_fold(buf, p, frames=[p.vertices_coords])
     Y = p.vertices_coords.copy()
     Y[4, 1] = np.nan
     with pytest.raises(InputError, match=r"frames\[0\]\.vertices_coords\[4\] is not finite"):
-        fold.write_fold(buf, p, frames=[(Y, ["foldedForm"], None)])
+        foldfile.write_fold(buf, p, frames=[(Y, ["foldedForm"], None)])
     with pytest.raises(InputError, match=r"^vertices_coords\[4\] is not finite"):
-        fold.write_fold(buf, p.with_coords(Y))
+        foldfile.write_fold(buf, p.with_coords(Y))
     assert buf.getvalue() == ""

@@ -490,7 +490,7 @@ def write_fold_outputs(report: FoldReport, out_dir: str | Path, *,
     ``edges_foldAngle``). Returns the paths written by name.
     """
     from .atomic import write_text_atomic
-    from .fold import write_fold
+    from .foldfile import write_fold
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -551,7 +551,7 @@ def _load(path: str) -> tuple[Pattern, FloatArray | None, bool]:
 
         imp = read_svg(path)
         return imp.pattern, np.radians(imp.fold_angles_deg), True
-    from .fold import frame_fold_angles_deg, frame_to_pattern, read_fold
+    from .foldfile import frame_fold_angles_deg, frame_to_pattern, read_fold
 
     doc = read_fold(path)
     frame = doc.frame(None)
