@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from rigidfold import kinematics as K
+from rigidfold import linkage, motion
 from rigidfold import linalg
 from rigidfold.pattern import Pattern
 
@@ -54,24 +54,24 @@ def miura(m: int, n: int, gamma_deg: float = 60.0) -> Pattern:
 
 def bench(m: int, n: int) -> dict:
     p = miura(m, n)
-    opts = K.FoldOptions(max_steps=STEPS, compute_dof=False, monitor_rank=False)
+    opts = motion.FoldOptions(max_steps=STEPS, compute_dof=False, monitor_rank=False)
     t0 = time.perf_counter()
-    path = K.fold_path(p, to=1.0, options=opts)
+    path = motion.fold_path(p, to=1.0, options=opts)
     with_coords = time.perf_counter() - t0
     t0 = time.perf_counter()
-    bare = K.fold_path(p, to=1.0, options=K.FoldOptions(
+    bare = motion.fold_path(p, to=1.0, options=motion.FoldOptions(
         max_steps=STEPS, compute_dof=False, monitor_rank=False, record_coords=False))
     without = time.perf_counter() - t0
-    L = K.linkage(p)
+    L = linkage.linkage(p)
     rho = path.fold_angles[-1]
     _, C, _ = L.evaluate(rho)
     with linalg.single_threaded_numpy_blas():
         ln = linalg.least_norm(C)
         factor = best_time(lambda: linalg.least_norm(C, previous=ln))
         evaluate = best_time(lambda: L.evaluate(rho))
-        tree = K._face_tree(p, None)
+        tree = linkage._face_tree(p, None)
         delta = rho - p.fold_angles
-        place = best_time(lambda: K._place(p, tree, delta))
+        place = best_time(lambda: linkage._place(p, tree, delta))
     step = with_coords / path.nit
     facs = sum(r["factorisations"] for r in path.log) / path.nit
     return {"faces": p.n_faces, "rows": C.shape[0], "cols": C.shape[1],

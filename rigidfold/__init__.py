@@ -6,7 +6,7 @@ Importing it does no work and needs none of the optional extras (``sim``, ``rig`
 
 from .develop import develop
 from .foldfile import read_fold, read_pattern, write_fold
-from .kinematics import fold_path
+from .motion import fold_path
 from .mesh import load_surface
 from .pattern import Pattern
 from .solve import solve

@@ -1,6 +1,6 @@
 """Rigid folding with global collision detection, and its outputs (METHOD.md §5).
 
-:func:`fold_with_collisions` follows a rigid folding motion (:func:`rigidfold.kinematics.
+:func:`fold_with_collisions` follows a rigid folding motion (:func:`rigidfold.motion.
 fold_path`) and checks every state on it for contact between facets
 (:func:`rigidfold.intersect.find_intersections`, vertex-adjacent pairs included). A
 collision ends the fold: the path is cut at the last clean state before the first contact,
@@ -21,7 +21,7 @@ Decisions
   Intermediate states are the linear interpolation of the fold angles, pulled back onto
   the loop closures by a few least-norm Newton steps (``scipy.sparse.linalg.lsqr`` on the
   loop Jacobian, the same minimum-change correction as the path's corrector), then rebuilt
-  with :func:`rigidfold.kinematics.fold_coords`. A state whose polish fails is still
+  with :func:`rigidfold.linkage.fold_coords`. A state whose polish fails is still
   checked (its isometry error is at most the chord error of a ≤ 5° step) but never kept
   as a keyframe.
 - **Bisection** between the last clean and the first colliding state, in the
@@ -62,8 +62,8 @@ import numpy as np
 import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
 
-from . import kinematics as K
-from .kinematics import FoldStatus
+from . import linkage, motion
+from .motion import FoldStatus
 from .errors import InputError
 from .clearance import Clashes, thick_clashes
 from .intersect import ContactKind, Contacts, find_intersections
@@ -140,7 +140,7 @@ class FoldReport:
         Degrees of freedom at a folded keyframe of the kept path.
     """
 
-    path: K.FoldPath
+    path: motion.FoldPath
     status: FoldStatus
     message: str
     first_collision: dict[str, Any] | None
@@ -206,7 +206,7 @@ class _Interpolator:
         self.pattern, self.a, self.b, self.fa, self.fb, self.o = (
             pattern, rho_a, rho_b, frac_a, frac_b, o)
         moving = (pattern.edges_faces[:, 1] >= 0) & (rho_a != rho_b)
-        self.L = K.linkage(pattern, held=~moving) if moving.any() else None
+        self.L = linkage.linkage(pattern, held=~moving) if moving.any() else None
 
     def fraction(self, t: float) -> float:
         return self.fa + t * (self.fb - self.fa)
@@ -224,7 +224,7 @@ class _Interpolator:
                 rho[self.L.free_edges] -= dx
             else:
                 res = self.L.evaluate(rho)[2]
-        X = K.fold_coords(self.pattern, rho)
+        X = linkage.fold_coords(self.pattern, rho)
         return rho, X, float(res), _isometry(self.pattern, X)
 
 
@@ -236,7 +236,7 @@ def _pair_position(pattern: Pattern, X: FloatArray, pair: ArrayLike) -> list[flo
 def fold_with_collisions(pattern: Pattern, *, to: float | ArrayLike = 0.0,
                          target: ArrayLike | None = None,
                          start: str | ArrayLike | None = None, thickness: float = 0.0,
-                         options: K.FoldOptions | None = None,
+                         options: motion.FoldOptions | None = None,
                          collision_options: CollisionOptions | None = None) -> FoldReport:
     """Fold rigidly towards a target and stop at the first global collision.
 
@@ -244,9 +244,9 @@ def fold_with_collisions(pattern: Pattern, *, to: float | ArrayLike = 0.0,
     ----------
     pattern : Pattern
         A triangulated disk (flat crease pattern or folded form), as for
-        :func:`rigidfold.kinematics.fold_path`.
+        :func:`rigidfold.motion.fold_path`.
     to, target, start, options
-        Passed to :func:`rigidfold.kinematics.fold_path` (``to=0``: flat; radians).
+        Passed to :func:`rigidfold.motion.fold_path` (``to=0``: flat; radians).
     thickness : float
         Sheet thickness in the pattern's unit. 0: zero-thickness facets (penetration
         only). > 0: panels are offset slabs of that thickness and two facets that come
@@ -263,7 +263,7 @@ def fold_with_collisions(pattern: Pattern, *, to: float | ArrayLike = 0.0,
     Raises
     ------
     InputError
-        As :func:`~rigidfold.kinematics.fold_path`; a negative or non-finite thickness.
+        As :func:`~rigidfold.motion.fold_path`; a negative or non-finite thickness.
 
     Notes
     -----
@@ -279,7 +279,7 @@ def fold_with_collisions(pattern: Pattern, *, to: float | ArrayLike = 0.0,
         return _Check(_contacts(pattern, X, o.eps),
                       thick_clashes(X, pattern.faces_vertices, thickness)
                       if thickness > 0.0 else None)
-    path = K.fold_path(pattern, to=to, target=target, start=start, options=options)
+    path = motion.fold_path(pattern, to=to, target=target, start=start, options=options)
     if path.coords is None:
         raise InputError("options.record_coords must be True: collisions are checked on "
                          "the keyframes' coordinates")
@@ -380,7 +380,7 @@ def _collision_record(pattern: Pattern, c: _Check, X: FloatArray, rho: FloatArra
             "fold_angles_deg": np.degrees(rho).tolist()}
 
 
-def _cut(path: K.FoldPath, n_keep: int, extra: tuple | None) -> K.FoldPath:
+def _cut(path: motion.FoldPath, n_keep: int, extra: tuple | None) -> motion.FoldPath:
     """The first ``n_keep`` keyframes of ``path``, plus one more state if given."""
     rho, X = path.fold_angles[:n_keep], path.coords[:n_keep]
     fr, lr, iso = path.fraction[:n_keep], path.loop_residual[:n_keep], \
@@ -396,10 +396,11 @@ def _cut(path: K.FoldPath, n_keep: int, extra: tuple | None) -> K.FoldPath:
         events=events, log=path.log[:max(n_keep - 1, 0)])
 
 
-def _dof(cut: K.FoldPath, full: K.FoldPath, options: K.FoldOptions | None) -> int | None:
+def _dof(cut: motion.FoldPath, full: motion.FoldPath,
+         options: motion.FoldOptions | None) -> int | None:
     """DOF at a folded keyframe of the kept path (the middle one by fraction)."""
-    o = options or K.FoldOptions()
-    L = K.linkage(cut.pattern, held=o.held) if cut.pattern.n_faces else None
+    o = options or motion.FoldOptions()
+    L = linkage.linkage(cut.pattern, held=o.held) if cut.pattern.n_faces else None
     if L is None or L.n_variables == 0:
         return None if full.dof is None else full.dof.dof
     mags = np.abs(cut.fold_angles[:, L.free_edges]).max(axis=1, initial=0.0)
@@ -407,7 +408,7 @@ def _dof(cut: K.FoldPath, full: K.FoldPath, options: K.FoldOptions | None) -> in
     if folded.size == 0:
         return None
     k = int(folded[np.argmin(np.abs(cut.fraction[folded] - np.median(cut.fraction)))])
-    return K.degrees_of_freedom(cut.pattern, cut.fold_angles[k], held=o.held).dof
+    return linkage.degrees_of_freedom(cut.pattern, cut.fold_angles[k], held=o.held).dof
 
 
 # ============================================================================ outputs
@@ -574,7 +575,7 @@ def cmd_fold(args: argparse.Namespace) -> int:
     input (InputError, turned into one line by the CLI's main)."""
     pattern, target, drawn = _load(args.input)
     # drawn patterns miss rigid-foldability by rounding: stiff panels instead of held
-    options = K.FoldOptions(held="", stiff="J", max_steps=2000) if drawn else None
+    options = motion.FoldOptions(held="", stiff="J", max_steps=2000) if drawn else None
     if target is None:
         to = 0.0 if args.to is None else args.to
         report = fold_with_collisions(pattern, to=to, thickness=args.thickness,

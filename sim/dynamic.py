@@ -37,7 +37,7 @@ from typing import Any, Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from rigidfold import kinematics as K
+from rigidfold import linkage
 from rigidfold.errors import InputError
 
 from ._mujoco import require_mujoco
@@ -137,7 +137,7 @@ def dof_tangents(pattern, rho, tree_edges: IntArray, *, rigid: str = "JF",
     """
     import scipy.linalg as sla
 
-    L = K.linkage(pattern, held=rigid)
+    L = linkage.linkage(pattern, held=rigid)
     if L.n_constraints == 0:
         N = np.eye(L.n_variables)
     else:

@@ -1,7 +1,7 @@
 """The folding path a simulation follows: fold angles per sample and the path fraction.
 
-:func:`rigid_path` computes it on the fly from the kinematics module
-(:func:`rigidfold.kinematics.fold_path`, from flat towards the target, with the panels'
+:func:`rigid_path` computes it on the fly from the motion module
+(:func:`rigidfold.motion.fold_path`, from flat towards the target, with the panels'
 rigid edges held); :func:`path_from_fold` reads the keyframes of a ``path.fold`` written
 by ``rigidfold fold``. Both are densified by :func:`densify` so that no crease turns by
 more than ``max_step`` between samples: intermediate states are linear in the fold angles
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rigidfold import kinematics as K
+from rigidfold import linkage, motion
 from rigidfold.errors import InputError
 from rigidfold.linalg import least_norm
 from rigidfold.pattern import Pattern
@@ -80,7 +80,7 @@ def densify(pattern: Pattern, fold_angles: ArrayLike, *, max_step: float = math.
     Returns the fold angles (K', E) and the loop residual (K',) of every sample.
     """
     rho = np.asarray(fold_angles, dtype=np.float64)
-    L = K.linkage(pattern, held=rigid)
+    L = linkage.linkage(pattern, held=rigid)
     out, res = [rho[0]], [_residual(L, rho[0])]
     for k in range(1, rho.shape[0]):
         a, b = rho[k - 1], rho[k]
@@ -95,11 +95,11 @@ def densify(pattern: Pattern, fold_angles: ArrayLike, *, max_step: float = math.
     return np.array(out), np.array(res)
 
 
-def _residual(L: K.Linkage, rho: FloatArray) -> float:
+def _residual(L: linkage.Linkage, rho: FloatArray) -> float:
     return float(L.evaluate(rho)[2]) if L.n_constraints else 0.0
 
 
-def _polish(L: K.Linkage, rho: FloatArray, tol: float, iterations: int) -> FloatArray:
+def _polish(L: linkage.Linkage, rho: FloatArray, tol: float, iterations: int) -> FloatArray:
     """Least-norm Newton steps towards the loop closures; a step that does not lower the
     residual is refused (near the singular flat state the linear guess is better)."""
     if not L.n_constraints or not L.n_variables:
@@ -127,13 +127,14 @@ def rigid_path(pattern: Pattern, target: ArrayLike, *, fold_limit: float = math.
     the panels' rigid edges stiff variables instead of held (see ``FoldOptions.stiff``).
     """
     if stiff_panels:
-        opts = K.FoldOptions(held="", stiff=rigid, fold_limit=fold_limit, max_steps=4000,
+        opts = motion.FoldOptions(held="", stiff=rigid, fold_limit=fold_limit, max_steps=4000,
                              compute_dof=False, record_coords=False,
                              monitor_rank=False)
     else:
-        opts = K.FoldOptions(held=rigid, fold_limit=fold_limit, compute_dof=False, record_coords=False, monitor_rank=False)
+        opts = motion.FoldOptions(held=rigid, fold_limit=fold_limit, compute_dof=False,
+                                  record_coords=False, monitor_rank=False)
     tgt = np.clip(np.asarray(target, dtype=np.float64), -fold_limit, fold_limit)
-    path = K.fold_path(pattern, to=1.0, target=tgt, start="flat", options=opts)
+    path = motion.fold_path(pattern, to=1.0, target=tgt, start="flat", options=opts)
     rho, res = densify(pattern, path.fold_angles, max_step=max_step,
                        rigid="" if stiff_panels else rigid)
     return SimPath(rho, _fractions(rho), res, "kinematics", path.status.value, path.message)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rigidfold import kinematics as K
+from rigidfold import linkage, motion
 from rigidfold.errors import InputError
 from rigidfold.examples import example
 from rigidfold.pattern import Pattern
@@ -85,7 +85,7 @@ def design() -> Pattern:
     return res.pattern
 
 
-def assert_rigid_path(path: K.FoldPath) -> None:
+def assert_rigid_path(path: motion.FoldPath) -> None:
     """Every keyframe, measured here from its coordinates: edge lengths of the reference
     within ISOMETRY, fold angles equal to the path's, loops closed within LOOP, J panels
     flat, every assigned crease on its side (or flat) and within 180°."""
@@ -99,7 +99,7 @@ def assert_rigid_path(path: K.FoldPath) -> None:
         assert np.max(np.abs(frame.edge_lengths - L0) / L0) <= ISOMETRY, k
         np.testing.assert_allclose(frame.fold_angles[inner], path.fold_angles[k][inner],
                                    atol=1e-9, err_msg=f"keyframe {k}")
-        assert K.loop_residual(p, path.fold_angles[k]).max(initial=0.0) <= LOOP, k
+        assert linkage.loop_residual(p, path.fold_angles[k]).max(initial=0.0) <= LOOP, k
         assert np.all(np.abs(path.fold_angles[k]) <= np.pi)
         assert np.all(s * path.fold_angles[k] >= -1e-12), k
         J = p.edges_assignment == "J"
@@ -118,14 +118,14 @@ def test_any_polyhedral_state_closes_its_own_loops():
     rng = np.random.default_rng(7)
     V, F = grid_triangles(5, 4, rng, z=0.3)
     p = Pattern.from_faces(V, F)
-    res = K.loop_residual(p)
+    res = linkage.loop_residual(p)
     assert res.shape == (p.interior_vertices.size,)
     assert res.max() < 1e-13
     inner = np.flatnonzero(p.edges_faces[:, 1] >= 0)
     e = inner[len(inner) // 2]
     rho = p.fold_angles.copy()
     rho[e] += 0.05
-    bad = K.loop_residual(p, rho)
+    bad = linkage.loop_residual(p, rho)
     opened = p.interior_vertices[bad > 1e-3]
     assert set(opened.tolist()) == set(p.edges_vertices[e].tolist()) & set(
         p.interior_vertices.tolist())
@@ -135,10 +135,10 @@ def test_solved_design_closes_about_its_development(design):
     """The solved design's state closes its loops (about the sector angles, which are
     its development's); at rho = 0 the residual is its angle defect (developable to 1e-10),
     i.e. the flat sheet is a rigid state of it too."""
-    L = K.linkage(design)
-    assert K.loop_residual(design).max() < 1e-12
+    L = linkage.linkage(design)
+    assert linkage.loop_residual(design).max() < 1e-12
     flat = np.zeros(design.n_edges)
-    res0 = K.loop_residual(design, flat)
+    res0 = linkage.loop_residual(design, flat)
     assert res0.max() < 1e-10
     np.testing.assert_allclose(res0, np.abs(np.sin(L.defect)), atol=1e-15)
 
@@ -147,7 +147,7 @@ def test_jacobian_matches_central_differences():
     rng = np.random.default_rng(3)
     V, F = grid_triangles(4, 3, rng, z=0.25)
     p = Pattern.from_faces(V, F)
-    L = K.linkage(p, held="")
+    L = linkage.linkage(p, held="")
     rho = p.fold_angles + 0.1 * rng.standard_normal(p.n_edges) * (p.edges_faces[:, 1] >= 0)
     g, C, res = L.evaluate(rho)
     assert res > 1e-3                          # off the manifold: the exact derivative
@@ -179,10 +179,10 @@ def test_sign_convention_by_a_hand_fold():
     ev = flat.edges_vertices
     line = np.flatnonzero((xy[ev[:, 0], 1] == .5) & (xy[ev[:, 1], 1] == .5))
     np.testing.assert_allclose(folded.fold_angles[line], np.pi / 2, atol=1e-15)
-    X = K.fold_coords(flat, folded.fold_angles, root_face=0)
+    X = linkage.fold_coords(flat, folded.fold_angles, root_face=0)
     np.testing.assert_allclose(X, hand, atol=1e-15)
     # and back: the folded state as reference, flat angles
-    X0 = K.fold_coords(folded, np.zeros(flat.n_edges), root_face=0)
+    X0 = linkage.fold_coords(folded, np.zeros(flat.n_edges), root_face=0)
     np.testing.assert_allclose(X0, flat.vertices_coords, atol=1e-15)
 
 
@@ -190,12 +190,12 @@ def test_fold_coords_realises_the_angles_of_another_state(design):
     """From the design's flat development (rebuilt by fold_coords at rho = 0) back to the
     design's angles: the rebuilt form has the design's fold angles and edge lengths, and
     equals the design up to a rigid motion."""
-    flat_X = K.fold_coords(design, np.zeros(design.n_edges))
+    flat_X = linkage.fold_coords(design, np.zeros(design.n_edges))
     flat = design.with_coords(flat_X)
     assert np.abs(flat.fold_angles).max() < 1e-9
     n = flat.face_normals[0]
     assert np.ptp(flat_X @ n) < 1e-9 * np.ptp(flat_X)
-    X = K.fold_coords(flat, design.fold_angles)
+    X = linkage.fold_coords(flat, design.fold_angles)
     back = design.with_coords(X)
     np.testing.assert_allclose(back.fold_angles, design.fold_angles, atol=1e-9)
     np.testing.assert_allclose(back.edge_lengths, design.edge_lengths, rtol=1e-9)
@@ -214,7 +214,7 @@ def test_dof_of_a_triangulated_disk_is_boundary_edges_minus_three():
     E_in, V_in = p.n_edges - E_o, p.interior_vertices.size
     assert E_in - 3 * V_in == E_o - 3          # Euler for a triangulated disk
     for method in ("svd", "projection"):
-        d = K.degrees_of_freedom(p, method=method)
+        d = linkage.degrees_of_freedom(p, method=method)
         assert d.dof == E_o - 3, method
         assert not d.flat
         assert d.smallest_kept > 1e3 * max(d.largest_dropped, 1e-16)   # a clear gap
@@ -222,22 +222,22 @@ def test_dof_of_a_triangulated_disk_is_boundary_edges_minus_three():
 
 def test_dof_of_a_miura_sheet_with_rigid_panels_is_one():
     p = miura(4, 4)
-    path = K.fold_path(p, to=1.0, options=K.FoldOptions(compute_dof=False))
+    path = motion.fold_path(p, to=1.0, options=motion.FoldOptions(compute_dof=False))
     folded = path.fold_angles[path.n_keyframes // 2]
     assert np.abs(folded).max() > 0.5
     for method in ("svd", "projection"):
-        assert K.degrees_of_freedom(p, folded, method=method).dof == 1, method
-    flat = K.degrees_of_freedom(p)               # the flat state is singular
+        assert linkage.degrees_of_freedom(p, folded, method=method).dof == 1, method
+    flat = linkage.degrees_of_freedom(p)               # the flat state is singular
     assert flat.flat and flat.dof > 1
     # with the diagonals free it is a triangulated disk again
     E_o = int(np.count_nonzero(p.edges_faces[:, 1] < 0))
-    assert K.degrees_of_freedom(p, folded, held="").dof == E_o - 3
+    assert linkage.degrees_of_freedom(p, folded, held="").dof == E_o - 3
 
 
 def test_dof_of_the_design_and_of_a_path(design):
     E_o = int(np.count_nonzero(design.edges_faces[:, 1] < 0))
-    assert K.degrees_of_freedom(design).dof == E_o - 3
-    path = K.fold_path(degree4_vertex(np.radians(70), np.radians(50)), to=1.0)
+    assert linkage.degrees_of_freedom(design).dof == E_o - 3
+    path = motion.fold_path(degree4_vertex(np.radians(70), np.radians(50)), to=1.0)
     assert path.dof is not None and path.dof.dof == 1 and not path.dof.flat
 
 
@@ -258,8 +258,8 @@ def test_degree4_vertex_follows_its_closed_form():
     alpha, beta = np.radians(70.0), np.radians(50.0)
     p = degree4_vertex(alpha, beta, "VMVV")
     kappa = -np.cos((alpha + beta) / 2) / np.cos((alpha - beta) / 2)
-    path = K.fold_path(p, to=1.0)
-    assert path.status is K.FoldStatus.FOLD_LIMIT, path.message
+    path = motion.fold_path(p, to=1.0)
+    assert path.status is motion.FoldStatus.FOLD_LIMIT, path.message
     assert_rigid_path(path)
     ev = p.edges_vertices
     c = [int(np.flatnonzero((ev.min(1) == 0) & (ev.max(1) == k))[0]) for k in (1, 2, 3, 4)]
@@ -270,8 +270,8 @@ def test_degree4_vertex_follows_its_closed_form():
     np.testing.assert_allclose(R[:, 1], 2 * np.arctan(kappa * np.tan(R[:, 0] / 2)),
                                atol=1e-8)
     # and back to flat along the same curve
-    back = K.fold_path(path.frame(path.n_keyframes - 1), to=0.0)
-    assert back.status is K.FoldStatus.REACHED, back.message
+    back = motion.fold_path(path.frame(path.n_keyframes - 1), to=0.0)
+    assert back.status is motion.FoldStatus.REACHED, back.message
     assert_rigid_path(back)
     Rb = back.fold_angles[:, c]
     np.testing.assert_allclose(Rb[:, 1], 2 * np.arctan(kappa * np.tan(Rb[:, 0] / 2)),
@@ -281,8 +281,8 @@ def test_degree4_vertex_follows_its_closed_form():
 
 def test_miura_folds_from_flat_on_the_assigned_branch():
     p = miura(4, 4)
-    path = K.fold_path(p, to=1.0)          # target: every crease at ±180° by assignment
-    assert path.status in (K.FoldStatus.FOLD_LIMIT, K.FoldStatus.REACHED), path.message
+    path = motion.fold_path(p, to=1.0)          # target: every crease at ±180° by assignment
+    assert path.status in (motion.FoldStatus.FOLD_LIMIT, motion.FoldStatus.REACHED), path.message
     assert_rigid_path(path)
     s = crease_signs(p)
     creases = s != 0
@@ -296,8 +296,8 @@ def test_miura_partial_target_stops_at_the_closest_state():
     """60 % of ±180° everywhere is no Miura state (majors and minors differ): the path
     stops where the projected drive vanishes, every crease folded on its side."""
     p = miura(3, 3)
-    path = K.fold_path(p, to=0.6)
-    assert path.status is K.FoldStatus.CLOSEST, path.message
+    path = motion.fold_path(p, to=0.6)
+    assert path.status is motion.FoldStatus.CLOSEST, path.message
     assert path.success
     assert_rigid_path(path)
     s = crease_signs(p)
@@ -308,8 +308,8 @@ def test_miura_partial_target_stops_at_the_closest_state():
 
 
 def test_design_unfolds_to_flat(design):
-    path = K.fold_path(design, to=0.0)
-    assert path.status is K.FoldStatus.REACHED, path.message
+    path = motion.fold_path(design, to=0.0)
+    assert path.status is motion.FoldStatus.REACHED, path.message
     assert_rigid_path(path)
     assert np.all(path.fold_angles[-1] == 0.0)            # snapped exactly
     assert path.events[-1].kind == "flat"
@@ -322,8 +322,8 @@ def test_design_unfolds_to_flat(design):
 
 
 def test_design_folds_back_up_from_its_crease_pattern(design):
-    path = K.fold_path(design, start="flat", to=1.0)
-    assert path.status is K.FoldStatus.REACHED, path.message
+    path = motion.fold_path(design, start="flat", to=1.0)
+    assert path.status is motion.FoldStatus.REACHED, path.message
     assert_rigid_path(path)
     np.testing.assert_allclose(path.fold_angles[-1], design.fold_angles, atol=1e-8)
     assert [e.kind for e in path.events[:2]] == ["flat", "branch"]
@@ -332,9 +332,9 @@ def test_design_folds_back_up_from_its_crease_pattern(design):
 def test_partial_unfold_and_json(design):
     """Half of every fold angle is not a rigid state (loop closure is not linear): the
     path ends at the closest one, near it."""
-    path = K.fold_path(design, to=0.5, options=K.FoldOptions(record_coords=False,
+    path = motion.fold_path(design, to=0.5, options=motion.FoldOptions(record_coords=False,
                                                              compute_dof=False))
-    assert path.status is K.FoldStatus.CLOSEST and path.success, path.message
+    assert path.status is motion.FoldStatus.CLOSEST and path.success, path.message
     half = 0.5 * design.fold_angles
     assert np.linalg.norm(path.fold_angles[-1] - half) < 0.2 * np.linalg.norm(half)
     assert path.fraction[-1] > 0.8
@@ -358,9 +358,9 @@ def test_stiff_panels_let_an_inexact_miura_fold():
     inner = ~p.vertices_boundary
     X[inner, :2] += 3e-5 * rng.standard_normal((inner.sum(), 2))
     q = p.with_coords(X)
-    opts = K.FoldOptions(held="", stiff="J", max_steps=500)
-    path = K.fold_path(q, to=1.0, options=opts)
-    assert path.success or path.status is K.FoldStatus.FOLD_LIMIT, path.message
+    opts = motion.FoldOptions(held="", stiff="J", max_steps=500)
+    path = motion.fold_path(q, to=1.0, options=opts)
+    assert path.success or path.status is motion.FoldStatus.FOLD_LIMIT, path.message
     s = crease_signs(q)
     creases = s != 0
     assert np.all(s[creases] * path.fold_angles[-1][creases] >= 0.8 * np.pi)
@@ -371,7 +371,7 @@ def test_stiff_panels_let_an_inexact_miura_fold():
 
 def test_progress_callback_gets_every_step():
     seen = []
-    path = K.fold_path(degree4_vertex(np.radians(80), np.radians(60)), to=0.9,
+    path = motion.fold_path(degree4_vertex(np.radians(80), np.radians(60)), to=0.9,
                        progress=seen.append)
     assert len(seen) == path.nit and all("fraction" in r for r in seen)
 
@@ -386,35 +386,35 @@ def _empty_pattern() -> Pattern:
 
 def test_bad_input_raises_input_error(design):
     with pytest.raises(InputError, match="no faces"):
-        K.fold_path(_empty_pattern())
+        motion.fold_path(_empty_pattern())
     two = Pattern.from_faces([[0, 0], [1, 0], [0, 1], [3, 0], [4, 0], [3, 1]],
                              [[0, 1, 2], [3, 4, 5]])
     with pytest.raises(InputError, match="not a disk.*2 pieces"):
-        K.fold_path(two)
+        motion.fold_path(two)
     outer = [[0, 0], [3, 0], [3, 3], [0, 3]]
     hole = [[1, 1], [2, 1], [2, 2], [1, 2]]
     ring = [[0, 1, 5], [0, 5, 4], [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6],
             [3, 0, 4], [3, 4, 7]]
     annulus = Pattern.from_faces(outer + hole, ring)
     with pytest.raises(InputError, match="not a disk: Euler characteristic 0"):
-        K.degrees_of_freedom(annulus)
+        linkage.degrees_of_freedom(annulus)
     # inconsistent fold angles for a start state: one crease of the design bent alone
     rho = design.fold_angles.copy()
     e = int(np.flatnonzero(design.edges_assignment == "M")[0])
     rho[e] += 0.2
     with pytest.raises(InputError, match="inconsistent fold angles.*vertex"):
-        K.fold_path(design, start=rho)
+        motion.fold_path(design, start=rho)
     with pytest.raises(InputError, match=r"start must have shape \(\d+,\)"):
-        K.fold_path(design, start=np.zeros(3))
+        motion.fold_path(design, start=np.zeros(3))
     p = degree4_vertex(np.radians(70), np.radians(50))
     with pytest.raises(InputError, match="against its assignment"):
-        K.fold_path(p, to=-np.where(p.edges_faces[:, 1] >= 0, 1.0, 0.0))
+        motion.fold_path(p, to=-np.where(p.edges_faces[:, 1] >= 0, 1.0, 0.0))
     with pytest.raises(InputError, match="beyond the fold limit"):
-        K.fold_path(p, to=2.0)
+        motion.fold_path(p, to=2.0)
     with pytest.raises(InputError, match="fold_limit"):
-        K.FoldOptions(fold_limit=4.0)
+        motion.FoldOptions(fold_limit=4.0)
     with pytest.raises(InputError, match="held"):
-        K.linkage(p, held="X")
+        linkage.linkage(p, held="X")
 
 
 def test_a_non_developable_start_cannot_be_flat():
@@ -424,7 +424,7 @@ def test_a_non_developable_start_cannot_be_flat():
     V, F = grid_triangles(3, 3, rng, z=0.2)
     p = Pattern.from_faces(V, F)
     with pytest.raises(InputError, match="inconsistent fold angles: the flat state"):
-        K.fold_path(p, start="flat", to=1.0)
-    path = K.fold_path(p, to=0.0)
-    assert path.status is not K.FoldStatus.REACHED
+        motion.fold_path(p, start="flat", to=1.0)
+    path = motion.fold_path(p, to=0.0)
+    assert path.status is not motion.FoldStatus.REACHED
     assert path.max_loop_residual <= LOOP and path.max_isometry_error <= ISOMETRY

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from rigidfold import cli
-from rigidfold import kinematics as K
+from rigidfold import motion
 from rigidfold.errors import InputError
 from rigidfold.foldfile import read_fold, write_fold
 from rigidfold.motion_collisions import fold_with_collisions
-from rigidfold.kinematics import FoldStatus
+from rigidfold.motion import FoldStatus
 from rigidfold.pattern import Pattern
 
 ISOMETRY = 1e-9     # relative edge-length error allowed along a path (issue 5)
@@ -118,7 +118,7 @@ def test_corpus_miura_folds_most_of_the_way(corpus):
 
     imp = read_svg(corpus / "origamisimulator" / "miura-ori.svg")
     p, target = imp.pattern, np.radians(imp.fold_angles_deg)
-    opts = K.FoldOptions(held="", stiff="J", max_steps=2000)   # drawn: panels not exact
+    opts = motion.FoldOptions(held="", stiff="J", max_steps=2000)   # drawn: panels not exact
     rep = fold_with_collisions(p, to=1.0, target=target, start="flat", options=opts)
     assert rep.first_collision is None, rep.message
     assert rep.path.fraction[-1] >= 0.9, rep.message
@@ -138,7 +138,7 @@ def test_corpus_waterbomb_folds_as_far_as_it_rigidly_can(corpus):
 
     imp = read_svg(corpus / "origamisimulator" / "waterbomb.svg")
     p, target = imp.pattern, np.radians(imp.fold_angles_deg)
-    opts = K.FoldOptions(held="", stiff="J", max_steps=2000)
+    opts = motion.FoldOptions(held="", stiff="J", max_steps=2000)
     rep = fold_with_collisions(p, to=1.0, target=target, start="flat", options=opts)
     s = _assigned_signs(p)
     creases = s != 0

@@ -1,7 +1,7 @@
 """MuJoCo panels (sim/): issue 7's "Must hold" list with real MuJoCo.
 
 Independent references wherever possible: body placements against
-:func:`rigidfold.kinematics.fold_coords`, fold angles against the kinematic path, held
+:func:`rigidfold.linkage.fold_coords`, fold angles against the kinematic path, held
 torques against virtual work computed here from the loop-closure null space and
 :func:`fold_coords` (no MuJoCo), thick-panel clashes against
 :func:`rigidfold.clearance.thick_clashes`, plastic moments against sigma_y t² l / 4.
@@ -19,7 +19,7 @@ import scipy.linalg as sla
 
 mujoco = pytest.importorskip("mujoco")
 
-from rigidfold import kinematics as K  # noqa: E402
+from rigidfold import linkage  # noqa: E402
 from rigidfold.clearance import thick_clashes  # noqa: E402
 from rigidfold.errors import InputError  # noqa: E402
 from rigidfold.pattern import Pattern  # noqa: E402
@@ -134,7 +134,7 @@ def test_body_poses_place_every_vertex_where_kinematics_does(miura_path_120):
         rho = path.fold_angles[k]
         d.qpos[:] = sm.qpos(rho)
         mujoco.mj_kinematics(sm.model, d)
-        X = K.fold_coords(p, rho, root_face=root_face)
+        X = linkage.fold_coords(p, rho, root_face=root_face)
         body = sm.panel_body[sm.faces_panel]
         R = d.xmat.reshape(-1, 3, 3)[body]
         flat = p.vertices_coords[p.faces_vertices] * 1e-3
@@ -242,7 +242,7 @@ def _virtual_work_torque(p: Pattern, sm, rho: np.ndarray, dof_edge: int,
     tau = sum_e M_p,e sign(rho_e) drho_e/dtheta + g sum_f m_f dz_f/dtheta, the tangent
     from the loop-closure null space (one DOF), the heights from fold_coords about the
     model's root panel, panel masses density * area * t at the triangles' centroids."""
-    L = K.linkage(p, held="JF")
+    L = linkage.linkage(p, held="JF")
     _, C, _ = L.evaluate(rho)
     N = sla.null_space(C.toarray(), rcond=1e-8)
     assert N.shape[1] == 1
@@ -257,7 +257,7 @@ def _virtual_work_torque(p: Pattern, sm, rho: np.ndarray, dof_edge: int,
     mass = sm.sheet.material.density_kg_m3 * p.face_areas * 1e-6 * sm.sheet.thickness_m
 
     def potential(r):
-        X = K.fold_coords(p, r, root_face=root_face)
+        X = linkage.fold_coords(p, r, root_face=root_face)
         return 9.81 * float(np.sum(mass * X[p.faces_vertices][:, :, 2].mean(axis=1) * 1e-3))
 
     h = 1e-5
@@ -308,7 +308,7 @@ def test_thickness_makes_the_first_clash_come_earlier(miura_path_175):
     p, path = miura_path_175
     assert np.degrees(np.abs(path.fold_angles[-1]).max()) == pytest.approx(175, abs=0.06)
     for k in range(0, path.n_samples, 5):       # zero thickness: nothing penetrates
-        assert not find_intersections(K.fold_coords(p, path.fold_angles[k]),
+        assert not find_intersections(linkage.fold_coords(p, path.fold_angles[k]),
                                       p.faces_vertices).collides, k
     thin, _, _ = simulate(p, Sheet(0.01, material("steel")), path=path)
     assert thin.first_clash is None and thin.success
@@ -320,7 +320,7 @@ def test_thickness_makes_the_first_clash_come_earlier(miura_path_175):
         assert _shared_vertices(p, sm.faces_panel, a, b) == 1
         k = r.first_clash["sample"]
         root_face = int(np.flatnonzero(sm.faces_panel == sm.info["root_panel"])[0])
-        X = K.fold_coords(p, path.fold_angles[k], root_face=root_face)
+        X = linkage.fold_coords(p, path.fold_angles[k], root_face=root_face)
         ours = {tuple(sorted((int(sm.faces_panel[i]), int(sm.faces_panel[j]))))
                 for i, j in thick_clashes(X, p.faces_vertices, t).pairs}
         assert (a, b) in ours
