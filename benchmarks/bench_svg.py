@@ -15,7 +15,7 @@ J diagonals of quads and pentagons. Lines cross a bounded number of others, so t
 grows linearly with the line count (a full grid of ``n`` long lines would have ``n^2 / 4``
 crossings: 625 million at 50k).
 
-Columns: line elements in the file, its size, the time of :func:`rigidfold.svg.read_svg`
+Columns: line elements in the file, its size, the time of :func:`rigidfold.svgread.read_svg`
 (parse, planar graph, faces, triangulation, ``Pattern``), the baseline — the raw XML parse
 of the same bytes by ``xml.etree.ElementTree`` (C) — and the ratio; then the size of the
 result (vertices, edges, triangles, crossings split) and the time per input line.
@@ -28,7 +28,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from rigidfold.svg import read_svg
+from rigidfold.svgread import read_svg
 
 from .common import best_time, print_table, write_results
 

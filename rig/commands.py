@@ -23,7 +23,7 @@ def crease_pattern_from(path: str, *, scale_mm: float | None = None) -> Pattern:
     """The flat crease pattern of a FOLD file (its creasePattern frame, the flat top
     level, or the development of its folded form) or of an Origami Simulator SVG."""
     if str(path).lower().endswith(".svg"):
-        from rigidfold.svg import read_svg
+        from rigidfold.svgread import read_svg
 
         return read_svg(path).pattern
     from rigidfold.export import crease_pattern_of

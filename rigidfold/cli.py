@@ -71,7 +71,7 @@ def cmd_design(args: argparse.Namespace) -> int:
     from .foldfile import write_fold
     from .progress import TerminalProgress
     from .solve import SolveOptions, solve
-    from .svg import write_svg
+    from .svgread import write_svg
     from .tessellate import tessellate
 
     options = SolveOptions(fold_limit=args.fold_limit, fit_weight=args.fit_weight,
@@ -166,7 +166,7 @@ cmd_gcode = _lazy("rig.commands", "cmd_gcode")
 cmd_machines = _lazy("rig.commands", "cmd_machines")
 cmd_stream = _lazy("rig.commands", "cmd_stream")
 cmd_simulate = _lazy("sim.commands", "cmd_simulate")
-cmd_import = _lazy("rigidfold.svg", "cmd_import")
+cmd_import = _lazy("rigidfold.svgread", "cmd_import")
 
 
 def cmd_examples(args: argparse.Namespace) -> int:

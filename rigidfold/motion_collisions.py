@@ -548,7 +548,7 @@ def _load(path: str) -> tuple[Pattern, FloatArray | None, bool]:
     """The pattern, its target angles (radians; None for a folded form) and whether it
     came from an SVG drawing."""
     if path.lower().endswith(".svg"):
-        from .svg import read_svg
+        from .svgread import read_svg
 
         imp = read_svg(path)
         return imp.pattern, np.radians(imp.fold_angles_deg), True

@@ -112,7 +112,7 @@ def load_input(path: str):
     from rigidfold.foldfile import frame_fold_angles_deg, frame_to_pattern, read_fold
 
     if str(path).lower().endswith(".svg"):
-        from rigidfold.svg import read_svg
+        from rigidfold.svgread import read_svg
 
         imp = read_svg(path)
         if imp.pattern.n_faces == 0:

@@ -164,7 +164,7 @@ def test_design_writes_the_solved_form_report_and_obj(tmp_path, capsys):
     assert np.abs(cp.vertices_coords[:, 2]).max() == 0.0
     assert np.allclose(cp.edge_lengths, solved.edge_lengths, rtol=1e-9, atol=0)
     assert report["development"]["status"] == "valid"
-    from rigidfold.svg import read_svg
+    from rigidfold.svgread import read_svg
 
     back = read_svg(out / "crease_pattern.svg")
     creases = np.isin(cp.edges_assignment, ("M", "V"))

@@ -445,12 +445,12 @@ def test_cmd_export_svg_and_errors(tmp_path, folded):
     with pytest.raises(InputError, match="nothing to export"):
         export.cmd_export(export_args(src))
     try:
-        import rigidfold.svg  # noqa: F401
+        import rigidfold.svgread  # noqa: F401
     except ImportError:
         with pytest.raises(InputError, match="--svg is not available"):
             export.cmd_export(export_args(src, svg=tmp_path / "cp.svg"))
     else:
-        from rigidfold.svg import read_svg
+        from rigidfold.svgread import read_svg
 
         plain, _ = pleated(seed=11)               # a closed border (no C on it)
         write_fold(tmp_path / "plain.fold", plain)

@@ -114,7 +114,7 @@ def _assigned_signs(p: Pattern) -> np.ndarray:
 
 
 def test_corpus_miura_folds_most_of_the_way(corpus):
-    from rigidfold.svg import read_svg
+    from rigidfold.svgread import read_svg
 
     imp = read_svg(corpus / "origamisimulator" / "miura-ori.svg")
     p, target = imp.pattern, np.radians(imp.fold_angles_deg)
@@ -134,7 +134,7 @@ def test_corpus_miura_folds_most_of_the_way(corpus):
 
 
 def test_corpus_waterbomb_folds_as_far_as_it_rigidly_can(corpus):
-    from rigidfold.svg import read_svg
+    from rigidfold.svgread import read_svg
 
     imp = read_svg(corpus / "origamisimulator" / "waterbomb.svg")
     p, target = imp.pattern, np.radians(imp.fold_angles_deg)

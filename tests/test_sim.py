@@ -160,7 +160,7 @@ def test_valley_lifts_the_left_face_to_the_front():
 
 
 def _corpus_patterns(corpus, names):
-    from rigidfold.svg import read_svg
+    from rigidfold.svgread import read_svg
 
     return [(n, read_svg(corpus / "origamisimulator" / n).pattern) for n in names
             if (corpus / "origamisimulator" / n).exists()]

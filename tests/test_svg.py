@@ -3,7 +3,7 @@ foldable patterns, FOLD -> SVG -> FOLD round trips, the SVG features the reader 
 the planar-graph construction, and malformed input.
 
 Facts about corpus files are computed here from the raw text with a small parser of our
-own (regular expressions; only what the corpus uses), never with rigidfold.svg.
+own (regular expressions; only what the corpus uses), never with rigidfold.svgread.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from hypothesis import strategies as st
 from rigidfold import foldfile
 from rigidfold.errors import InputError
 from rigidfold.pattern import Pattern, edge_index
-from rigidfold.svg import (DRAWN_SNAP_REL, EXACT_SNAP_REL, SVG_COLOURS, SvgTolerances,
+from rigidfold.svgread import (DRAWN_SNAP_REL, EXACT_SNAP_REL, SVG_COLOURS, SvgTolerances,
                            _grid_pairs, cmd_import, read_svg, write_svg)
 
 from conftest import grid_triangles
