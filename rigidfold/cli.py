@@ -71,7 +71,7 @@ def cmd_design(args: argparse.Namespace) -> int:
     from .foldfile import write_fold
     from .progress import TerminalProgress
     from .solve import SolveOptions, solve
-    from .svgread import write_svg
+    from .svgwrite import write_svg
     from .tessellate import tessellate
 
     options = SolveOptions(fold_limit=args.fold_limit, fit_weight=args.fit_weight,

@@ -71,7 +71,7 @@ factor from :data:`MM_PER_UNIT`. A pattern whose unit is not a length (``unit``,
 FOLD files from many tools, or any other name) needs an explicit ``scale_mm``
 (millimetres per pattern unit): without it the writers raise
 :class:`~rigidfold.errors.InputError` saying so. For a length unit ``scale_mm`` may be
-given but must agree with it (as :func:`rigidfold.svgread.write_svg`'s ``unit_scale``): a
+given but must agree with it (as :func:`rigidfold.svgwrite.write_svg`'s ``unit_scale``): a
 crease pattern is drawn at 1:1, never silently rescaled.
 
 Command line
@@ -715,13 +715,14 @@ def cmd_export(args: argparse.Namespace) -> int:
                 written.append(args.pdf)
             if args.svg:
                 try:
-                    from . import svgread as svg
+                    from . import svgwrite
                 except ImportError:
                     raise InputError("--svg is not available in this version of rigidfold "
-                                     "(rigidfold.svgread is missing)") from None
-                svg.write_svg(args.svg, cp, unit_scale=args.scale_mm,
-                              fold_angles_deg=_target_angles_deg(doc, args.frame, folded, cp),
-                              title=Path(source).stem)
+                                     "(rigidfold.svgwrite is missing)") from None
+                svgwrite.write_svg(args.svg, cp, unit_scale=args.scale_mm,
+                                   fold_angles_deg=_target_angles_deg(doc, args.frame,
+                                                                      folded, cp),
+                                   title=Path(source).stem)
                 written.append(args.svg)
         for kind in ("obj", "glb", "stl"):
             target = getattr(args, kind)

@@ -445,7 +445,7 @@ def test_cmd_export_svg_and_errors(tmp_path, folded):
     with pytest.raises(InputError, match="nothing to export"):
         export.cmd_export(export_args(src))
     try:
-        import rigidfold.svgread  # noqa: F401
+        import rigidfold.svgwrite  # noqa: F401
     except ImportError:
         with pytest.raises(InputError, match="--svg is not available"):
             export.cmd_export(export_args(src, svg=tmp_path / "cp.svg"))

@@ -1,9 +1,9 @@
-"""Tests of rigidfold.svg: the Origami Simulator corpus, flat-foldability of its flat-
-foldable patterns, FOLD -> SVG -> FOLD round trips, the SVG features the reader accepts,
-the planar-graph construction, and malformed input.
+"""Tests of rigidfold.svgread, .planargraph and .svgwrite: the Origami Simulator corpus,
+flat-foldability of its flat-foldable patterns, FOLD -> SVG -> FOLD round trips, the SVG
+features the reader accepts, the planar-graph construction, and malformed input.
 
 Facts about corpus files are computed here from the raw text with a small parser of our
-own (regular expressions; only what the corpus uses), never with rigidfold.svgread.
+own (regular expressions; only what the corpus uses), never with rigidfold's own reader.
 """
 
 from __future__ import annotations
@@ -25,8 +25,9 @@ from hypothesis import strategies as st
 from rigidfold import foldfile
 from rigidfold.errors import InputError
 from rigidfold.pattern import Pattern, edge_index
-from rigidfold.svgread import (DRAWN_SNAP_REL, EXACT_SNAP_REL, SVG_COLOURS, SvgTolerances,
-                           _grid_pairs, cmd_import, read_svg, write_svg)
+from rigidfold.planargraph import DRAWN_SNAP_REL, EXACT_SNAP_REL, SvgTolerances, _grid_pairs
+from rigidfold.svgread import SVG_COLOURS, cmd_import, read_svg
+from rigidfold.svgwrite import write_svg
 
 from conftest import grid_triangles
 
