@@ -260,8 +260,9 @@ def test_gcode_and_machines_commands(tmp_path, capsys, corpus):
 
 
 def test_simulate_is_wired_and_bad_input_exits_2(tmp_path, capsys):
-    """`rigidfold simulate` reaches sim.commands through the CLI's lazy import; bad input
-    (a missing file, a zero thickness, an unknown material) is one line and exit 2."""
+    """`rigidfold simulate` reaches rigidfold.cli.simulation through the CLI's lazy import;
+    bad input (a missing file, a zero thickness, an unknown material) is one line and exit
+    2."""
     from rigidfold.cli import main as cli_main
     from rigidfold.foldfile import write_fold
 

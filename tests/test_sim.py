@@ -20,11 +20,10 @@ import scipy.linalg as sla
 mujoco = pytest.importorskip("mujoco")
 
 from rigidfold import linkage  # noqa: E402
+from rigidfold.cli.simulation import add_simulate_arguments, cmd_simulate, parse_thickness  # noqa: E402
 from rigidfold.clearance import thick_clashes  # noqa: E402
 from rigidfold.errors import InputError  # noqa: E402
 from rigidfold.pattern import Pattern  # noqa: E402
-
-from sim.commands import add_simulate_arguments, cmd_simulate, main, parse_thickness  # noqa: E402
 from sim.dynamic import DynamicOptions, run_dynamic  # noqa: E402
 from sim.kinematic import sweep  # noqa: E402
 from sim.materials import MATERIALS, Sheet, material  # noqa: E402
@@ -344,6 +343,13 @@ def test_thickness_makes_the_first_clash_come_earlier(miura_path_175):
 
 
 # ============================================================================ end to end
+def main(argv: list[str]) -> int:
+    """``rigidfold simulate ARGV`` in this process (the CLI's own error handling)."""
+    from rigidfold.cli import main as rigidfold_main
+
+    return rigidfold_main(["simulate", *argv])
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="rigidfold simulate")
     add_simulate_arguments(p)
@@ -436,8 +442,9 @@ def test_without_mujoco_the_command_names_the_extra(tmp_path, corpus):
     r = run_without(("mujoco",), f"""
         import sys
         import sim
-        from sim.commands import main
-        sys.exit(main([{str(svg)!r}, '--thickness', '1mm', '-o', {str(tmp_path)!r}]))
+        from rigidfold.cli import main
+        sys.exit(main(['simulate', {str(svg)!r}, '--thickness', '1mm', '-o',
+                       {str(tmp_path)!r}]))
         """)
     assert r.returncode == 2
     assert "pip install 'rigidfold[sim]'" in r.stderr and "Traceback" not in r.stderr
@@ -476,7 +483,7 @@ def test_the_issue_example_dome_design(tmp_path):
 
 
 # ============================================================================ vertex reliefs
-from sim.commands import parse_length  # noqa: E402
+from rigidfold.cli.simulation import parse_length  # noqa: E402
 from sim.kinematic import diagnose_clash, pair_penetration_mm  # noqa: E402
 from sim.model import CollisionPiece, relieve  # noqa: E402
 from sim.paths import SimPath  # noqa: E402

@@ -10,7 +10,7 @@ writes ``DIR/sim.json`` (``verdict``, ``reasons``, ``max_loop_error_mm``,
 ``first_clash_fraction`` and the per-step log), ``DIR/sim.gif`` and ``DIR/model.xml``
 (the MJCF, for MuJoCo's own viewer), each atomically. Exit 0 feasible, 3 infeasible;
 bad input raises :class:`InputError` (the CLI's main prints it as one line naming the
-file and exits 2). :func:`main` runs the command standalone with the same handling.
+file and exits 2).
 
 Input: an Origami Simulator SVG (its target fold angles), a FOLD crease pattern with
 ``edges_foldAngle``, or a FOLD folded form with a ``creasePattern`` frame (the target is
@@ -25,16 +25,14 @@ import argparse
 import json
 import math
 import re
-import sys
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
 from rigidfold.errors import InputError
 
 __all__ = ["add_simulate_arguments", "cmd_simulate", "parse_length", "parse_thickness",
-           "load_input", "main"]
+           "load_input"]
 
 _UNITS_MM = {"": 1.0, "mm": 1.0, "cm": 10.0, "m": 1000.0, "um": 1e-3, "µm": 1e-3,
              "in": 25.4}
@@ -153,13 +151,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _simulate_command(args: argparse.Namespace) -> int:
-    from ._mujoco import require_mujoco
-    from .animation import poses_along, write_gif
-    from .dynamic import DynamicOptions
-    from .materials import Sheet, material
-    from .model import ModelOptions
-    from .paths import path_from_fold
-    from .simulate import SimOptions, simulate
+    from sim._mujoco import require_mujoco
+    from sim.animation import poses_along, write_gif
+    from sim.dynamic import DynamicOptions
+    from sim.materials import Sheet, material
+    from sim.model import ModelOptions
+    from sim.paths import path_from_fold
+    from sim.simulate import SimOptions, simulate
     from rigidfold.atomic import write_text_atomic
 
     src = args.input
@@ -206,15 +204,3 @@ def _simulate_command(args: argparse.Namespace) -> int:
     if not getattr(args, "quiet", False):
         print(result.message)
     return 0 if result.success else 3
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``simulate`` standalone (``python -m sim.commands ...``): the ``rigidfold
-    simulate`` command itself, with the CLI's error handling (one line, exit 2)."""
-    from rigidfold.cli import main as rigidfold_main
-
-    return rigidfold_main(["simulate", *(sys.argv[1:] if argv is None else argv)])
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

@@ -17,7 +17,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .errors import InputError, MachineError
+from ..errors import InputError, MachineError
 
 EXIT_OK, EXIT_INPUT, EXIT_INVALID = 0, 2, 3
 
@@ -35,7 +35,7 @@ def _examples(text: str) -> str:
 
 # ---------------------------------------------------------------------- subcommands
 def _load_surface(args: argparse.Namespace):
-    from . import examples, mesh
+    from .. import examples, mesh
 
     if (args.surface is None) == (args.example is None):
         raise InputError("give a SURFACE file or --example NAME (not both)")
@@ -47,8 +47,8 @@ def _load_surface(args: argparse.Namespace):
 
 
 def cmd_tessellate(args: argparse.Namespace) -> int:
-    from .foldfile import write_fold
-    from .tessellate import tessellate
+    from ..foldfile import write_fold
+    from ..tessellate import tessellate
 
     surface = _load_surface(args)
     pattern = tessellate(surface, tuck=args.tuck, scale=args.scale,
@@ -66,13 +66,13 @@ def cmd_tessellate(args: argparse.Namespace) -> int:
 
 
 def cmd_design(args: argparse.Namespace) -> int:
-    from .develop import develop
-    from .export import flat_noise_zeroed, write_design_fold, write_dxf, write_pdf
-    from .foldfile import write_fold
-    from .progress import TerminalProgress
-    from .solve import SolveOptions, solve
-    from .svgwrite import write_svg
-    from .tessellate import tessellate
+    from ..develop import develop
+    from ..export import flat_noise_zeroed, write_design_fold, write_dxf, write_pdf
+    from ..foldfile import write_fold
+    from ..progress import TerminalProgress
+    from ..solve import SolveOptions, solve
+    from ..svgwrite import write_svg
+    from ..tessellate import tessellate
 
     options = SolveOptions(fold_limit=args.fold_limit, fit_weight=args.fit_weight,
                            max_iterations=args.max_iterations, max_seconds=args.max_seconds,
@@ -162,15 +162,15 @@ def _lazy(module: str, name: str) -> Callable[[argparse.Namespace], int]:
 cmd_develop = _lazy("rigidfold.export", "cmd_develop")
 cmd_export = _lazy("rigidfold.export", "cmd_export")
 cmd_fold = _lazy("rigidfold.motion_collisions", "cmd_fold")
-cmd_gcode = _lazy("rig.commands", "cmd_gcode")
-cmd_machines = _lazy("rig.commands", "cmd_machines")
-cmd_stream = _lazy("rig.commands", "cmd_stream")
-cmd_simulate = _lazy("sim.commands", "cmd_simulate")
+cmd_gcode = _lazy("rigidfold.cli.fabrication", "cmd_gcode")
+cmd_machines = _lazy("rigidfold.cli.fabrication", "cmd_machines")
+cmd_stream = _lazy("rigidfold.cli.fabrication", "cmd_stream")
+cmd_simulate = _lazy("rigidfold.cli.simulation", "cmd_simulate")
 cmd_import = _lazy("rigidfold.svgread", "cmd_import")
 
 
 def cmd_examples(args: argparse.Namespace) -> int:
-    from .examples import list_examples
+    from ..examples import list_examples
 
     rows = list_examples()
     if args.json:
@@ -188,7 +188,7 @@ def pattern_summary(pattern) -> dict[str, Any]:
     """Everything ``rigidfold info`` reports, as JSON-ready plain data."""
     X = pattern.vertices_coords
     res = pattern.developability_residual
-    from .constraints import cropped_fold_angles
+    from ..constraints import cropped_fold_angles
 
     rho = cropped_fold_angles(pattern, pattern.vertices_coords)
     a = pattern.edges_assignment
@@ -222,7 +222,7 @@ def pattern_summary(pattern) -> dict[str, Any]:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    from .foldfile import read_pattern
+    from ..foldfile import read_pattern
 
     pattern = read_pattern(args.fold, frame=args.frame)
     info = pattern_summary(pattern)
@@ -230,7 +230,7 @@ def cmd_info(args: argparse.Namespace) -> int:
     if args.json:
         _write_text_atomic(args.json, json.dumps(info, indent=2, default=str) + "\n")
     if args.plot:
-        from .render import render_pattern
+        from ..render import render_pattern
 
         render_pattern(pattern, args.plot, title=Path(args.fold).name)
     if not args.quiet:
@@ -257,7 +257,7 @@ def _print_info(info: dict[str, Any]) -> None:
 
 
 def _write_text_atomic(path: str | Path, text: str) -> None:
-    from .atomic import write_text_atomic
+    from ..atomic import write_text_atomic
 
     write_text_atomic(path, text)
 
@@ -324,7 +324,7 @@ def _surface_args(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
+    from .. import __version__
 
     top = _Parser(prog="rigidfold", formatter_class=argparse.RawDescriptionHelpFormatter,
                   description="Freeform Resch-type origami tessellations (Tachi 2013).",
@@ -381,7 +381,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(run=cmd_design)
 
-    from .export import add_develop_arguments, add_export_arguments
+    from ..export import add_develop_arguments, add_export_arguments
 
     p = sub.add_parser("develop", formatter_class=fmt,
                        help="unfold a developable folded form into its flat crease pattern",
@@ -419,7 +419,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_export_arguments(p)
     p.set_defaults(run=cmd_export)
 
-    from .motion_collisions import add_fold_arguments
+    from ..motion_collisions import add_fold_arguments
 
     p = sub.add_parser("fold", formatter_class=fmt,
                        help="fold rigidly between flat and folded, checking global collisions",
@@ -436,7 +436,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_fold_arguments(p)
     p.set_defaults(run=cmd_fold)
 
-    from rig.commands import add_gcode_arguments, add_stream_arguments
+    from .fabrication import add_gcode_arguments, add_stream_arguments
 
     p = sub.add_parser("gcode", formatter_class=fmt,
                        help="crease pattern -> G-code for a GRBL laser or a CNC scorer",
@@ -480,7 +480,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_stream_arguments(p)
     p.set_defaults(run=cmd_stream)
 
-    from sim.commands import add_simulate_arguments
+    from .simulation import add_simulate_arguments
 
     p = sub.add_parser("simulate", formatter_class=fmt,
                        help="MuJoCo: can this sheet of metal really fold? (extra `sim`)",

@@ -1,5 +1,6 @@
-"""The ``rigidfold gcode`` and ``rigidfold machines`` commands (the CLI's thin layer over
-:mod:`rig.toolpath` and :mod:`rig.gcode`; no port is opened here, so no extra is needed)."""
+"""The ``rigidfold gcode``, ``rigidfold machines`` and ``rigidfold stream`` commands (the
+CLI's thin layer over :mod:`rig.toolpath`, :mod:`rig.gcode` and :mod:`rig.stream`; only
+``stream`` opens a port, so only it needs the ``rig`` extra)."""
 
 from __future__ import annotations
 
@@ -11,9 +12,9 @@ from rigidfold.atomic import write_text_atomic
 from rigidfold.errors import InputError
 from rigidfold.pattern import Pattern
 
-from .gcode import estimate_time, gcode_program
-from .profiles import load_profile, shipped_profiles
-from .toolpath import build_job
+from rig.gcode import estimate_time, gcode_program
+from rig.profiles import load_profile, shipped_profiles
+from rig.toolpath import build_job
 
 __all__ = ["add_gcode_arguments", "cmd_gcode", "cmd_machines", "crease_pattern_from",
            "add_stream_arguments", "cmd_stream"]
@@ -235,7 +236,7 @@ def _line_seconds(job, info) -> list[float]:
     and rates, the same look-ahead model as ``rigidfold gcode``'s estimate)."""
     import numpy as np
 
-    from .gcode import line_times
+    from rig.gcode import line_times
 
     s = info.settings
     try:
@@ -276,8 +277,9 @@ def add_stream_arguments(p: argparse.ArgumentParser) -> None:
 def cmd_stream(args: argparse.Namespace) -> int:
     """Stream a job: 0 done (every line acknowledged, controller idle), 3 stopped by the
     controller or a watchdog, 130 aborted by the user, 2 bad input or an unusable port."""
-    from .stream import StreamOptions, StreamStatus, connect, preflight, prepare_job, stream_job
-    from .transport import open_port, require_pyserial
+    from rig.stream import (StreamOptions, StreamStatus, connect, preflight, prepare_job,
+                            stream_job)
+    from rig.transport import open_port, require_pyserial
 
     if args.resume_from_path is not None and args.resume_from_path < 1:
         raise InputError(f"--resume-from-path must be >= 1, got {args.resume_from_path}")
