@@ -74,17 +74,12 @@ FOLD files from many tools, or any other name) needs an explicit ``scale_mm``
 given but must agree with it (as :func:`rigidfold.svgwrite.write_svg`'s ``unit_scale``): a
 crease pattern is drawn at 1:1, never silently rescaled.
 
-Command line
-------------
-:func:`cmd_develop` / :func:`cmd_export` with :func:`add_develop_arguments` /
-:func:`add_export_arguments` are the ``rigidfold develop`` and ``rigidfold export``
-subcommands (wired in :mod:`rigidfold.cli`).
+The ``rigidfold develop`` and ``rigidfold export`` commands around these writers are in
+:mod:`rigidfold.cli.design` and :mod:`rigidfold.cli.files`.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import os
 from pathlib import Path
@@ -101,7 +96,6 @@ __all__ = [
     "MM_PER_UNIT", "DXF_LAYERS", "PDF_STYLES", "FOOTER_MM", "FOOTER_WIDTH_MM", "PAGE_SIZES_MM",
     "mm_per_unit", "crease_segments", "write_design_fold", "write_dxf", "write_pdf",
     "pdf_layout", "export_mesh", "MESH_FORMATS",
-    "add_develop_arguments", "cmd_develop", "add_export_arguments", "cmd_export",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -552,85 +546,7 @@ def export_mesh(pattern: Pattern, path: str | os.PathLike, *,
     write_bytes_atomic(path, data.encode("utf-8") if isinstance(data, str) else data)
 
 
-# ============================================================================ CLI glue
-def _print(args: argparse.Namespace, text: str) -> None:
-    if not getattr(args, "quiet", False):
-        print(text)
-
-
-def add_develop_arguments(p: argparse.ArgumentParser) -> None:
-    """Arguments of ``rigidfold develop`` (see :func:`cmd_develop`)."""
-    p.add_argument("fold", metavar="IN.fold", help="FOLD file with a folded form")
-    p.add_argument("-o", "--output", required=True, metavar="OUT.fold",
-                   help="FOLD file: the folded form with the crease pattern as file_frames[0]")
-    p.add_argument("--frame", default=None,
-                   help="frame to develop: an index or class name (default the top level)")
-    p.add_argument("--json", metavar="OUT.json", help="also write the development report")
-    p.add_argument("--angle-tol", type=float, default=1e-6, metavar="RAD",
-                   help="refuse vertices with |2π − Σθ| above this (default 1e-6 rad)")
-    p.add_argument("-q", "--quiet", action="store_true")
-
-
-def cmd_develop(args: argparse.Namespace) -> int:
-    """``rigidfold develop IN.fold -o OUT.fold``: exit 0 valid, 3 written but not valid
-    (overlapping or not isometric), 2 bad input (InputError, raised to the CLI).
-
-    Writes the chosen frame as the folded form with its development as
-    ``file_frames[0]`` (:func:`write_design_fold`), keeping a frame of class
-    ``rigidfold:initialEstimate`` as ``file_frames[1]``; ``meta["develop"]`` of the
-    folded form records status, message and isometry error; ``--json`` writes
-    :meth:`Development.to_json`.
-    """
-    from .develop import DevelopTolerances, develop
-    from .foldfile import read_fold, frame_to_pattern
-
-    doc = read_fold(args.fold)
-    folded = frame_to_pattern(doc.frame(args.frame), source=doc.source)
-    initial = None
-    for k in range(1, doc.n_frames):                 # keep an initial estimate if any
-        if "rigidfold:initialEstimate" in doc.frame_classes(k):
-            initial = frame_to_pattern(doc.frames[k], source=doc.source)
-            break
-    try:
-        dev = develop(folded, tol=DevelopTolerances(angle_sum=args.angle_tol))
-    except InputError as err:
-        raise err.at(str(args.fold)) from None
-    report = dev.to_json()
-    out_folded = folded.replace(meta={**folded.meta, "develop": {
-        "status": dev.status.value, "message": dev.message,
-        "isometry_error": dev.isometry_error}})
-    write_design_fold(args.output, out_folded, dev.pattern, initial,
-                      title=None if dev.success else
-                      f"NOT VALID ({dev.status.value}): {dev.message}")
-    if args.json:
-        write_bytes_atomic(args.json, (json.dumps(report, indent=2) + "\n").encode())
-    _print(args, f"{args.output}: {dev.status.value}: {dev.message}")
-    return 0 if dev.success else 3
-
-
-def add_export_arguments(p: argparse.ArgumentParser) -> None:
-    """Arguments of ``rigidfold export`` (see :func:`cmd_export`)."""
-    p.add_argument("fold", metavar="IN.fold", help="FOLD file (folded form and/or crease "
-                   "pattern)")
-    p.add_argument("--frame", default=None,
-                   help="folded-form frame: an index or class name (default the top level)")
-    p.add_argument("--dxf", metavar="CP.dxf", help="crease pattern as DXF (mm)")
-    p.add_argument("--pdf", metavar="CP.pdf", help="crease pattern as a 1:1 PDF")
-    p.add_argument("--svg", metavar="CP.svg", help="crease pattern as SVG (Origami "
-                   "Simulator colours, mm)")
-    p.add_argument("--obj", metavar="FOLDED.obj", help="folded form as OBJ")
-    p.add_argument("--glb", metavar="FOLDED.glb", help="folded form as GLB (metres)")
-    p.add_argument("--stl", metavar="FOLDED.stl", help="folded form as STL")
-    p.add_argument("--page", default="sheet", choices=["sheet", "a4", "letter"],
-                   help="PDF: one page of the sheet's size (default) or tiles on a4/letter")
-    p.add_argument("--facets", action="store_true",
-                   help="DXF/PDF: also draw J (facet) edges (DXF: layer FACET, off)")
-    p.add_argument("--scale-mm", type=float, default=None, metavar="MM",
-                   help="millimetres per pattern unit (needed when the file's unit is "
-                        "not a length)")
-    p.add_argument("-q", "--quiet", action="store_true")
-
-
+# ============================================================================ crease patterns
 def crease_pattern_of(doc: Any, folded: Pattern, source: str) -> tuple[Pattern, Any]:
     """The file's crease pattern frame, the folded frame itself if flat, or its
     development (returned second, else None)."""
@@ -649,29 +565,6 @@ def crease_pattern_of(doc: Any, folded: Pattern, source: str) -> tuple[Pattern, 
     return dev.pattern, dev
 
 
-def _target_angles_deg(doc: Any, frame: Any, folded: Pattern,
-                       cp: Pattern) -> FloatArray | None:
-    """Fold angles (degrees, valley > 0) the crease pattern's edges have when folded.
-
-    From the folded form's geometry when it is 3D; from the file's ``edges_foldAngle``
-    when the chosen frame is itself flat (a crease pattern with target angles). Signs
-    that contradict an M/V assignment by less than 1e-6° (rounding around a flat crease)
-    are set to 0; None when the topologies differ or the file gives no angles.
-    """
-    from .foldfile import frame_fold_angles_deg
-
-    if cp.n_edges != folded.n_edges or not np.array_equal(cp.edges_vertices,
-                                                          folded.edges_vertices):
-        return None
-    if np.any(folded.vertices_coords[:, 2]):
-        angles = np.degrees(folded.fold_angles)
-    else:
-        angles = frame_fold_angles_deg(doc.frame(frame), folded)
-        if angles is None or np.isnan(angles).any():
-            return None
-    return flat_noise_zeroed(angles, cp.edges_assignment)
-
-
 def flat_noise_zeroed(angles_deg: NDArray, letters: NDArray) -> FloatArray:
     """Fold angles with rounding noise around flat removed: a crease folded by less than
     1e-6° against its M/V assignment gets 0 (the SVG writer refuses sign mismatches)."""
@@ -680,56 +573,3 @@ def flat_noise_zeroed(angles_deg: NDArray, letters: NDArray) -> FloatArray:
     tiny = np.abs(angles) < 1e-6
     return np.where(tiny & (((a == "M") & (angles > 0)) | ((a == "V") & (angles < 0))),
                     0.0, angles)
-
-
-def cmd_export(args: argparse.Namespace) -> int:
-    """``rigidfold export IN.fold --dxf --pdf --svg --obj --glb --stl``.
-
-    The crease pattern is the file's ``creasePattern`` frame, else the folded frame if it
-    is flat, else its development. Exit 0 done; 3 when the development made on the fly is
-    not valid (files still written); 2 bad input (InputError, raised to the CLI).
-    """
-    from .foldfile import frame_to_pattern, read_fold
-
-    outputs = [o for o in ("dxf", "pdf", "svg", "obj", "glb", "stl") if getattr(args, o)]
-    if not outputs:
-        raise InputError("nothing to export: give at least one of --dxf, --pdf, --svg, "
-                         "--obj, --glb, --stl")
-    source = str(args.fold)
-    doc = read_fold(args.fold)
-    folded = frame_to_pattern(doc.frame(args.frame), source=doc.source)
-    status = 0
-    written = []
-    try:
-        if {"dxf", "pdf", "svg"} & set(outputs):
-            cp, dev = crease_pattern_of(doc, folded, source)
-            if dev is not None and not dev.success:
-                status = 3
-                _print(args, f"{source}: development {dev.status.value}: {dev.message}")
-            if args.dxf:
-                write_dxf(args.dxf, cp, scale_mm=args.scale_mm, facets=args.facets)
-                written.append(args.dxf)
-            if args.pdf:
-                write_pdf(args.pdf, cp, scale_mm=args.scale_mm, page=args.page,
-                          facets=args.facets, title=Path(source).stem)
-                written.append(args.pdf)
-            if args.svg:
-                try:
-                    from . import svgwrite
-                except ImportError:
-                    raise InputError("--svg is not available in this version of rigidfold "
-                                     "(rigidfold.svgwrite is missing)") from None
-                svgwrite.write_svg(args.svg, cp, unit_scale=args.scale_mm,
-                                   fold_angles_deg=_target_angles_deg(doc, args.frame,
-                                                                      folded, cp),
-                                   title=Path(source).stem)
-                written.append(args.svg)
-        for kind in ("obj", "glb", "stl"):
-            target = getattr(args, kind)
-            if target:
-                export_mesh(folded, target, file_type=kind)
-                written.append(target)
-    except InputError as err:
-        raise err.at(source) from None
-    _print(args, f"{source}: wrote {', '.join(map(str, written))}")
-    return status

@@ -9,7 +9,7 @@ which is located by bisection, and reported as a value (:class:`FoldReport`, sta
 
 :func:`write_fold_outputs` writes what ``rigidfold fold`` promises (``path.fold``,
 ``fold.json``, ``unfold.gif`` and ``unfold.mp4`` when ffmpeg exists), all atomically;
-:func:`add_fold_arguments` and :func:`cmd_fold` are the CLI command.
+the command itself is :mod:`rigidfold.cli.folding`.
 
 Decisions
 ---------
@@ -48,7 +48,6 @@ Decisions
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import logging
@@ -70,7 +69,7 @@ from .intersect import ContactKind, Contacts, find_intersections
 from .pattern import Pattern
 
 __all__ = ["CollisionOptions", "FoldReport", "fold_with_collisions",
-           "write_fold_outputs", "add_fold_arguments", "cmd_fold"]
+           "write_fold_outputs"]
 
 log = logging.getLogger(__name__)
 
@@ -519,78 +518,3 @@ def _json_default(o: Any) -> Any:
     if isinstance(o, np.ndarray):
         return o.tolist()
     raise TypeError(f"{type(o).__name__} is not JSON serialisable")
-
-
-# ============================================================================ CLI
-def _cli_fraction():
-    from .cli import _fraction  # the CLI's own argument type, shared by every command
-
-    return _fraction
-
-
-def add_fold_arguments(p: argparse.ArgumentParser) -> None:
-    """Arguments of ``rigidfold fold IN.fold|IN.svg [--to FRACTION] -o DIR``."""
-    p.add_argument("input", metavar="IN.fold|IN.svg",
-                   help="a folded form (FOLD, 3D top level) or a crease pattern (FOLD "
-                        "creasePattern with edges_foldAngle, or an Origami Simulator SVG)")
-    p.add_argument("--to", type=_cli_fraction(), default=None, metavar="FRACTION",
-                   help="how far to fold, 0 = flat, 1 = the target form (default: 0 for a "
-                        "folded form, 1 for a crease pattern)")
-    p.add_argument("-o", "--output", required=True, metavar="DIR",
-                   help="directory for path.fold, fold.json, unfold.gif (and unfold.mp4)")
-    p.add_argument("--thickness", type=float, default=0.0, metavar="T",
-                   help="sheet thickness in the pattern's unit: panels closer than this "
-                        "clash (default 0: penetration only)")
-    p.add_argument("-q", "--quiet", action="store_true")
-
-
-def _load(path: str) -> tuple[Pattern, FloatArray | None, bool]:
-    """The pattern, its target angles (radians; None for a folded form) and whether it
-    came from an SVG drawing."""
-    if path.lower().endswith(".svg"):
-        from .svgread import read_svg
-
-        imp = read_svg(path)
-        return imp.pattern, np.radians(imp.fold_angles_deg), True
-    from .foldfile import frame_fold_angles_deg, frame_to_pattern, read_fold
-
-    doc = read_fold(path)
-    frame = doc.frame(None)
-    pattern = frame_to_pattern(frame, source=doc.source)
-    if pattern.n_faces == 0:
-        raise InputError("the top level has no faces", path)
-    flat = float(np.abs(pattern.vertices_coords[:, 2]).max(initial=0.0)) <= 1e-9 * max(
-        float(np.ptp(pattern.vertices_coords, axis=0).max(initial=0.0)), 1e-300)
-    if not flat:
-        return pattern, None, False
-    deg = frame_fold_angles_deg(frame, pattern)
-    if deg is None:
-        raise InputError("a flat crease pattern needs edges_foldAngle (its target fold "
-                         "angles) to be folded", path)
-    return pattern, np.radians(np.nan_to_num(deg, nan=0.0)), False
-
-
-def cmd_fold(args: argparse.Namespace) -> int:
-    """``rigidfold fold``: 0 reached without collision, 3 collision or stuck, 2 bad
-    input (InputError, turned into one line by the CLI's main)."""
-    pattern, target, drawn = _load(args.input)
-    # drawn patterns miss rigid-foldability by rounding: stiff panels instead of held
-    options = motion.FoldOptions(held="", stiff="J", max_steps=2000) if drawn else None
-    if target is None:
-        to = 0.0 if args.to is None else args.to
-        report = fold_with_collisions(pattern, to=to, thickness=args.thickness,
-                                      options=options)
-        top = None
-    else:
-        to = 1.0 if args.to is None else args.to
-        report = fold_with_collisions(pattern, to=to, target=target, start="flat",
-                                      thickness=args.thickness, options=options)
-        top = np.degrees(target)
-    write_fold_outputs(report, args.output, top_fold_angles_deg=top,
-                       frame_classes=("creasePattern",) if target is not None
-                       else ("foldedForm",))
-    if not getattr(args, "quiet", False):
-        print(f"{report.status.value}: {report.message}")
-    reached = report.status in (FoldStatus.REACHED, FoldStatus.CLOSEST) and \
-        report.first_collision is None
-    return 0 if reached else 3

@@ -81,7 +81,6 @@ __all__ = [
     "SVG_COLOURS",
     "SvgImport",
     "read_svg",
-    "cmd_import",
 ]
 
 logger = logging.getLogger(__name__)
@@ -920,43 +919,3 @@ def _read(data: bytes | str, source: str | None, unit_mm: float | None,
     for w in warnings:
         logger.info("%s: %s", source or "<svg>", w)
     return SvgImport(pattern, angles, tuple(warnings), source, scale, graph.snap, counts)
-
-
-# ============================================================================ CLI
-def cmd_import(args: Any) -> int:
-    """``rigidfold import IN.svg -o OUT.fold``: an SVG crease pattern to a FOLD file.
-
-    ``args`` (an ``argparse.Namespace``) must have:
-
-    - ``svg`` (str): the input SVG;
-    - ``output`` (str): the FOLD file to write (atomically);
-    - ``unit_mm`` (float or None): millimetres per SVG user unit (default from the file);
-    - ``snap`` (float or None): snapping distance relative to the drawing's diagonal
-      (default: chosen by the file, see :class:`SvgTolerances`);
-    - ``ignore_unknown`` (bool): skip strokes of unknown colour instead of failing;
-    - ``quiet`` (bool): print nothing on success.
-
-    Writes the crease pattern as the top-level frame with ``frame_classes:
-    ["creasePattern"]``, 2D ``vertices_coords`` in mm and ``edges_foldAngle`` = the
-    target angles from the SVG. Returns the exit code 0; raises
-    :class:`~rigidfold.errors.InputError` for bad input (the CLI turns it into exit 2).
-    Warnings (pieces outside the border, ignored strokes) go to stderr unless quiet.
-    """
-    import sys
-
-    tol = SvgTolerances() if getattr(args, "snap", None) is None else \
-        SvgTolerances(snap_rel=float(args.snap))
-    res = read_svg(args.svg, unit_mm=getattr(args, "unit_mm", None),
-                   ignore_unknown=bool(getattr(args, "ignore_unknown", False)), tolerances=tol)
-    from .foldfile import write_fold
-
-    write_fold(args.output, res.pattern, frame_classes=("creasePattern",),
-               fold_angles_deg=res.fold_angles_deg)
-    if not getattr(args, "quiet", False):
-        for w in res.warnings:
-            print(f"rigidfold import: warning: {args.svg}: {w}", file=sys.stderr)
-        c = res.pattern.counts()["edges_assignment"]
-        print(f"{args.output}: {res.pattern.n_vertices} vertices, {res.pattern.n_edges} edges "
-              f"({', '.join(f'{k} {v}' for k, v in sorted(c.items()))}), "
-              f"{res.pattern.n_faces} triangles from {args.svg}")
-    return 0

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from rigidfold import export
+from rigidfold.cli import design as design_cli, files as files_cli
 from rigidfold.develop import develop
 from rigidfold.errors import InputError
 from rigidfold.foldfile import read_fold, read_pattern, write_fold
@@ -184,7 +185,7 @@ def test_fold_to_dxf_on_a_solved_example(tmp_path, saddle):
     fold = tmp_path / "pattern.fold"
     export.write_design_fold(fold, saddle, develop(saddle).pattern)
     args = export_args(fold, dxf=tmp_path / "cp.dxf")
-    assert export.cmd_export(args) == 0
+    assert files_cli.cmd_export(args) == 0
     cp = read_pattern(fold, frame="creasePattern")
     assert_same_segments(dxf_by_layer(tmp_path / "cp.dxf"), expected_by_layer(cp, 1.0))
 
@@ -351,10 +352,10 @@ def test_dxf_failure_midway_through_the_library(tmp_path, monkeypatch, flat):
     assert listing(tmp_path) == []
 
 
-# ============================================================================ CLI glue
+# ============================================================================ the commands
 def develop_args(fold, output, **kw) -> argparse.Namespace:
     p = argparse.ArgumentParser()
-    export.add_develop_arguments(p)
+    design_cli.add_develop_arguments(p)
     argv = [str(fold), "-o", str(output), "-q"]
     for k, v in kw.items():
         argv += [f"--{k.replace('_', '-')}", str(v)]
@@ -363,7 +364,7 @@ def develop_args(fold, output, **kw) -> argparse.Namespace:
 
 def export_args(fold, **kw) -> argparse.Namespace:
     p = argparse.ArgumentParser()
-    export.add_export_arguments(p)
+    files_cli.add_export_arguments(p)
     argv = [str(fold), "-q"]
     for k, v in kw.items():
         if v is True:
@@ -377,7 +378,7 @@ def test_cmd_develop(tmp_path, folded):
     src = tmp_path / "folded.fold"
     write_fold(src, folded)
     args = develop_args(src, tmp_path / "cp.fold", json=tmp_path / "dev.json")
-    assert export.cmd_develop(args) == 0
+    assert design_cli.cmd_develop(args) == 0
     doc = read_fold(tmp_path / "cp.fold")
     assert doc.frame_classes(0) == ("foldedForm",) and doc.frame_classes(1) == ("creasePattern",)
     cp = read_pattern(tmp_path / "cp.fold", frame="creasePattern")
@@ -395,7 +396,7 @@ def test_cmd_develop_keeps_the_initial_estimate(tmp_path, saddle):
     src = tmp_path / "pattern.fold"
     write_fold(src, saddle, frames=[(initial, ("foldedForm", "rigidfold:initialEstimate"),
                                      "initial")])
-    assert export.cmd_develop(develop_args(src, tmp_path / "cp.fold")) == 0
+    assert design_cli.cmd_develop(develop_args(src, tmp_path / "cp.fold")) == 0
     doc = read_fold(tmp_path / "cp.fold")
     assert [doc.frame_classes(k) for k in range(doc.n_frames)] == [
         ("foldedForm",), ("creasePattern",), ("foldedForm", "rigidfold:initialEstimate")]
@@ -410,7 +411,7 @@ def test_cmd_develop_refuses_and_writes_nothing(tmp_path):
     src = tmp_path / "initial.fold"
     write_fold(src, tessellate(example("saddle"), scale=0.8))
     with pytest.raises(InputError, match="not developable") as exc:
-        export.cmd_develop(develop_args(src, tmp_path / "cp.fold"))
+        design_cli.cmd_develop(develop_args(src, tmp_path / "cp.fold"))
     assert str(src) in str(exc.value)            # the CLI prints it as one line
     assert listing(tmp_path) == ["initial.fold"]
 
@@ -419,7 +420,7 @@ def test_cmd_develop_overlap_exits_3_with_outputs(tmp_path):
     p, _, _ = cone_strip(beta=0.3)
     src = tmp_path / "spiral.fold"
     write_fold(src, p)
-    assert export.cmd_develop(develop_args(src, tmp_path / "cp.fold")) == 3
+    assert design_cli.cmd_develop(develop_args(src, tmp_path / "cp.fold")) == 3
     raw = json.loads((tmp_path / "cp.fold").read_text())
     assert raw["file_title"].startswith("NOT VALID (overlapping)")
     assert raw["file_frames"][0]["frame_classes"] == ["creasePattern"]
@@ -431,7 +432,7 @@ def test_cmd_export_everything(tmp_path, folded):
     args = export_args(src, dxf=tmp_path / "cp.dxf", pdf=tmp_path / "cp.pdf",
                        obj=tmp_path / "f.obj", glb=tmp_path / "f.glb", stl=tmp_path / "f.stl",
                        page="a4")
-    assert export.cmd_export(args) == 0
+    assert files_cli.cmd_export(args) == 0
     assert listing(tmp_path) == ["cp.dxf", "cp.pdf", "f.glb", "f.obj", "f.stl", "folded.fold"]
     cp = develop(read_pattern(src)).pattern
     assert_same_segments(dxf_by_layer(tmp_path / "cp.dxf"), expected_by_layer(cp, 1.0))
@@ -443,18 +444,18 @@ def test_cmd_export_svg_and_errors(tmp_path, folded):
     src = tmp_path / "folded.fold"
     write_fold(src, folded)
     with pytest.raises(InputError, match="nothing to export"):
-        export.cmd_export(export_args(src))
+        files_cli.cmd_export(export_args(src))
     try:
         import rigidfold.svgwrite  # noqa: F401
     except ImportError:
         with pytest.raises(InputError, match="--svg is not available"):
-            export.cmd_export(export_args(src, svg=tmp_path / "cp.svg"))
+            files_cli.cmd_export(export_args(src, svg=tmp_path / "cp.svg"))
     else:
         from rigidfold.svgread import read_svg
 
         plain, _ = pleated(seed=11)               # a closed border (no C on it)
         write_fold(tmp_path / "plain.fold", plain)
-        assert export.cmd_export(export_args(tmp_path / "plain.fold",
+        assert files_cli.cmd_export(export_args(tmp_path / "plain.fold",
                                              svg=tmp_path / "cp.svg")) == 0
         back = read_svg(tmp_path / "cp.svg")
         counts = back.pattern.counts()["edges_assignment"]
@@ -468,6 +469,6 @@ def test_cmd_export_svg_and_errors(tmp_path, folded):
     unitless = tmp_path / "unitless.fold"
     write_fold(unitless, folded.replace(meta={**folded.meta, "unit": "unit"}))
     with pytest.raises(InputError, match="scale-mm") as exc:
-        export.cmd_export(export_args(unitless, dxf=tmp_path / "u.dxf"))
+        files_cli.cmd_export(export_args(unitless, dxf=tmp_path / "u.dxf"))
     assert str(unitless) in str(exc.value)
-    assert export.cmd_export(export_args(unitless, dxf=tmp_path / "u.dxf", scale_mm=3)) == 0
+    assert files_cli.cmd_export(export_args(unitless, dxf=tmp_path / "u.dxf", scale_mm=3)) == 0

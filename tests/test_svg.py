@@ -23,10 +23,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rigidfold import foldfile
+from rigidfold.cli.files import cmd_import
 from rigidfold.errors import InputError
 from rigidfold.pattern import Pattern, edge_index
 from rigidfold.planargraph import DRAWN_SNAP_REL, EXACT_SNAP_REL, SvgTolerances, _grid_pairs
-from rigidfold.svgread import SVG_COLOURS, cmd_import, read_svg
+from rigidfold.svgread import SVG_COLOURS, read_svg
 from rigidfold.svgwrite import write_svg
 
 from conftest import grid_triangles

@@ -1,5 +1,11 @@
 """The ``rigidfold`` command line: a few lines around one library call per subcommand.
 
+This module builds the parser and runs :func:`main`; each group of commands lives in its
+own module (:mod:`.design`: examples, tessellate, design, info, develop; :mod:`.files`:
+import, export; :mod:`.folding`: fold; :mod:`.fabrication`: gcode, machines, stream;
+:mod:`.simulation`: simulate) and what they share in :mod:`._common`. No module outside
+this package imports it or argparse.
+
 Exit codes (DESIGN.md): 0 done; 2 bad input or usage — one line on stderr naming the
 file and the problem, no traceback, no output file; 3 the run finished but the result is
 not valid (outputs are still written and say so).
@@ -8,305 +14,29 @@ not valid (outputs are still written and say so).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
-import textwrap
-from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Sequence
 
-import numpy as np
-
-from ..errors import InputError, MachineError
-
-EXIT_OK, EXIT_INPUT, EXIT_INVALID = 0, 2, 3
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse with examples kept verbatim and usage errors as one line (exit 2)."""
-
-    def error(self, message: str) -> None:  # noqa: D401 - argparse API
-        self.exit(EXIT_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
-
-
-def _examples(text: str) -> str:
-    return "examples:\n" + textwrap.indent(textwrap.dedent(text).strip("\n"), "  ")
-
+from ._common import (_Parser, _angle, _examples, _fraction, _lazy, _positive,
+                      _positive_scale, run_command)
 
 # ---------------------------------------------------------------------- subcommands
-def _load_surface(args: argparse.Namespace):
-    from .. import examples, mesh
-
-    if (args.surface is None) == (args.example is None):
-        raise InputError("give a SURFACE file or --example NAME (not both)")
-    if args.example is not None:
-        if args.cut is not None:
-            raise InputError("--cut applies to a SURFACE file, not to --example")
-        return examples.example(args.example)
-    return mesh.load_surface(args.surface, cut=args.cut)
-
-
-def cmd_tessellate(args: argparse.Namespace) -> int:
-    from ..foldfile import write_fold
-    from ..tessellate import tessellate
-
-    surface = _load_surface(args)
-    pattern = tessellate(surface, tuck=args.tuck, scale=args.scale,
-                         depth_factor=args.depth_factor, digons=True if args.digons else None)
-    write_fold(args.output, pattern, frame_classes=("foldedForm", "rigidfold:initialEstimate"),
-               title="initial estimate of the tessellation (before solving)")
-    if not args.quiet:
-        res = pattern.developability_residual
-        worst = float(np.abs(res).max()) if res.size else 0.0
-        g = pattern.meta["generator"]
-        print(f"{args.output}: {pattern.n_vertices} vertices, {pattern.n_edges} edges, "
-              f"{pattern.n_faces} triangles ({g['colouring']}, scale {g['scale']}); "
-              f"max |2π − Σθ| = {worst:.3g} rad")
-    return EXIT_OK
-
-
-def cmd_design(args: argparse.Namespace) -> int:
-    from ..develop import develop
-    from ..export import flat_noise_zeroed, write_design_fold, write_dxf, write_pdf
-    from ..foldfile import write_fold
-    from ..progress import TerminalProgress
-    from ..solve import SolveOptions, solve
-    from ..svgwrite import write_svg
-    from ..tessellate import tessellate
-
-    options = SolveOptions(fold_limit=args.fold_limit, fit_weight=args.fit_weight,
-                           max_iterations=args.max_iterations, max_seconds=args.max_seconds,
-                           fit=not args.no_fit)
-    surface = _load_surface(args)
-    initial = tessellate(surface, tuck=args.tuck, scale=args.scale,
-                         depth_factor=args.depth_factor, digons=True if args.digons else None)
-    with TerminalProgress("design", enabled=not args.quiet) as bar:
-        result = solve(initial, options, progress=bar)
-    out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
-    solved = result.pattern.replace(meta={**result.pattern.meta,
-                                          "solve": {"status": result.status.value,
-                                                    "message": result.message}})
-    title = ("solved folded form" if result.success
-             else f"NOT VALID ({result.status.value}): {result.message}")
-    # the crease pattern: only a developable result has one (a failed solve may not be)
-    try:
-        development = develop(solved)
-    except InputError as err:
-        development, why = None, str(err)
-    if development is not None:
-        write_design_fold(out / "pattern.fold", solved, development.pattern, initial,
-                          title=title)
-        cp = development.pattern
-        angles = flat_noise_zeroed(np.degrees(solved.fold_angles), cp.edges_assignment)
-        a = cp.edges_assignment
-        against = ((a == "M") & (angles > 0)) | ((a == "V") & (angles < 0))
-        # a result that did not converge can fold creases against their assignment: its
-        # SVG then carries no target angles rather than wrong ones
-        write_svg(out / "crease_pattern.svg", cp,
-                  fold_angles_deg=None if against.any() else angles)
-        write_dxf(out / "crease_pattern.dxf", cp)
-        write_pdf(out / "crease_pattern.pdf", cp, title=str(args.surface or args.example))
-    else:
-        write_fold(out / "pattern.fold", solved, frame_classes=("foldedForm",),
-                   frames=[(initial, ("foldedForm", "rigidfold:initialEstimate"),
-                            "initial estimate (before solving)")], title=title)
-    report = result.to_json()
-    report["development"] = (development.to_json() if development is not None
-                             else {"status": "not developed", "message": why})
-    report["input"] = {"surface": str(args.surface or args.example),
-                       "tuck": args.tuck, "scale": args.scale,
-                       "depth_factor": args.depth_factor,
-                       "pattern": {"vertices": initial.n_vertices, "faces": initial.n_faces,
-                                   "edges": initial.n_edges}}
-    _write_text_atomic(out / "solve.json", json.dumps(report, indent=2, default=_json_default)
-                       + "\n")
-    _write_text_atomic(out / "folded.obj", _obj_text(result.pattern))
-    if not args.quiet:
-        r = result
-        print(f"{out}/: {r.status.value} after {r.nit} iterations; "
-              f"Hausdorff distance to the target {r.hausdorff:.3g} "
-              f"{r.pattern.meta.get('unit', 'mm')}; {r.message}")
-    valid = result.success and development is not None and development.success
-    return EXIT_OK if valid else EXIT_INVALID
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    return str(o)
-
-
-def _obj_text(pattern) -> str:
-    """The folded form as OBJ text (through trimesh), keeping vertex order."""
-    import trimesh
-
-    mesh = trimesh.Trimesh(pattern.vertices_coords, pattern.faces_vertices, process=False)
-    return mesh.export(file_type="obj")
-
-
-def _lazy(module: str, name: str) -> Callable[[argparse.Namespace], int]:
-    """A subcommand whose implementation lives in ``module`` and is imported only when the
-    command runs (so ``rigidfold --help`` stays fast and optional parts stay optional)."""
-
-    def run(args: argparse.Namespace) -> int:
-        import importlib
-
-        return getattr(importlib.import_module(module), name)(args)
-
-    return run
-
-
-cmd_develop = _lazy("rigidfold.export", "cmd_develop")
-cmd_export = _lazy("rigidfold.export", "cmd_export")
-cmd_fold = _lazy("rigidfold.motion_collisions", "cmd_fold")
+cmd_examples = _lazy("rigidfold.cli.design", "cmd_examples")
+cmd_tessellate = _lazy("rigidfold.cli.design", "cmd_tessellate")
+cmd_design = _lazy("rigidfold.cli.design", "cmd_design")
+cmd_info = _lazy("rigidfold.cli.design", "cmd_info")
+cmd_develop = _lazy("rigidfold.cli.design", "cmd_develop")
+cmd_export = _lazy("rigidfold.cli.files", "cmd_export")
+cmd_import = _lazy("rigidfold.cli.files", "cmd_import")
+cmd_fold = _lazy("rigidfold.cli.folding", "cmd_fold")
 cmd_gcode = _lazy("rigidfold.cli.fabrication", "cmd_gcode")
 cmd_machines = _lazy("rigidfold.cli.fabrication", "cmd_machines")
 cmd_stream = _lazy("rigidfold.cli.fabrication", "cmd_stream")
 cmd_simulate = _lazy("rigidfold.cli.simulation", "cmd_simulate")
-cmd_import = _lazy("rigidfold.svgread", "cmd_import")
-
-
-def cmd_examples(args: argparse.Namespace) -> int:
-    from ..examples import list_examples
-
-    rows = list_examples()
-    if args.json:
-        print(json.dumps(rows, indent=2))
-        return EXIT_OK
-    width = max(len(r["name"]) for r in rows)
-    for r in rows:
-        params = ",".join(f"{k}={v}" for k, v in r["params"].items())
-        print(f"{r['name']:<{width}}  {r['vertices']:>6} vertices {r['faces']:>6} faces  "
-              f"[{params}]  {r['description']}")
-    return EXIT_OK
-
-
-def pattern_summary(pattern) -> dict[str, Any]:
-    """Everything ``rigidfold info`` reports, as JSON-ready plain data."""
-    X = pattern.vertices_coords
-    res = pattern.developability_residual
-    from ..constraints import cropped_fold_angles
-
-    rho = cropped_fold_angles(pattern, pattern.vertices_coords)
-    a = pattern.edges_assignment
-    creases = np.isin(a, ("M", "V"))
-    valid = ((a == "V") & (rho >= 0)) | ((a == "M") & (rho <= 0))
-    out: dict[str, Any] = {
-        "vertices": pattern.n_vertices,
-        "edges": pattern.n_edges,
-        "faces": pattern.n_faces,
-        "euler_characteristic": pattern.euler_characteristic,
-        "boundary_loops": len(pattern.boundary_loops),
-        "interior_vertices": int(pattern.interior_vertices.size),
-        **pattern.counts(),
-        "angle_sum_residual_rad": {
-            "max_abs": float(np.abs(res).max()) if res.size else 0.0,
-            "rms": float(np.sqrt(np.mean(res ** 2))) if res.size else 0.0,
-            "worst_vertex": int(pattern.interior_vertices[np.argmax(np.abs(res))])
-            if res.size else None,
-        },
-        "fold_angle_deg": {
-            "min": float(np.degrees(rho.min())) if rho.size else 0.0,
-            "max": float(np.degrees(rho.max())) if rho.size else 0.0,
-            "creases_against_assignment": int((creases & ~valid).sum()),
-            "note": "creases read in their assignment's cropped range (METHOD.md §3)",
-        },
-        "bounds": {"min": X.min(axis=0).tolist(), "max": X.max(axis=0).tolist(),
-                   "unit": pattern.meta.get("unit", "mm")},
-        "meta": {k: v for k, v in pattern.meta.items()},
-    }
-    return out
-
-
-def cmd_info(args: argparse.Namespace) -> int:
-    from ..foldfile import read_pattern
-
-    pattern = read_pattern(args.fold, frame=args.frame)
-    info = pattern_summary(pattern)
-    info["file"] = str(args.fold)
-    if args.json:
-        _write_text_atomic(args.json, json.dumps(info, indent=2, default=str) + "\n")
-    if args.plot:
-        from ..render import render_pattern
-
-        render_pattern(pattern, args.plot, title=Path(args.fold).name)
-    if not args.quiet:
-        _print_info(info)
-    return EXIT_OK
-
-
-def _print_info(info: dict[str, Any]) -> None:
-    u = info["bounds"]["unit"]
-    lo, hi = info["bounds"]["min"], info["bounds"]["max"]
-    r = info["angle_sum_residual_rad"]
-    f = info["fold_angle_deg"]
-    print(f"{info['file']}")
-    print(f"  {info['vertices']} vertices ({info['interior_vertices']} interior), "
-          f"{info['edges']} edges, {info['faces']} faces; Euler characteristic "
-          f"{info['euler_characteristic']}, {info['boundary_loops']} boundary loop(s)")
-    print("  faces by role:       " + ", ".join(f"{k} {v}" for k, v in info["faces_role"].items()))
-    print("  edges by assignment: " + ", ".join(f"{k} {v}" for k, v in
-                                               info["edges_assignment"].items()))
-    print(f"  angle-sum residual 2π − Σθ: max |.| {r['max_abs']:.3g} rad, rms {r['rms']:.3g} rad")
-    print(f"  fold angles {f['min']:.1f}° … {f['max']:.1f}°; "
-          f"{f['creases_against_assignment']} crease(s) folded against their assignment")
-    print("  bounds: " + " × ".join(f"[{a:.4g}, {b:.4g}]" for a, b in zip(lo, hi)) + f" {u}")
-
-
-def _write_text_atomic(path: str | Path, text: str) -> None:
-    from ..atomic import write_text_atomic
-
-    write_text_atomic(path, text)
 
 
 # ---------------------------------------------------------------------- parser
-def _positive_scale(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (0.0 < v <= 1.0):
-        raise argparse.ArgumentTypeError(f"scale must satisfy 0 < s <= 1, got {text}")
-    return v
-
-
-def _angle(text: str) -> float:
-    """An angle: ``170deg``, ``170°``, ``2.9rad`` or a plain number of degrees -> radians."""
-    t = text.strip().lower()
-    try:
-        if t.endswith("rad"):
-            return float(t[:-3])
-        for suffix in ("deg", "°"):
-            if t.endswith(suffix):
-                return math.radians(float(t[: -len(suffix)]))
-        return math.radians(float(t))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an angle: {text!r} (e.g. 170deg)") from None
-
-
-def _fraction(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (0.0 <= v <= 1.0):
-        raise argparse.ArgumentTypeError(f"must lie in [0, 1], got {text}")
-    return v
-
-
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (v > 0.0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
-    return v
-
-
 def _surface_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("surface", nargs="?", metavar="SURFACE",
                    help="mesh file: OBJ, OFF, PLY, STL or GLB (polygon faces are kept)")
@@ -381,7 +111,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(run=cmd_design)
 
-    from ..export import add_develop_arguments, add_export_arguments
+    from .design import add_develop_arguments
+    from .files import add_export_arguments
 
     p = sub.add_parser("develop", formatter_class=fmt,
                        help="unfold a developable folded form into its flat crease pattern",
@@ -419,7 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_export_arguments(p)
     p.set_defaults(run=cmd_export)
 
-    from ..motion_collisions import add_fold_arguments
+    from .folding import add_fold_arguments
 
     p = sub.add_parser("fold", formatter_class=fmt,
                        help="fold rigidly between flat and folded, checking global collisions",
@@ -567,31 +298,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(done.code or 0)
     if getattr(args, "frame", None) is not None:
         args.frame = _frame_arg(args.frame)
-    run: Callable[[argparse.Namespace], int] = args.run
-    try:
-        return run(args)
-    except (InputError, MachineError) as err:
-        print(f"rigidfold {args.command}: error: {err}", file=sys.stderr)
-        return EXIT_INPUT
-    except FileNotFoundError as err:
-        print(f"rigidfold {args.command}: error: {err.filename}: no such file", file=sys.stderr)
-        return EXIT_INPUT
-    except IsADirectoryError as err:
-        print(f"rigidfold {args.command}: error: {err.filename}: is a directory",
-              file=sys.stderr)
-        return EXIT_INPUT
-    except PermissionError as err:
-        print(f"rigidfold {args.command}: error: {err.filename}: permission denied",
-              file=sys.stderr)
-        return EXIT_INPUT
-    except BrokenPipeError:  # stdout closed early (`rigidfold info x.fold | head`)
-        import os
-
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 141
-    except KeyboardInterrupt:
-        print(f"rigidfold {args.command}: interrupted", file=sys.stderr)
-        return 130
+    return run_command(args)
 
 
 if __name__ == "__main__":  # pragma: no cover

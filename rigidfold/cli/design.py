@@ -1,0 +1,266 @@
+"""``rigidfold examples``, ``tessellate``, ``design``, ``info`` and ``develop``: from a
+surface to a solved folded form and its crease pattern."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+from ._common import EXIT_INVALID, EXIT_OK, _print, _write_text_atomic
+
+
+def _load_surface(args: argparse.Namespace):
+    from .. import examples, mesh
+
+    if (args.surface is None) == (args.example is None):
+        raise InputError("give a SURFACE file or --example NAME (not both)")
+    if args.example is not None:
+        if args.cut is not None:
+            raise InputError("--cut applies to a SURFACE file, not to --example")
+        return examples.example(args.example)
+    return mesh.load_surface(args.surface, cut=args.cut)
+
+
+def cmd_tessellate(args: argparse.Namespace) -> int:
+    from ..foldfile import write_fold
+    from ..tessellate import tessellate
+
+    surface = _load_surface(args)
+    pattern = tessellate(surface, tuck=args.tuck, scale=args.scale,
+                         depth_factor=args.depth_factor, digons=True if args.digons else None)
+    write_fold(args.output, pattern, frame_classes=("foldedForm", "rigidfold:initialEstimate"),
+               title="initial estimate of the tessellation (before solving)")
+    if not args.quiet:
+        res = pattern.developability_residual
+        worst = float(np.abs(res).max()) if res.size else 0.0
+        g = pattern.meta["generator"]
+        print(f"{args.output}: {pattern.n_vertices} vertices, {pattern.n_edges} edges, "
+              f"{pattern.n_faces} triangles ({g['colouring']}, scale {g['scale']}); "
+              f"max |2π − Σθ| = {worst:.3g} rad")
+    return EXIT_OK
+
+
+def cmd_design(args: argparse.Namespace) -> int:
+    from ..develop import develop
+    from ..export import flat_noise_zeroed, write_design_fold, write_dxf, write_pdf
+    from ..foldfile import write_fold
+    from ..progress import TerminalProgress
+    from ..solve import SolveOptions, solve
+    from ..svgwrite import write_svg
+    from ..tessellate import tessellate
+
+    options = SolveOptions(fold_limit=args.fold_limit, fit_weight=args.fit_weight,
+                           max_iterations=args.max_iterations, max_seconds=args.max_seconds,
+                           fit=not args.no_fit)
+    surface = _load_surface(args)
+    initial = tessellate(surface, tuck=args.tuck, scale=args.scale,
+                         depth_factor=args.depth_factor, digons=True if args.digons else None)
+    with TerminalProgress("design", enabled=not args.quiet) as bar:
+        result = solve(initial, options, progress=bar)
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    solved = result.pattern.replace(meta={**result.pattern.meta,
+                                          "solve": {"status": result.status.value,
+                                                    "message": result.message}})
+    title = ("solved folded form" if result.success
+             else f"NOT VALID ({result.status.value}): {result.message}")
+    # the crease pattern: only a developable result has one (a failed solve may not be)
+    try:
+        development = develop(solved)
+    except InputError as err:
+        development, why = None, str(err)
+    if development is not None:
+        write_design_fold(out / "pattern.fold", solved, development.pattern, initial,
+                          title=title)
+        cp = development.pattern
+        angles = flat_noise_zeroed(np.degrees(solved.fold_angles), cp.edges_assignment)
+        a = cp.edges_assignment
+        against = ((a == "M") & (angles > 0)) | ((a == "V") & (angles < 0))
+        # a result that did not converge can fold creases against their assignment: its
+        # SVG then carries no target angles rather than wrong ones
+        write_svg(out / "crease_pattern.svg", cp,
+                  fold_angles_deg=None if against.any() else angles)
+        write_dxf(out / "crease_pattern.dxf", cp)
+        write_pdf(out / "crease_pattern.pdf", cp, title=str(args.surface or args.example))
+    else:
+        write_fold(out / "pattern.fold", solved, frame_classes=("foldedForm",),
+                   frames=[(initial, ("foldedForm", "rigidfold:initialEstimate"),
+                            "initial estimate (before solving)")], title=title)
+    report = result.to_json()
+    report["development"] = (development.to_json() if development is not None
+                             else {"status": "not developed", "message": why})
+    report["input"] = {"surface": str(args.surface or args.example),
+                       "tuck": args.tuck, "scale": args.scale,
+                       "depth_factor": args.depth_factor,
+                       "pattern": {"vertices": initial.n_vertices, "faces": initial.n_faces,
+                                   "edges": initial.n_edges}}
+    _write_text_atomic(out / "solve.json", json.dumps(report, indent=2, default=_json_default)
+                       + "\n")
+    _write_text_atomic(out / "folded.obj", _obj_text(result.pattern))
+    if not args.quiet:
+        r = result
+        print(f"{out}/: {r.status.value} after {r.nit} iterations; "
+              f"Hausdorff distance to the target {r.hausdorff:.3g} "
+              f"{r.pattern.meta.get('unit', 'mm')}; {r.message}")
+    valid = result.success and development is not None and development.success
+    return EXIT_OK if valid else EXIT_INVALID
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+
+def _obj_text(pattern) -> str:
+    """The folded form as OBJ text (through trimesh), keeping vertex order."""
+    import trimesh
+
+    mesh = trimesh.Trimesh(pattern.vertices_coords, pattern.faces_vertices, process=False)
+    return mesh.export(file_type="obj")
+
+
+def cmd_examples(args: argparse.Namespace) -> int:
+    from ..examples import list_examples
+
+    rows = list_examples()
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return EXIT_OK
+    width = max(len(r["name"]) for r in rows)
+    for r in rows:
+        params = ",".join(f"{k}={v}" for k, v in r["params"].items())
+        print(f"{r['name']:<{width}}  {r['vertices']:>6} vertices {r['faces']:>6} faces  "
+              f"[{params}]  {r['description']}")
+    return EXIT_OK
+
+
+def pattern_summary(pattern) -> dict[str, Any]:
+    """Everything ``rigidfold info`` reports, as JSON-ready plain data."""
+    X = pattern.vertices_coords
+    res = pattern.developability_residual
+    from ..constraints import cropped_fold_angles
+
+    rho = cropped_fold_angles(pattern, pattern.vertices_coords)
+    a = pattern.edges_assignment
+    creases = np.isin(a, ("M", "V"))
+    valid = ((a == "V") & (rho >= 0)) | ((a == "M") & (rho <= 0))
+    out: dict[str, Any] = {
+        "vertices": pattern.n_vertices,
+        "edges": pattern.n_edges,
+        "faces": pattern.n_faces,
+        "euler_characteristic": pattern.euler_characteristic,
+        "boundary_loops": len(pattern.boundary_loops),
+        "interior_vertices": int(pattern.interior_vertices.size),
+        **pattern.counts(),
+        "angle_sum_residual_rad": {
+            "max_abs": float(np.abs(res).max()) if res.size else 0.0,
+            "rms": float(np.sqrt(np.mean(res ** 2))) if res.size else 0.0,
+            "worst_vertex": int(pattern.interior_vertices[np.argmax(np.abs(res))])
+            if res.size else None,
+        },
+        "fold_angle_deg": {
+            "min": float(np.degrees(rho.min())) if rho.size else 0.0,
+            "max": float(np.degrees(rho.max())) if rho.size else 0.0,
+            "creases_against_assignment": int((creases & ~valid).sum()),
+            "note": "creases read in their assignment's cropped range (METHOD.md §3)",
+        },
+        "bounds": {"min": X.min(axis=0).tolist(), "max": X.max(axis=0).tolist(),
+                   "unit": pattern.meta.get("unit", "mm")},
+        "meta": {k: v for k, v in pattern.meta.items()},
+    }
+    return out
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    from ..foldfile import read_pattern
+
+    pattern = read_pattern(args.fold, frame=args.frame)
+    info = pattern_summary(pattern)
+    info["file"] = str(args.fold)
+    if args.json:
+        _write_text_atomic(args.json, json.dumps(info, indent=2, default=str) + "\n")
+    if args.plot:
+        from ..render import render_pattern
+
+        render_pattern(pattern, args.plot, title=Path(args.fold).name)
+    if not args.quiet:
+        _print_info(info)
+    return EXIT_OK
+
+
+def _print_info(info: dict[str, Any]) -> None:
+    u = info["bounds"]["unit"]
+    lo, hi = info["bounds"]["min"], info["bounds"]["max"]
+    r = info["angle_sum_residual_rad"]
+    f = info["fold_angle_deg"]
+    print(f"{info['file']}")
+    print(f"  {info['vertices']} vertices ({info['interior_vertices']} interior), "
+          f"{info['edges']} edges, {info['faces']} faces; Euler characteristic "
+          f"{info['euler_characteristic']}, {info['boundary_loops']} boundary loop(s)")
+    print("  faces by role:       " + ", ".join(f"{k} {v}" for k, v in info["faces_role"].items()))
+    print("  edges by assignment: " + ", ".join(f"{k} {v}" for k, v in
+                                               info["edges_assignment"].items()))
+    print(f"  angle-sum residual 2π − Σθ: max |.| {r['max_abs']:.3g} rad, rms {r['rms']:.3g} rad")
+    print(f"  fold angles {f['min']:.1f}° … {f['max']:.1f}°; "
+          f"{f['creases_against_assignment']} crease(s) folded against their assignment")
+    print("  bounds: " + " × ".join(f"[{a:.4g}, {b:.4g}]" for a, b in zip(lo, hi)) + f" {u}")
+
+
+def add_develop_arguments(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``rigidfold develop`` (see :func:`cmd_develop`)."""
+    p.add_argument("fold", metavar="IN.fold", help="FOLD file with a folded form")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.fold",
+                   help="FOLD file: the folded form with the crease pattern as file_frames[0]")
+    p.add_argument("--frame", default=None,
+                   help="frame to develop: an index or class name (default the top level)")
+    p.add_argument("--json", metavar="OUT.json", help="also write the development report")
+    p.add_argument("--angle-tol", type=float, default=1e-6, metavar="RAD",
+                   help="refuse vertices with |2π − Σθ| above this (default 1e-6 rad)")
+    p.add_argument("-q", "--quiet", action="store_true")
+
+
+def cmd_develop(args: argparse.Namespace) -> int:
+    """``rigidfold develop IN.fold -o OUT.fold``: exit 0 valid, 3 written but not valid
+    (overlapping or not isometric), 2 bad input (InputError, raised to the CLI).
+
+    Writes the chosen frame as the folded form with its development as
+    ``file_frames[0]`` (:func:`write_design_fold`), keeping a frame of class
+    ``rigidfold:initialEstimate`` as ``file_frames[1]``; ``meta["develop"]`` of the
+    folded form records status, message and isometry error; ``--json`` writes
+    :meth:`Development.to_json`.
+    """
+    from ..atomic import write_bytes_atomic
+    from ..develop import DevelopTolerances, develop
+    from ..export import write_design_fold
+    from ..foldfile import read_fold, frame_to_pattern
+
+    doc = read_fold(args.fold)
+    folded = frame_to_pattern(doc.frame(args.frame), source=doc.source)
+    initial = None
+    for k in range(1, doc.n_frames):                 # keep an initial estimate if any
+        if "rigidfold:initialEstimate" in doc.frame_classes(k):
+            initial = frame_to_pattern(doc.frames[k], source=doc.source)
+            break
+    try:
+        dev = develop(folded, tol=DevelopTolerances(angle_sum=args.angle_tol))
+    except InputError as err:
+        raise err.at(str(args.fold)) from None
+    report = dev.to_json()
+    out_folded = folded.replace(meta={**folded.meta, "develop": {
+        "status": dev.status.value, "message": dev.message,
+        "isometry_error": dev.isometry_error}})
+    write_design_fold(args.output, out_folded, dev.pattern, initial,
+                      title=None if dev.success else
+                      f"NOT VALID ({dev.status.value}): {dev.message}")
+    if args.json:
+        write_bytes_atomic(args.json, (json.dumps(report, indent=2) + "\n").encode())
+    _print(args, f"{args.output}: {dev.status.value}: {dev.message}")
+    return 0 if dev.success else 3
