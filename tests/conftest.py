@@ -1,8 +1,7 @@
-"""Shared test helpers: where the shared corpus lives, and small meshes."""
+"""Shared test helpers: where the test corpus lives, and small meshes."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -10,19 +9,14 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-
-def shared_dir() -> Path:
-    """``../shared`` beside the checkout (CI has it too); RIGIDFOLD_SHARED overrides."""
-    env = os.environ.get("RIGIDFOLD_SHARED")
-    return Path(env) if env else ROOT.parent / "shared"
+CORPUS = ROOT / "tests" / "data" / "corpus"
+"""Real files from other tools, vendored with their licences (tests/data/corpus/README.md)."""
 
 
 @pytest.fixture(scope="session")
 def corpus() -> Path:
-    path = shared_dir() / "corpus"
-    if not path.is_dir():
-        pytest.skip(f"shared corpus not found at {path}")
-    return path
+    """The vendored corpus: part of the repository, so never skipped."""
+    return CORPUS
 
 
 def grid_triangles(n: int, m: int, rng: np.random.Generator | None = None, z: float = 0.0):

@@ -24,15 +24,10 @@ from rigidfold import foldfile, geometry
 from rigidfold.errors import InputError
 from rigidfold.pattern import ROLES, Pattern
 
-
-def _corpus_dir() -> Path:
-    env = os.environ.get("RIGIDFOLD_SHARED")
-    shared = Path(env) if env else Path(__file__).resolve().parents[1].parent / "shared"
-    return shared / "corpus" / "fold-spec"
+from conftest import CORPUS as CORPUS_DIR
 
 
-CORPUS = sorted(_corpus_dir().glob("*.fold"))
-needs_corpus = pytest.mark.skipif(not CORPUS, reason=f"no FOLD corpus in {_corpus_dir()}")
+CORPUS = sorted((CORPUS_DIR / "fold-spec").glob("*.fold"))
 
 
 # ---------------------------------------------------------------------------- helpers
@@ -91,13 +86,26 @@ def _coords3(raw: list[list[float]]) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------- corpus
-def test_corpus_is_present():
-    if not CORPUS:
-        pytest.skip(f"no FOLD corpus in {_corpus_dir()} (set RIGIDFOLD_SHARED)")
-    assert len(CORPUS) >= 1
+def test_corpus_is_vendored_unchanged_with_its_licences():
+    """Every file of tests/data/corpus is listed in its SHA256SUMS with the digest of the
+    source's file (so the real-file tests below run on the tools' own bytes), and each
+    source folder carries its LICENSE."""
+    import hashlib
+
+    sums = {}
+    for line in (CORPUS_DIR / "SHA256SUMS").read_text().splitlines():
+        digest, name = line.split()
+        sums[name] = digest
+    files = {str(p.relative_to(CORPUS_DIR)) for p in CORPUS_DIR.glob("*/*") if p.is_file()}
+    assert files == set(sums)
+    for name, digest in sums.items():
+        assert hashlib.sha256((CORPUS_DIR / name).read_bytes()).hexdigest() == digest, name
+    assert {p.parent.name for p in CORPUS_DIR.glob("*/LICENSE")} == {"fold-spec",
+                                                                     "origamisimulator"}
+    assert [p.name for p in CORPUS] == ["box.fold", "diagonal-cp.fold", "diagonal-folded.fold",
+                                        "simple.fold", "squaretwist.fold"]
 
 
-@needs_corpus
 @pytest.mark.parametrize("path", CORPUS, ids=lambda p: p.name)
 def test_corpus_reads_with_facts_of_the_raw_json(path: Path):
     raw = json.loads(path.read_text())
@@ -126,7 +134,6 @@ def test_corpus_reads_with_facts_of_the_raw_json(path: Path):
         X[0, 0] = 1.0
 
 
-@needs_corpus
 @pytest.mark.parametrize("path", CORPUS, ids=lambda p: p.name)
 def test_corpus_converts_to_pattern_when_manifold(path: Path):
     raw = json.loads(path.read_text())

@@ -20,7 +20,8 @@ import scipy.linalg as sla
 mujoco = pytest.importorskip("mujoco")
 
 from rigidfold import linkage  # noqa: E402
-from rigidfold.cli.simulation import add_simulate_arguments, cmd_simulate, parse_thickness  # noqa: E402
+from rigidfold.cli.simulation import (add_simulate_arguments, cmd_simulate,  # noqa: E402
+                                      parse_thickness)
 from rigidfold.clearance import thick_clashes  # noqa: E402
 from rigidfold.errors import InputError  # noqa: E402
 from rigidfold.pattern import Pattern  # noqa: E402
@@ -161,8 +162,7 @@ def test_valley_lifts_the_left_face_to_the_front():
 def _corpus_patterns(corpus, names):
     from rigidfold.svgread import read_svg
 
-    return [(n, read_svg(corpus / "origamisimulator" / n).pattern) for n in names
-            if (corpus / "origamisimulator" / n).exists()]
+    return [(n, read_svg(corpus / "origamisimulator" / n).pattern) for n in names]
 
 
 def _steps_one_second_cleanly(name: str, p: Pattern, sheet: Sheet) -> None:
@@ -222,7 +222,7 @@ def test_loops_close_while_folding_to_120_kinematic(which, miura_path_120, verte
 def test_driven_along_the_path_loops_close_and_angles_track(which, miura_path_120,
                                                             vertex_path_120):
     """Servos on the tree creases follow the kinematic path (gravity and plastic creases
-    on): every crease — driven or not — within 0.1° of the kinematics module at every
+    on): every crease — driven or not — within 0.1° of rigidfold.motion's path at every
     record, loops within 1e-4 of the panel size."""
     p, path = miura_path_120 if which == "miura" else vertex_path_120
     run = run_dynamic(p, STEEL_1MM, path, options=DynamicOptions(duration=1.0, hold=0.2))

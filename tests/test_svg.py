@@ -227,10 +227,7 @@ def read_text(text: str, **kw):
 # ============================================================================ corpus
 @pytest.fixture(scope="module")
 def osim(corpus: Path) -> Path:
-    d = corpus / "origamisimulator"
-    if not d.is_dir():
-        pytest.skip(f"no Origami Simulator corpus in {d}")
-    return d
+    return corpus / "origamisimulator"
 
 
 def test_corpus_has_the_seven_files(osim: Path) -> None:
