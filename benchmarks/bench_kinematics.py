@@ -1,4 +1,4 @@
-"""Rigid folding path steps on Miura-ori sheets (rigidfold.kinematics).
+"""Rigid folding path steps on Miura-ori sheets (rigidfold.motion).
 
 For Miura sheets of about 1k and 10k triangles (parallelograms split by J diagonals,
 held rigid), folded from flat towards ±180° by assignment: accepted path steps per

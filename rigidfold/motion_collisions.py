@@ -31,7 +31,7 @@ Decisions
 - **The cut path** keeps the clean keyframes and ends with the clean end of the final
   bracket (appended when it passed the polish and isometry check). ``first_collision``
   reports the colliding end of the bracket (``fraction``) and the bracket itself.
-- **DOF** is the kinematics' rank count at a folded keyframe of the kept path (the flat
+- **DOF** is rigidfold.linkage's rank count at a folded keyframe of the kept path (the flat
   state is singular); recomputed on the kept part when the original choice lies beyond
   the cut.
 - **Thickness** > 0 (offset panels) is not supported yet: an :class:`InputError`.

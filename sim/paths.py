@@ -6,10 +6,10 @@ rigid edges held); :func:`path_from_fold` reads the keyframes of a ``path.fold``
 by ``rigidfold fold``. Both are densified by :func:`densify` so that no crease turns by
 more than ``max_step`` between samples: intermediate states are linear in the fold angles
 and pulled back onto the loop closures by least-norm Newton steps (the same correction as
-the kinematics' corrector), so every sample is a rigid state to rounding.
+the path's corrector in rigidfold.motion), so every sample is a rigid state to rounding.
 
 Fraction: ``1 - |rho_k - rho_end| / |rho_0 - rho_end|`` (2-norm over the creases), the
-kinematics module's own progress measure with the path's last state as target.
+motion module's own progress measure with the path's last state as target.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ class SimPath:
     fraction : (K,) float
         Path fraction of each sample (module docstring), 0 → 1.
     loop_residual : (K,) float
-        ``max |Q_v - I|`` of each sample (kinematics' measure).
+        ``max |Q_v - I|`` of each sample (rigidfold.linkage's measure).
     source : str
         ``"kinematics"`` or the path file.
     status, message : str

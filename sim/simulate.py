@@ -151,8 +151,8 @@ def simulate(pattern: Pattern, sheet: Sheet, *, target: ArrayLike | None = None,
         Flat crease pattern (mm).
     sheet : Sheet
     target : (E,) float, optional
-        Target fold angles (radians, valley > 0): the path is computed by the kinematics
-        module from flat to them. Needed unless ``path`` is given.
+        Target fold angles (radians, valley > 0): the path is computed by
+        :mod:`rigidfold.motion` from flat to them. Needed unless ``path`` is given.
     path : SimPath, optional
     options : SimOptions, optional
     progress : callable, optional

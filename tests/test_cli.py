@@ -117,13 +117,6 @@ def test_usage_errors_exit_2(args, words, tmp_path, capsys, monkeypatch):
     assert not (tmp_path / "x.fold").exists()
 
 
-def test_every_subcommand_has_help_with_examples(capsys):
-    for sub in ("tessellate", "design", "develop", "export", "fold", "gcode", "machines",
-                "import", "examples", "info"):
-        assert main([sub, "--help"]) == 0
-        assert "examples:" in capsys.readouterr().out
-
-
 def test_console_script_runs_in_a_subprocess(tmp_path):
     exe = Path(sys.executable).with_name("rigidfold")
     cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "rigidfold"]

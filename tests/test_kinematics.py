@@ -1,4 +1,4 @@
-"""Rigid-origami kinematics and path integration (rigidfold.kinematics).
+"""Rigid-origami kinematics and path integration (rigidfold.linkage, rigidfold.motion).
 
 The invariants are checked independently of the module wherever possible: edge lengths
 and fold angles of every keyframe are measured here from its coordinates (Pattern's own
