@@ -17,7 +17,7 @@ DEB_PACKAGES := libsuitesparse-dev libopenblas0-pthread
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev,rig,sim]'
+	$(PY) -m pip install --quiet -e '.[dev,rig,sim,sweep]'
 	@if command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ]; then \
 	  dpkg -s $(DEB_PACKAGES) >/dev/null 2>&1 || \
 	  { apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
