@@ -11,8 +11,19 @@ DEMO   := build/demo
 # than the reference BLAS). Installed as root when apt-get exists; otherwise, or if the
 # build fails, rigidfold uses scipy's SuperLU (about 4x slower at 100k vertices).
 DEB_PACKAGES := libsuitesparse-dev libopenblas0-pthread
+# The report tests render report.html in a real headless Chromium (Debian's package; the
+# tests skip with a reason without it) and validate path.glb with the Khronos glTF
+# validator from npm, installed into .venv/node (skipped likewise without node/npm).
+DEB_BROWSER  := chromium
+GLTF_VALIDATOR := gltf-validator@2.0.0-dev.3.10
+# three.js for the report's 3D view: vendored (committed) in rigidfold/report/vendor/three
+# at this version; `make vendor-three` fetches it again from npm.
+THREE_VERSION := 0.180.0
+THREE_DIR := rigidfold/report/vendor/three
+GALLERY := build/gallery
+CORPUS ?= $(firstword $(wildcard tests/data/corpus) ../shared/corpus)
 
-.PHONY: venv demo test test-all bench clean
+.PHONY: venv demo gallery vendor-three test test-all bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -24,6 +35,16 @@ $(STAMP): pyproject.toml
 	    apt-get install -y -qq $(DEB_PACKAGES) >/dev/null; } || \
 	  echo "note: apt-get install $(DEB_PACKAGES) failed"; \
 	fi
+	@if command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ]; then \
+	  dpkg -s $(DEB_BROWSER) >/dev/null 2>&1 || \
+	  { apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
+	    apt-get install -y -qq --no-install-recommends $(DEB_BROWSER) >/dev/null; } || \
+	  echo "note: apt-get install $(DEB_BROWSER) failed (the browser tests will skip)"; \
+	fi
+	@if command -v npm >/dev/null 2>&1; then \
+	  npm install --silent --no-audit --no-fund --prefix $(VENV)/node $(GLTF_VALIDATOR) || \
+	  echo "note: npm install $(GLTF_VALIDATOR) failed (the glTF validator test will skip)"; \
+	else echo "note: no npm: the glTF validator test will skip"; fi
 	@$(PY) -m pip install --quiet -e '.[cholmod]' >$(VENV)/cholmod-install.log 2>&1 || \
 	  echo "note: scikit-sparse did not install (needs libsuitesparse-dev; log in $(VENV)/cholmod-install.log)"
 	@$(PY) -c "from rigidfold.linalg import available_backends as a; b = a(); \
@@ -35,16 +56,40 @@ venv: $(STAMP)
 demo: $(STAMP)
 	mkdir -p $(DEMO)
 	$(VENV)/bin/rigidfold examples
-	$(VENV)/bin/rigidfold tessellate --example dome:n=6 --scale 0.8 -o $(DEMO)/initial.fold
-	$(VENV)/bin/rigidfold design --example dome:n=6 --scale 0.8 --fold-limit 170deg -o $(DEMO)
-	$(VENV)/bin/rigidfold info $(DEMO)/pattern.fold --json $(DEMO)/info.json --plot $(DEMO)/folded.png
-	$(VENV)/bin/rigidfold fold $(DEMO)/pattern.fold -o $(DEMO)
-	@# 0.5 mm relief holes at the vertices: what `simulate` below says 0.5 mm steel panels need
-	$(VENV)/bin/rigidfold gcode $(DEMO)/pattern.fold --machine laser-grbl --vertex-relief 0.5 -o $(DEMO)/dome.gcode
-	$(VENV)/bin/rigidfold stream $(DEMO)/dome.gcode --port 'grblemu://?baud=1000000' --check -q
-	@# exit 3 is a verdict ("infeasible", with reasons in sim.json), not a failure of the demo
-	$(VENV)/bin/rigidfold simulate $(DEMO)/pattern.fold --thickness 0.5mm --material steel --vertex-relief 0.5 -o $(DEMO) || test $$? -eq 3
-	@echo "demo written to $(DEMO)/"
+	@# the whole chain on a bundled dome: design, develop, fold, MuJoCo (0.5 mm steel with
+	@# 0.5 mm vertex reliefs), laser G-code, report. Exit 3 is a verdict (reasons in
+	@# report.json), not a failure of the demo.
+	$(VENV)/bin/rigidfold pipeline --example dome:n=6 --scale 0.8 --fold-limit 170deg \
+	  --thickness 0.5mm --material steel --vertex-relief 0.5 --machine laser-grbl \
+	  -o $(DEMO) || test $$? -eq 3
+	$(VENV)/bin/rigidfold info $(DEMO)/pattern.fold --json $(DEMO)/info.json --plot $(DEMO)/folded.png -q
+	$(VENV)/bin/rigidfold stream $(DEMO)/job.gcode --port 'grblemu://?baud=1000000' --check -q
+	@echo "report: $(DEMO)/report.html"
+
+# reports/: a small committed gallery (report.html + report.json of each run; the stage
+# files stay in $(GALLERY)). Exit 3 (a verdict) is expected for some of them.
+GALLERY_RUNS := dome saddle bell miura-ori
+gallery: $(STAMP)
+	mkdir -p reports
+	$(VENV)/bin/rigidfold pipeline --example dome:n=4 --fold-limit 170deg --thickness 0.5mm \
+	  --material steel --vertex-relief 0.5 --no-animation -o $(GALLERY)/dome -q || test $$? -eq 3
+	$(VENV)/bin/rigidfold pipeline --example saddle:n=4 --thickness 0.3mm --material aluminium \
+	  --vertex-relief 0.3 --no-animation -o $(GALLERY)/saddle -q || test $$? -eq 3
+	$(VENV)/bin/rigidfold pipeline --example bell:n=4 --thickness 0.5mm --material steel \
+	  --no-animation -o $(GALLERY)/bell -q || test $$? -eq 3
+	$(VENV)/bin/rigidfold pipeline $(CORPUS)/origamisimulator/miura-ori.svg --thickness 1mm \
+	  --material aluminium --no-animation -o $(GALLERY)/miura-ori -q || test $$? -eq 3
+	for r in $(GALLERY_RUNS); do cp $(GALLERY)/$$r/report.html reports/$$r.html; \
+	  cp $(GALLERY)/$$r/report.json reports/$$r.json; done
+	$(PY) -m rigidfold.report.gallery reports $(GALLERY_RUNS) > reports/README.md
+	@echo "gallery: reports/README.md"
+
+# three.js, re-fetched from npm at the pinned version (only the files the report inlines)
+vendor-three:
+	rm -rf build/three && mkdir -p build/three $(THREE_DIR)
+	cd build/three && npm pack --silent three@$(THREE_VERSION) >/dev/null && tar xzf three-$(THREE_VERSION).tgz
+	cp build/three/package/build/three.core.min.js build/three/package/build/three.module.min.js \
+	  build/three/package/examples/jsm/controls/OrbitControls.js build/three/package/LICENSE $(THREE_DIR)/
 
 test: $(STAMP)
 	$(PY) -m pytest -q -m "not slow"

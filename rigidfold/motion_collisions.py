@@ -411,12 +411,6 @@ def _dof(cut: motion.FoldPath, full: motion.FoldPath,
 
 
 # ============================================================================ outputs
-_MV_COLOUR = {"M": "#d62728", "V": "#1f4fd6"}
-_BOUNDARY = "#202020"
-_FACE = "#e6dfcf"
-_HIT = "#ff9900"
-
-
 def _sample(n: int, most: int) -> list[int]:
     if n <= most:
         return list(range(n))
@@ -424,58 +418,22 @@ def _sample(n: int, most: int) -> list[int]:
 
 
 def _animation(report: FoldReport, gif: Path, mp4: Path | None, frames: int = 30) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-    from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
-    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
-
-    from .render import fit_view, view_box
-
-    from .atomic import atomic_path
+    """``unfold.gif`` (and ``.mp4``) through the one renderer (:mod:`rigidfold.render`):
+    fixed camera over the path, the colliding faces marked on the last frame."""
+    from .render import write_animation
 
     path = report.path
-    p = path.pattern
     keys = _sample(path.n_keyframes, frames)
-    hit_faces = (np.unique(np.asarray(report.first_collision["faces"]).ravel())
-                 if report.first_collision else np.empty(0, dtype=np.int64))
-    allX = path.coords[keys]
-    box = view_box(allX)
-    fig = plt.figure(figsize=(6, 5))
-    ax = fig.add_subplot(projection="3d")
-
-    def draw(i: int) -> None:
-        k = keys[i]
-        X = path.coords[k]
-        ax.cla()
-        colours = np.full(p.n_faces, _FACE, dtype=object)
-        last = k == path.n_keyframes - 1
-        if last and hit_faces.size:
-            colours[hit_faces] = _HIT
-        ax.add_collection3d(Poly3DCollection(X[p.faces_vertices], facecolors=list(colours),
-                                             edgecolors="none", alpha=0.85))
-        for letter, colour in (*_MV_COLOUR.items(), ("B", _BOUNDARY)):
-            sel = p.edges_assignment == letter
-            if sel.any():
-                ax.add_collection3d(Line3DCollection(X[p.edges_vertices[sel]],
-                                                     colors=colour, linewidths=0.6))
-        fit_view(ax, box)
-        ax.set_axis_off()
-        title = f"{100 * path.fraction[k]:.1f} % of the path"
-        if last and hit_faces.size:
-            title += " — collision (orange)"
-        ax.set_title(title, fontsize=9)
-
-    anim = FuncAnimation(fig, draw, frames=len(keys), interval=100)
-    try:
-        with atomic_path(gif, suffix=".gif") as tmp:
-            anim.save(str(tmp), writer=PillowWriter(fps=10))
-        if mp4 is not None:
-            with atomic_path(mp4, suffix=".mp4") as tmp:
-                anim.save(str(tmp), writer=FFMpegWriter(fps=10))
-    finally:
-        plt.close(fig)
+    hit = (np.unique(np.asarray(report.first_collision["faces"]).ravel())
+           if report.first_collision else np.empty(0, dtype=np.int64))
+    labels = [f"{100 * path.fraction[k]:.1f} % of the path" for k in keys]
+    if hit.size:
+        labels[-1] += " — collision (magenta)"
+    # the reference of the fixed camera: the most folded keyframe
+    ref = int(np.argmax(np.abs(path.fold_angles[keys]).max(axis=1)))
+    write_animation(path.pattern, path.coords[keys], labels, gif, clash_faces=hit,
+                    clash_from=len(keys) - 1 if hit.size else None, reference=ref,
+                    mp4=mp4)
 
 
 def write_fold_outputs(report: FoldReport, out_dir: str | Path, *,

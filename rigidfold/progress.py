@@ -48,3 +48,56 @@ class TerminalProgress:
         if self._drawn:
             self.stream.write("\n")
             self.stream.flush()
+
+
+class PipelineProgress:
+    """Callable progress sink for :func:`rigidfold.pipeline.run_pipeline`: one status line
+    on a terminal (``pipeline [2/5] develop …``, with the solver's iteration during
+    ``design``), and a line per finished stage; quiet in pipes and CI unless ``log`` is
+    set, in which case only the per-stage lines are written."""
+
+    def __init__(self, total: int, stream: TextIO | None = None, *, enabled: bool = True,
+                 interval: float = 0.1) -> None:
+        self.stream = stream if stream is not None else sys.stderr
+        isatty = getattr(self.stream, "isatty", lambda: False)()
+        self.enabled = enabled and isatty and not os.environ.get("CI")
+        self.total = total
+        self.interval = interval
+        self._index = 0
+        self._last = 0.0
+        self._t0 = time.monotonic()
+
+    def _draw(self, text: str) -> None:
+        self.stream.write("\r" + text[:118].ljust(118))
+        self.stream.flush()
+
+    def __call__(self, record: dict[str, Any]) -> None:
+        if not self.enabled:
+            return
+        stage = record.get("stage", "")
+        event = record.get("event")
+        if event == "start":
+            self._index += 1 if stage != "report" else 0
+            self._t0 = time.monotonic()
+            self._draw(f"pipeline [{self._index}/{self.total}] {stage} …")
+        elif event == "done":
+            self._draw(f"pipeline [{self._index}/{self.total}] {stage}: "
+                       f"{record.get('status', '')} ({record.get('seconds', 0.0):.1f} s) — "
+                       f"{record.get('message', '')}")
+            self.stream.write("\n")
+            self.stream.flush()
+        else:
+            now = time.monotonic()
+            if now - self._last < self.interval:
+                return
+            self._last = now
+            worst = max(record.get("residual", {}).values(), default=0.0)
+            self._draw(f"pipeline [{self._index}/{self.total}] {stage}: iteration "
+                       f"{record.get('iteration', 0):4d} [{record.get('phase', '')}] "
+                       f"max|g| {worst:9.3e}  {now - self._t0:5.1f} s")
+
+    def __enter__(self) -> "PipelineProgress":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        pass

@@ -1,23 +1,22 @@
 """The animation of a simulation, drawn with matplotlib from the bodies' poses (headless).
 
 Each frame places every face by its panel's pose (``xpos``, ``xmat``: the flat vertices
-rotated and translated, metres → mm) and draws it; the panels of the first clash are
-orange from the frame of the clash on. Written atomically as a GIF (Pillow).
+rotated and translated, metres → mm) and draws it through rigidfold's one renderer
+(:mod:`rigidfold.render`); the panels of the first clash are magenta from the frame of
+the clash on. Written atomically as a GIF (Pillow).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .model import MM, SheetModel
 
-__all__ = ["poses_along", "write_gif"]
-
-_FACE, _HIT = "#9aa6b2", "#f28e2b"
-_MV = {"M": "#d62728", "V": "#1f77b4"}
+__all__ = ["poses_along", "write_gif", "write_result_gif"]
 
 
 def poses_along(sm: SheetModel, fold_angles: NDArray) -> tuple[NDArray, NDArray]:
@@ -48,50 +47,51 @@ def _coords(sm: SheetModel, xpos: NDArray, xmat: NDArray) -> NDArray:
 def write_gif(sm: SheetModel, xpos: NDArray, xmat: NDArray, fractions: NDArray,
               path: str | Path, *, clash_panels: tuple[int, int] | None = None,
               clash_frame: int | None = None, title: str = "", frames: int = 30) -> None:
-    """Write the animation of the poses (K, nbody, 3) / (K, nbody, 9) to ``path``."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-    from matplotlib.animation import FuncAnimation, PillowWriter
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
-
-    from rigidfold.render import fit_view, view_box
-
-    from rigidfold.atomic import atomic_path
+    """Write the animation of the poses (K, nbody, 3) / (K, nbody, 9) to ``path``
+    through rigidfold's one renderer (:func:`rigidfold.render.write_animation`: fixed
+    camera over the path, shaded panels, M red, V blue, the clash in magenta)."""
+    from rigidfold.render import write_animation
 
     K = xpos.shape[0]
     keys = sorted(set(np.linspace(0, K - 1, min(frames, K)).round().astype(int).tolist()))
     if clash_frame is not None and clash_frame not in keys:
         keys = sorted(set(keys) | {int(clash_frame)})
-    allX = np.concatenate([_coords(sm, xpos[k], xmat[k]).reshape(-1, 3) for k in keys])
-    box = view_box(allX)
-    fig = plt.figure(figsize=(6, 5))
-    ax = fig.add_subplot(projection="3d")
-    faces_hit = np.zeros(sm.pattern.n_faces, dtype=bool)
-    if clash_panels is not None:
-        faces_hit = np.isin(sm.faces_panel, list(clash_panels))
-
-    def draw(i: int) -> None:
-        k = keys[i]
-        T = _coords(sm, xpos[k], xmat[k])
-        ax.cla()
-        colours = np.full(sm.pattern.n_faces, _FACE, dtype=object)
-        if clash_frame is not None and k >= clash_frame:
-            colours[faces_hit] = _HIT
-        ax.add_collection3d(Poly3DCollection(T, facecolors=list(colours),
-                                             edgecolors="#505860", linewidths=0.2,
-                                             alpha=0.9))
-        fit_view(ax, box)
-        ax.set_axis_off()
+    T = np.stack([_coords(sm, xpos[k], xmat[k]) for k in keys])
+    hit = (np.flatnonzero(np.isin(sm.faces_panel, list(clash_panels)))
+           if clash_panels is not None else np.empty(0, dtype=np.int64))
+    clash_from = None
+    if clash_frame is not None and hit.size:
+        clash_from = next(i for i, k in enumerate(keys) if k >= clash_frame)
+    labels = []
+    for i, k in enumerate(keys):
         label = f"{100 * fractions[k]:.1f} % of the path"
-        if clash_frame is not None and k >= clash_frame:
-            label += " — clash (orange)"
-        ax.set_title(f"{title}\n{label}" if title else label, fontsize=9)
+        if clash_from is not None and i >= clash_from:
+            label += " — clash (magenta)"
+        labels.append(f"{title}\n{label}" if title else label)
+    ref = int(np.argmax(np.asarray(fractions)[keys]))        # the most folded state
+    write_animation(sm.pattern, T, labels, path, clash_faces=hit, clash_from=clash_from,
+                    reference=ref, fps=8)
 
-    anim = FuncAnimation(fig, draw, frames=len(keys), interval=100)
-    try:
-        with atomic_path(path, suffix=".gif") as tmp:
-            anim.save(str(tmp), writer=PillowWriter(fps=8))
-    finally:
-        plt.close(fig)
+
+def write_result_gif(result: Any, sm: SheetModel, run: Any, path: str | Path, *,
+                     title: str = "") -> None:
+    """``sim.gif`` of a :func:`sim.simulate` run (kinematic: 30 samples of the path and
+    the clash state; dynamic: the recorded poses), the clash's panels marked."""
+    clash = result.first_clash
+    if result.mode == "kinematic":
+        fr = run.fraction
+        keys = np.unique(np.linspace(0, fr.size - 1, min(30, fr.size)).round().astype(int))
+        clash_frame = None
+        if clash is not None:
+            keys = np.unique(np.r_[keys[keys < clash["sample"]], clash["sample"]])
+            clash_frame = int(np.flatnonzero(keys == clash["sample"])[0])
+        P, R = poses_along(sm, run.path.fold_angles[keys])
+        fracs = fr[keys]
+    else:
+        P, R, fracs = run.xpos, run.xmat, run.state_fraction
+        clash_frame = None
+        if clash is not None:
+            clash_frame = int(np.argmin(np.abs(run.time - clash["time_s"])))
+    write_gif(sm, P, R, fracs, path,
+              clash_panels=None if clash is None else tuple(clash["panels"]),
+              clash_frame=clash_frame, title=title)

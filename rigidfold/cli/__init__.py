@@ -3,7 +3,8 @@
 This module builds the parser and runs :func:`main`; each group of commands lives in its
 own module (:mod:`.design`: examples, tessellate, design, info, develop; :mod:`.files`:
 import, export; :mod:`.folding`: fold; :mod:`.fabrication`: gcode, machines, stream;
-:mod:`.simulation`: simulate) and what they share in :mod:`._common`. No module outside
+:mod:`.simulation`: simulate; :mod:`.pipeline`: pipeline, report) and what they share
+in :mod:`._common`. No module outside
 this package imports it or argparse.
 
 Exit codes (DESIGN.md): 0 done; 2 bad input or usage — one line on stderr naming the
@@ -34,6 +35,8 @@ cmd_gcode = _lazy("rigidfold.cli.fabrication", "cmd_gcode")
 cmd_machines = _lazy("rigidfold.cli.fabrication", "cmd_machines")
 cmd_stream = _lazy("rigidfold.cli.fabrication", "cmd_stream")
 cmd_simulate = _lazy("rigidfold.cli.simulation", "cmd_simulate")
+cmd_pipeline = _lazy("rigidfold.cli.pipeline", "cmd_pipeline")
+cmd_report = _lazy("rigidfold.cli.pipeline", "cmd_report")
 
 
 # ---------------------------------------------------------------------- parser
@@ -281,6 +284,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="OUT.png", help="also render the pattern to a PNG")
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(run=cmd_info)
+
+    from .pipeline import add_pipeline_arguments, add_report_arguments
+
+    p = sub.add_parser("pipeline", formatter_class=fmt,
+                       help="design → develop → fold → simulate → gcode → report, in one run",
+                       description="Run every stage in order on a surface (through design) "
+                                   "or a crease pattern (FOLD/SVG, from folding), stop a "
+                                   "stage with its reason, and write DIR/report.html, "
+                                   "DIR/report.json (verdict, reasons, stages) and "
+                                   "DIR/path.glb beside each stage's files. Exit 0 "
+                                   "feasible, 3 not (infeasible or incomplete).",
+                       epilog=_examples("""
+                           rigidfold pipeline dome.obj --scale 0.8 --thickness 0.5mm --material steel -o build/dome
+                           rigidfold pipeline --example dome --fold-limit 170deg --thickness 0.5mm -o build/dome
+                           rigidfold pipeline cp.svg --thickness 1mm -o build/cp
+                       """))
+    add_pipeline_arguments(p, _surface_args)
+    p.set_defaults(run=cmd_pipeline)
+    p = sub.add_parser("report", formatter_class=fmt,
+                       help="rebuild report.html, report.json and path.glb from a run's files",
+                       description="Gather the files the stages wrote into DIR (solve.json, "
+                                   "fold.json + path.fold, sim.json, a G-code sidecar) into "
+                                   "DIR/report.json, DIR/report.html and DIR/path.glb. Exit "
+                                   "0 feasible, 3 not.",
+                       epilog=_examples("""
+                           rigidfold report build/dome
+                       """))
+    add_report_arguments(p)
+    p.set_defaults(run=cmd_report)
     return top
 
 

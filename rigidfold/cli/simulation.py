@@ -152,7 +152,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def _simulate_command(args: argparse.Namespace) -> int:
     from sim._mujoco import require_mujoco
-    from sim.animation import poses_along, write_gif
+    from sim.animation import write_result_gif
     from sim.dynamic import DynamicOptions
     from sim.materials import Sheet, material
     from sim.model import ModelOptions
@@ -182,25 +182,8 @@ def _simulate_command(args: argparse.Namespace) -> int:
     write_text_atomic(out / "sim.json", json.dumps(result.to_json(), indent=1,
                                                    allow_nan=False) + "\n")
     write_text_atomic(out / "model.xml", sm.to_xml())
-    clash = result.first_clash
-    if args.mode == "kinematic":
-        fr = run.fraction
-        keys = np.unique(np.linspace(0, fr.size - 1, min(30, fr.size)).round().astype(int))
-        clash_frame = None
-        if clash is not None:
-            keys = np.unique(np.r_[keys[keys < clash["sample"]], clash["sample"]])
-            clash_frame = int(np.flatnonzero(keys == clash["sample"])[0])
-        P, R = poses_along(sm, run.path.fold_angles[keys])
-        fracs = fr[keys]
-    else:
-        P, R, fracs = run.xpos, run.xmat, run.state_fraction
-        clash_frame = None
-        if clash is not None:
-            clash_frame = int(np.argmin(np.abs(run.time - clash["time_s"])))
-    write_gif(sm, P, R, fracs, out / "sim.gif",
-              clash_panels=None if clash is None else tuple(clash["panels"]),
-              clash_frame=clash_frame,
-              title=f"{thickness:g} mm {mat.name}: {result.verdict.value}")
+    write_result_gif(result, sm, run, out / "sim.gif",
+                     title=f"{thickness:g} mm {mat.name}: {result.verdict.value}")
     if not getattr(args, "quiet", False):
         print(result.message)
     return 0 if result.success else 3
