@@ -75,8 +75,9 @@ gallery: $(STAMP)
 	  --material steel --vertex-relief 0.5 --no-animation -o $(GALLERY)/dome -q || test $$? -eq 3
 	$(VENV)/bin/rigidfold pipeline --example saddle:n=4 --thickness 0.3mm --material aluminium \
 	  --vertex-relief 0.3 --no-animation -o $(GALLERY)/saddle -q || test $$? -eq 3
-	$(VENV)/bin/rigidfold pipeline --example bell:n=4 --thickness 0.5mm --material steel \
-	  --no-animation -o $(GALLERY)/bell -q || test $$? -eq 3
+	@# a strongly curved bell at a small scale: designed, but its folding path is blocked
+	$(VENV)/bin/rigidfold pipeline --example bell:n=4,c=1.2 --scale 0.5 --thickness 0.5mm \
+	  --material steel --no-animation -o $(GALLERY)/bell -q || test $$? -eq 3
 	$(VENV)/bin/rigidfold pipeline $(CORPUS)/origamisimulator/miura-ori.svg --thickness 1mm \
 	  --material aluminium --no-animation -o $(GALLERY)/miura-ori -q || test $$? -eq 3
 	for r in $(GALLERY_RUNS); do cp $(GALLERY)/$$r/report.html reports/$$r.html; \

@@ -152,7 +152,12 @@ def _source_name(source: Any) -> str:
     from .mesh import Surface
 
     if isinstance(source, Surface):
-        return str(source.meta.get("source") or source.meta.get("name") or "surface")
+        m = source.meta
+        if m.get("example") and isinstance(m.get("params"), Mapping):
+            # the full spec, so that the report names a reproducible input
+            spec = ",".join(f"{k}={v}" for k, v in m["params"].items())
+            return f"example:{m['example']}" + (f":{spec}" if spec else "")
+        return str(m.get("source") or m.get("name") or "surface")
     return str(source)
 
 

@@ -12,7 +12,7 @@ convention:
 - **shaded panels**: Lambert shading of each facet's colour (surface facets light, tuck
   facets darker) under a light from above-left-front, two-sided;
 - **red mountains, blue valleys** (Origami Simulator's colours), boundary dark grey;
-- **clashes** in a saturated magenta (:data:`CLASH`), opaque, with a ring marker at
+- **clashes** in a saturated magenta (:data:`CLASH`), opaque, with a haloed ring around
   their centroid so that a clash of two small facets shows at GIF size.
 """
 
@@ -31,7 +31,7 @@ from .pattern import Pattern
 __all__ = ["render_pattern", "view_box", "fit_view", "align_states", "path_view",
            "draw_sheet", "write_animation", "write_still", "face_colours",
            "still_pixels", "crop_to_content", "level_rotation", "write_gif", "write_mp4",
-           "png_bytes",
+           "png_bytes", "with_caption",
            "triangles_of", "crease_segments", "CREASE", "CLASH"]
 
 FloatArray = NDArray[np.float64]
@@ -215,8 +215,9 @@ def draw_sheet(ax: Any, pattern: Pattern, T: FloatArray, view: View, *,
     hit = np.asarray(clash_faces, dtype=np.int64)
     if hit.size:
         c = T[hit].reshape(-1, 3).mean(axis=0)
-        ax.scatter([c[0]], [c[1]], [c[2]], s=260, facecolors="none", edgecolors=CLASH,
-                   linewidths=2.2, depthshade=False, zorder=5)
+        for colour, lw in (("white", 4.5), (CLASH, 2.0)):    # a ring with a white halo
+            ax.scatter([c[0]], [c[1]], [c[2]], s=900, facecolors="none", edgecolors=colour,
+                       linewidths=lw, depthshade=False, zorder=5)
     fit_view(ax, (view.lo, view.span))
     ax.set_axis_off()
     if title:
@@ -230,7 +231,7 @@ def _figure(size: tuple[float, float]):
     import matplotlib.pyplot as plt
 
     fig = plt.figure(figsize=size)
-    ax = fig.add_axes((0.0, 0.0, 1.0, 0.93), projection="3d")
+    ax = fig.add_axes((0.0, 0.0, 1.0, 1.0), projection="3d")
     ax.computed_zorder = False          # markers (zorder 5) over the sheet (zorder 1)
     return plt, fig, ax
 
@@ -260,6 +261,29 @@ def crop_to_content(frames: Sequence[NDArray], margin: int = 10) -> list[NDArray
     r0, r1 = max(rows[0] - margin, 0), min(rows[-1] + margin + 1, mask.shape[0])
     c0, c1 = max(cols[0] - margin, 0), min(cols[-1] + margin + 1, mask.shape[1])
     return [f[r0:r1, c0:c1] for f in frames]
+
+
+def with_caption(img: NDArray, text: str | None, size: int = 15) -> NDArray:
+    """The image with ``text`` (one or more lines) in a white band above it, centred."""
+    if not text:
+        return img
+    from matplotlib import font_manager
+    from PIL import Image, ImageDraw, ImageFont
+
+    try:                        # matplotlib's DejaVu Sans: covers "—", "°", "×"
+        font = ImageFont.truetype(font_manager.findfont("DejaVu Sans"), size)
+    except OSError:
+        font = ImageFont.load_default(size=size)
+    lines = text.split("\n")
+    band = int(1.35 * size * len(lines)) + 8
+    out = Image.new("RGB", (img.shape[1], img.shape[0] + band), "white")
+    out.paste(Image.fromarray(img), (0, band))
+    draw = ImageDraw.Draw(out)
+    for i, line in enumerate(lines):
+        w = draw.textlength(line, font=font)
+        draw.text(((img.shape[1] - w) / 2, 4 + 1.35 * size * i), line, fill="black",
+                  font=font)
+    return np.asarray(out)
 
 
 def _save_png(img: NDArray, path: str | Path) -> None:
@@ -302,13 +326,13 @@ def still_pixels(pattern: Pattern, X: FloatArray, *, view: View | None = None,
     plt, fig, ax = _figure(_figure_size(view, width))
     fig.set_dpi(dpi)
     try:
-        draw_sheet(ax, pattern, T, view, clash_faces=clash_faces, title=title)
+        draw_sheet(ax, pattern, T, view, clash_faces=clash_faces)
         m = np.asarray(marks, dtype=np.int64)
         if m.size:
             P = np.asarray(X)[m]
             ax.scatter(P[:, 0], P[:, 1], P[:, 2], s=70, facecolors="none", zorder=5,
                        edgecolors=CLASH, linewidths=1.8, depthshade=False)
-        return crop_to_content([_pixels(fig)])[0]
+        return with_caption(crop_to_content([_pixels(fig)])[0], title)
     finally:
         plt.close(fig)
 
@@ -340,11 +364,11 @@ def write_animation(pattern: Pattern, states: ArrayLike, labels: Sequence[str],
         frames = []
         for k in range(K):
             show = hit if (clash_from is not None and k >= clash_from) else ()
-            draw_sheet(ax, pattern, S[k], view, clash_faces=show, title=labels[k])
+            draw_sheet(ax, pattern, S[k], view, clash_faces=show)
             frames.append(_pixels(fig))
     finally:
         plt.close(fig)
-    frames = crop_to_content(frames)
+    frames = [with_caption(f, labels[k]) for k, f in enumerate(crop_to_content(frames))]
     write_gif(frames, path, fps=fps)
     if mp4 is not None:
         write_mp4(frames, mp4, fps=fps)

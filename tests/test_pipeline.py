@@ -379,3 +379,18 @@ def test_report_of_a_full_run_keeps_every_stage(dome, tmp_path):
     again = _doc(copy)
     assert again["verdict"] == first["verdict"]
     assert again["stages"] == first["stages"]
+    # the input surface is rebuilt from the report's full example spec for its picture
+    assert first["input"]["source"].startswith("example:dome:n=2,")
+    assert 'id="target-surface"' in (copy / "report.html").read_text()
+
+
+def test_gallery_readme_lists_each_report_with_its_verdict(dome, tmp_path):
+    import shutil
+
+    from rigidfold.report.gallery import gallery_readme
+
+    _, out, _ = dome
+    shutil.copy(out / "report.json", tmp_path / "dome.json")
+    text = gallery_readme(tmp_path, ["dome"])
+    assert "| [dome](dome.html) ([json](dome.json)) |" in text
+    assert "**feasible**" in text and "0.5 mm steel" in text

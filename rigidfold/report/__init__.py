@@ -273,12 +273,30 @@ def load_run(out_dir: str | os.PathLike):
     files = {f"{s.name}.{role}": p for s in ordered for role, p in s.files.items()}
     files.update({"report.json": "report.json", "report.html": "report.html"})
     extras = _load_extras(out, fold)
+    extras["surface"] = _surface_of(source) if kind == "surface" else None
     if extras.get("fold") is not None:
         files["path.glb"] = "path.glb"
     result = PipelineResult(verdict, reasons, ordered, source, kind, params, str(out),
                             files, float((previous or {}).get("seconds", 0.0)),
                             __version__)
     return result, extras
+
+
+def _surface_of(source: str):
+    """The input surface again, for the report's picture: a bundled example from its full
+    spec (``example:NAME:k=v,...``) or a mesh file that is still there; else None."""
+    try:
+        if source.startswith("example:"):
+            from ..examples import example
+
+            return example(source[len("example:"):])
+        if Path(source).is_file():
+            from ..mesh import load_surface
+
+            return load_surface(source)
+    except InputError:
+        return None
+    return None
 
 
 def _load_extras(out: Path, fold_doc: Mapping[str, Any] | None) -> dict[str, Any]:

@@ -112,7 +112,7 @@ def _still(pattern, X, title: str, clash_faces, marks=None) -> str:
 
 def _surface_still(surface) -> str:
     from ..render import (_figure, _figure_size, _pixels, crop_to_content, fit_view,
-                          path_view, png_bytes)
+                          path_view, png_bytes, with_caption)
     from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
     tri, _ = surface.triangles()
@@ -131,9 +131,8 @@ def _surface_still(surface) -> str:
         ax.add_collection3d(Line3DCollection(E, colors="#3d5443", linewidths=0.5))
         fit_view(ax, (view.lo, view.span))
         ax.set_axis_off()
-        ax.set_title("target surface (input)", fontsize=9, pad=0)
         fig.set_dpi(100)
-        img = crop_to_content([_pixels(fig)])[0]
+        img = with_caption(crop_to_content([_pixels(fig)])[0], "target surface (input)")
         return "data:image/png;base64," + _b64(png_bytes(img))
     finally:
         plt.close(fig)
@@ -187,20 +186,22 @@ def crease_pattern_svg(cp, *, clash_faces=(), marks=(), overlap_faces=()) -> str
                      f'stroke="{CLASH}" stroke-width="{2.5 * sw:.4g}"/>')
     bar = _round_length(0.3 * W)
     y0 = H + 2 * pad + 0.35 * foot
-    fs = 0.28 * foot
+    fs = min(0.28 * foot, 0.045 * W)
     parts.append(f'<path d="M{pad:.4g} {y0:.4g}h{bar:.4g}" stroke="#000" '
                  f'stroke-width="{4 * sw:.4g}"/>')
     parts.append(f'<text x="{pad:.4g}" y="{y0 + 1.1 * fs:.4g}" font-size="{fs:.4g}">'
                  f'{bar:g} mm</text>')
-    x = pad + bar + 0.1 * W
+    x = pad + bar + 2.0 * fs
     for letter, name in (("M", "mountain"), ("V", "valley"), ("B", "boundary")):
-        parts.append(f'<path d="M{x:.4g} {y0:.4g}h{0.06 * W:.4g}" stroke="{CREASE[letter]}" '
-                     f'stroke-width="{3 * sw:.4g}"/><text x="{x + 0.07 * W:.4g}" '
+        parts.append(f'<path d="M{x:.4g} {y0:.4g}h{1.6 * fs:.4g}" stroke="{CREASE[letter]}" '
+                     f'stroke-width="{3 * sw:.4g}"/><text x="{x + 1.9 * fs:.4g}" '
                      f'y="{y0 + 0.35 * fs:.4g}" font-size="{fs:.4g}">{name}</text>')
-        x += 0.2 * W
-    parts.append(f'<rect x="{x:.4g}" y="{y0 - 0.4 * fs:.4g}" width="{0.04 * W:.4g}" '
-                 f'height="{0.8 * fs:.4g}" fill="{CLASH}"/><text x="{x + 0.05 * W:.4g}" '
+        x += (1.9 + 0.62 * len(name) + 1.4) * fs
+    parts.append(f'<rect x="{x:.4g}" y="{y0 - 0.4 * fs:.4g}" width="{1.2 * fs:.4g}" '
+                 f'height="{0.8 * fs:.4g}" fill="{CLASH}"/><text x="{x + 1.5 * fs:.4g}" '
                  f'y="{y0 + 0.35 * fs:.4g}" font-size="{fs:.4g}">clash</text>')
+    x += (1.5 + 0.62 * 5) * fs
+    vb_w = max(vb_w, x + pad)
     return (f'<svg id="crease-pattern" xmlns="http://www.w3.org/2000/svg" '
             f'viewBox="0 0 {vb_w:.6g} {vb_h:.6g}" data-width-mm="{W:.6g}" '
             f'data-height-mm="{H:.6g}" style="background:#fff">'
@@ -362,7 +363,7 @@ let r = 0; for (let i = 0; i < frames.length; i += 3)
   r = Math.max(r, Math.hypot(frames[i], frames[i + 1], frames[i + 2]));
 const camera = new THREE.PerspectiveCamera(30, 1, r / 100, r * 100);
 camera.up.set(0, 0, 1);
-const dist = 1.08 * r / Math.sin(Math.PI * 15 / 180);
+const dist = 0.8 * r / Math.sin(Math.PI * 15 / 180);   // the flat sheet is seen foreshortened
 camera.position.set(-0.43 * dist, -0.62 * dist, 0.66 * dist);
 const controls = new OrbitControls(camera, canvas);
 controls.target.set(0, 0, 0); controls.update();
@@ -420,8 +421,9 @@ figcaption{font-size:13px;color:#555;padding:2px 4px}
 background:#f4f4f1} .controls{display:flex;gap:10px;align-items:center;margin:6px 0}
 .controls input{flex:1}
 table{border-collapse:collapse;font-size:13px} th,td{padding:2px 8px;text-align:left;
-border-bottom:1px solid #eee} td.num{font-variant-numeric:tabular-nums}
-.stages{width:100%} .status{color:#fff;border-radius:4px;padding:0 6px;font-size:12px}
+border-bottom:1px solid #eee} td.num{font-variant-numeric:tabular-nums;white-space:nowrap}
+.stages{width:100%} .status{color:#fff;border-radius:4px;padding:0 6px;font-size:12px;
+white-space:nowrap}
 .stagefigs{display:grid;grid-template-columns:repeat(auto-fill,minmax(360px,1fr));gap:14px}
 .stagefigs section{background:#fff;border:1px solid #e2e2dc;border-radius:6px;padding:6px 10px}
 #charts{width:100%;background:#fff;border:1px solid #e2e2dc;border-radius:6px}
@@ -530,7 +532,7 @@ def _fabrication(stages: Mapping[str, Any]) -> str:
             if L is not None:
                 rows.append((f"{name}: tool length [mm]", f"gcode.tool_length_mm.{letter}", L))
         rows += [("relief holes", "gcode.relief_holes", f.get("relief_holes")),
-                 ("travel before / after ordering [mm]", "gcode.travel_after_mm",
+                 ("travel between cuts, ordered [mm]", "gcode.travel_after_mm",
                   f.get("travel_after_mm")),
                  ("estimated machine time [s]", "gcode.estimated_seconds",
                   f.get("estimated_seconds")),
