@@ -1,4 +1,4 @@
-"""Resch-type tessellation of a polyhedral surface (METHOD.md §2; Tachi 2013, §"Generator").
+r"""Resch-type tessellation of a polyhedral surface (METHOD.md §2; Tachi 2013, §"Generator").
 
 The generator has two layers, so that tuck variants are new functions rather than forks:
 
@@ -50,11 +50,77 @@ Construction (METHOD.md §2.1–2.3)
   far copy is a valley (the gap's two triangles fold front to front) and the radial to a
   copy is a mountain (consecutive gaps fold back to back); a digon segment is a mountain
   (the two stars meet back to back). Triangulation diagonals of polygons are ``J``.
+
+Tuck variants (METHOD.md §2.4, the paper's Fig. 6; the geometry is ours)
+-------------------------------------------------------------------------
+The paper draws the variants without giving their geometry; here is the construction
+used. All of them work gap by gap on the same topology (so digons, whose gaps are gaps
+like any other, work unchanged), and every copy c bordering a gap of the pivot p is
+"first" of the gap (p, c, far, ...) that follows it around the star. Picture one star
+triangle pair of the regular crease pattern, p the pivot, c = u_k a copy (mountain
+radial p–c), w = w_k the far copy of the gap (valley radial p–w), phi = pi / n the
+apex angle at p (``atan(tan(pi / n) / depth_factor)`` in general). One gap (first f,
+far w, second s) of the regular crease pattern, M/V marked, = J, the pivot below::
+
+        star                 truncated (t)            curly (tau)
+          w                       w                       w
+         /|\                     /|\                     /|\
+        / | \                   / | \                   / | \
+     f /  V  \ s             f / V V \ s           f  /  V  M s
+       \  |  /                 \/   \/              M /m_f |  /\
+      M \ | / M              M q_f-V-q_s M          \/ M  | /m_s    (knees m on the
+         \|/                    \ bottom /           M \  |/ /        bent mountain
+          p                      \ =J= /               \ |/ M        radials; the
+                                  ~~~~~                  p           twist tilts them)
+
+  The twist fold is the truncated star with its bottom turned by tau about the normal.
+
+- **Truncated star** (parameter t in [0, 1)). The pivot becomes a flat bottom polygon
+  with one vertex q_c per ring copy; each mountain radial p–c becomes q_c–c; each valley
+  p–w becomes the triangle (q_f, w, q_s) between two valleys q_f–w and q_s–w (the fold
+  angle of the valley is split between them). Per gap (first f, far w, second s):
+  triangles (q_f, f, w), (q_f, w, q_s), (q_s, w, s). The bottom (q_1 ... q_k in star
+  order; open at a boundary vertex, closed by a boundary edge) is a rigid panel,
+  fan-triangulated from its root copy with J edges; its sides are valleys (the walls rise
+  from it towards the front). Initial estimate: the bottom flat, perpendicular to the
+  vertex normal, circumradius t l / 2, at depth (1 - t) d (:func:`_bottom_vertices`).
+- **Curly star** (parameter tau in [0, phi)). Each mountain radial p–c bends at a knee
+  m_c: in the regular crease pattern m_c sits at polar coordinates
+  ((1 - tau / phi) |p c|, tau) about p, i.e. the inner part p–m_c is the radial rotated
+  by tau towards w, and the knee slides from c (tau = 0) to p (tau -> phi). Per gap:
+  (p, m_f, w), (m_f, f, w), (p, w, m_s), (m_s, w, s), the last collapsing into
+  (p, w, s) when s ends a boundary chain (no knee). Assignment: p–m_c and m_c–c
+  mountains (the bent radial), m_f–w mountain, m_s–w valley: the knee is a degree-4
+  vertex whose smallest sector lies between c and the previous gap's far copy, and the
+  crease bordering the smallest sector is the one whose sign differs (measured: with
+  the other 15 assignments the 2-coloured triangular tiling does not solve). The knee's
+  initial estimate uses the same barycentric coordinates in the 3D star triangle
+  (:func:`_in_star_triangle`).
+- **Twist fold** (parameters t and tau). The truncated star's topology and assignment,
+  with the bottom rotated by tau about the vertex normal: q_c at the truncated
+  estimate's position turned by tau (Rodrigues about n), so the fins q_c–c no longer
+  point at the axis.
+
+Counts per tuck at a pivot with g gaps and k ring copies (interior vertex of degree 2n:
+g = k = n; boundary chain: k = g + 1), beyond the copies:
+
+=========== ============= ==================== =======================
+tuck        new vertices  triangles            interior (g = k = n)
+=========== ============= ==================== =======================
+star        1             2 g                  1 vertex, 2n triangles
+truncated   k             3 g + k - 2          n vertices, 4n - 2
+curly       1 + g         4 g - (k - g)        n + 1 vertices, 4n
+twist       k             3 g + k - 2          n vertices, 4n - 2
+=========== ============= ==================== =======================
+
+Edges follow from Euler's formula (the sheet stays a disk). At zero parameters every
+variant is the star after collapsing its zero-length edges (bottom vertices and knees
+sit exactly on the pivot or the copy; tested to 1e-12).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Callable, Mapping
 
 import numpy as np
@@ -69,7 +135,9 @@ from .pattern import Pattern
 if TYPE_CHECKING:
     from .mesh import Surface
 
-__all__ = ["TuckTopology", "TuckGeometry", "tuck_topology", "star_tuck", "tessellate", "TUCKS"]
+__all__ = ["TuckTopology", "TuckGeometry", "TuckParameters", "tuck_topology", "star_tuck",
+           "truncated_tuck", "curly_tuck", "twist_tuck", "tessellate", "TUCKS",
+           "TUCK_PARAMETERS"]
 
 IntArray = NDArray[np.int64]
 FloatArray = NDArray[np.float64]
@@ -125,15 +193,69 @@ class TuckTopology:
 
 
 @dataclass(frozen=True, eq=False)
-class TuckGeometry:
-    """What a tuck function adds: triangles over copies and pivots, with assignments.
+class TuckParameters:
+    """Shape parameters of the tuck variants (see the module docstring).
 
-    Vertex indices: ``0 .. C-1`` are copies, ``C .. C+P-1`` pivots (as in the output).
+    Attributes
+    ----------
+    truncation : float
+        t in [0, 1): where the bottom n-gon cuts the mountain radials, as a fraction of
+        their length from the pivot (truncated star, twist fold).
+    twist : float
+        tau in [0, phi) radians, phi the star's apex angle (pi / n for the regular
+        tilings): the rotation of the mountain radials about the pivot (curly star,
+        twist fold).
+    depth_factor : float
+        The generator's depth factor; it sets phi = atan(tan(pi / n) / depth_factor).
+    """
+
+    truncation: float = 0.0
+    twist: float = 0.0
+    depth_factor: float = 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class TuckGeometry:
+    """What a tuck function adds: its own vertices, triangles and assignments.
+
+    Vertex indices of ``faces_vertices`` and ``assigned_edges``: ``0 .. C-1`` are copies,
+    ``C .. C+K-1`` the tuck's K vertices (as in the output pattern), whose initial
+    positions are ``vertices_coords`` (K, 3).
     """
 
     faces_vertices: IntArray
     assigned_edges: IntArray
     assigned_letters: NDArray[np.str_]
+    vertices_coords: FloatArray
+
+
+@dataclass(frozen=True, eq=False)
+class TuckFrame:
+    """The initial estimate a tuck function builds on (computed by :func:`tessellate`).
+
+    Attributes
+    ----------
+    copies_pos : (C, 3) float
+        Shrunk positions of the copies.
+    pivots_pos : (P, 3) float
+        Star pivots, ``v - d n`` behind each split vertex v.
+    pivots_normal : (P, 3) float
+        Unit vertex normal n at each pivot's vertex (towards the front).
+    pivots_depth : (P,) float
+        Pivot depth d.
+    copies_direction : (C, 3) float
+        Unit direction, in the tangent plane of the copy's vertex, from the vertex towards
+        the centroid of the copy's faces (defined at every scale, also at s = 1).
+    pivots_edge : (P,) float
+        Mean length l of the input edges at each pivot's vertex.
+    """
+
+    copies_pos: FloatArray
+    pivots_pos: FloatArray
+    pivots_normal: FloatArray
+    pivots_depth: FloatArray
+    copies_direction: FloatArray
+    pivots_edge: FloatArray
 
 
 def two_colouring(surface: Surface) -> NDArray[np.bool_] | None:
@@ -265,12 +387,13 @@ def tuck_topology(surface: Surface, *, digons: bool | None = None) -> TuckTopolo
                         gaps_first, gaps_far, gaps_second, gaps_digon, pivots_vertex, n)
 
 
-def star_tuck(topo: TuckTopology) -> TuckGeometry:
+def star_tuck(topo: TuckTopology, params: TuckParameters, frame: TuckFrame) -> TuckGeometry:
     """The star (waterbomb) tuck: two triangles from the pivot per gap (METHOD.md §2.2).
 
     Triangles ``(p, first, far)`` and ``(p, far, second)``; radial ``p``–``far`` is a
     valley, radials ``p``–copy are mountains, a digon segment ``first``–``far`` is a
-    mountain. (Polygon sides are assigned by :func:`tessellate`.)
+    mountain. (Polygon sides are assigned by :func:`tessellate`.) The star has no shape
+    parameter.
     """
     C = topo.n_copies
     p = C + topo.gaps_pivot
@@ -281,18 +404,249 @@ def star_tuck(topo: TuckTopology) -> TuckGeometry:
     edges = [np.stack([p, topo.gaps_far], 1), np.stack([p, topo.gaps_first], 1),
              np.stack([p, topo.gaps_second], 1)]
     letters = [np.full(p.size, "V"), np.full(p.size, "M"), np.full(p.size, "M")]
+    edges, letters = _with_digon_segments(topo, edges, letters)
+    return TuckGeometry(tris.astype(np.int64), edges, letters, frame.pivots_pos)
+
+
+def _with_digon_segments(topo: TuckTopology, edges: list, letters: list
+                         ) -> tuple[IntArray, NDArray[np.str_]]:
     seg = topo.gaps_digon
-    edges.append(np.stack([topo.gaps_first[seg], topo.gaps_far[seg]], 1))
-    letters.append(np.full(int(seg.sum()), "M"))
-    return TuckGeometry(tris.astype(np.int64), np.concatenate(edges).astype(np.int64),
-                        np.concatenate(letters).astype("<U1"))
+    edges = edges + [np.stack([topo.gaps_first[seg], topo.gaps_far[seg]], 1)]
+    letters = letters + [np.full(int(seg.sum()), "M")]
+    return (np.concatenate(edges).astype(np.int64).reshape(-1, 2),
+            np.concatenate(letters).astype("<U1"))
 
 
-TUCKS: Mapping[str, Callable[[TuckTopology], TuckGeometry]] = {"star": star_tuck}
+@dataclass(frozen=True, eq=False)
+class _Ring:
+    """The copies around each pivot in star order (shared by the variants).
+
+    ``gap_of_first[c]`` is the gap whose ``first`` is copy c (-1 if none: the far end of
+    a boundary chain); ``gap_of_second[c]`` likewise for ``second``. ``ring`` lists the
+    copies that border a gap (each gets one bottom vertex or knee), ``root`` the copy at
+    which each gap's pivot starts its bottom fan (the chain start at a boundary vertex,
+    else the smallest copy) and ``slot[c]`` the row of copy c in ``ring`` (-1 if none).
+    """
+
+    gap_of_first: IntArray
+    gap_of_second: IntArray
+    ring: IntArray
+    slot: IntArray
+    gaps_root: IntArray
+
+
+def _ring(topo: TuckTopology) -> _Ring:
+    C = topo.n_copies
+    G = topo.gaps_vertex.size
+    gap_of_first = np.full(C, -1, dtype=np.int64)
+    gap_of_second = np.full(C, -1, dtype=np.int64)
+    gap_of_first[topo.gaps_first] = np.arange(G)
+    gap_of_second[topo.gaps_second] = np.arange(G)
+    # each copy is the first of at most one gap and the second of at most one (a bug else)
+    if (np.bincount(topo.gaps_first, minlength=C).max(initial=0) > 1
+            or np.bincount(topo.gaps_second, minlength=C).max(initial=0) > 1):
+        raise AssertionError("a copy borders more than two gaps")
+    ring = np.unique(np.concatenate([topo.gaps_first, topo.gaps_second]))
+    slot = np.full(C, -1, dtype=np.int64)
+    slot[ring] = np.arange(ring.size)
+    # fan root per pivot: a chain start (first, never second) if any, else the min copy
+    P = topo.pivots_vertex.size
+    pivot_of_copy = np.full(C, -1, dtype=np.int64)
+    pivot_of_copy[topo.gaps_first] = topo.gaps_pivot
+    pivot_of_copy[topo.gaps_second] = topo.gaps_pivot
+    start = ring[gap_of_second[ring] < 0]
+    root = np.full(P, C, dtype=np.int64)
+    np.minimum.at(root, pivot_of_copy[ring], ring)
+    root[pivot_of_copy[start]] = start
+    return _Ring(gap_of_first, gap_of_second, ring, slot, root[topo.gaps_pivot])
+
+
+def _apex_angle(topo: TuckTopology, params: TuckParameters) -> FloatArray:
+    """(G,) phi of each gap's pivot: the apex angle of a star triangle in the regular
+    crease pattern, ``atan(tan(pi / n) / depth_factor)`` (d = depth_factor l cot(pi/n))."""
+    n = topo.vertices_n[topo.gaps_vertex]
+    return np.arctan(np.tan(np.pi / n) / params.depth_factor)
+
+
+def _check_twist(topo: TuckTopology, params: TuckParameters, phi: FloatArray) -> None:
+    bad = np.flatnonzero(params.twist >= phi)
+    if bad.size:
+        g = int(bad[np.argmin(phi[bad])])
+        v = int(topo.gaps_vertex[g])
+        raise InputError(
+            f"--twist {np.degrees(params.twist):.4g}deg must stay below the star's apex "
+            f"angle {np.degrees(phi[g]):.4g}deg at vertex {v} (n = "
+            f"{topo.vertices_n[v]:.3g}): the rotated radial would leave its star triangle")
+
+
+def _in_star_triangle(topo: TuckTopology, rg: _Ring, params: TuckParameters,
+                      frame: TuckFrame, radius: FloatArray | float, twist: float) -> FloatArray:
+    """One point per ring copy c inside its star triangle (p, c, far), shape (R, 3).
+
+    In the regular crease pattern a star triangle (p, c, far) is right-angled at c with
+    apex angle phi at p. The point at polar coordinates (radius * |p c|, twist) about p,
+    measured from p->c towards p->far, has barycentric coordinates
+    ``gamma = radius sin(twist) / tan(phi)`` on far, ``beta = radius cos(twist) - gamma``
+    on c and ``alpha = 1 - radius cos(twist)`` on p; the same coordinates place it in the
+    3D star triangle. ``far`` is the far copy of the gap in which c is ``first``; a copy
+    that is no gap's first (the end of a boundary chain) has no such triangle and is
+    placed on its radial, at ``alpha = 1 - radius``, ``beta = radius``.
+    """
+    ring = rg.ring
+    g = rg.gap_of_first[ring]
+    has = g >= 0
+    gs = np.where(has, g, rg.gap_of_second[ring])
+    phi = _apex_angle(topo, params)[gs]
+    r = np.broadcast_to(np.asarray(radius, dtype=np.float64), ring.shape)
+    tw = np.where(has, twist, 0.0)
+    gamma = r * np.sin(tw) / np.tan(phi)
+    beta = r * np.cos(tw) - gamma
+    alpha = 1.0 - r * np.cos(tw)
+    P = frame.pivots_pos[topo.gaps_pivot[gs]]
+    Cp = frame.copies_pos[ring]
+    Wp = frame.copies_pos[topo.gaps_far[np.where(has, g, 0)]]
+    out = alpha[:, None] * P + beta[:, None] * Cp
+    keep = gamma != 0.0
+    out[keep] += gamma[keep, None] * Wp[keep]
+    return out
+
+
+def _bottom_vertices(topo: TuckTopology, rg: _Ring, params: TuckParameters,
+                     frame: TuckFrame) -> FloatArray:
+    """Initial bottom vertex q_c of each ring copy c, shape (R, 3).
+
+    The bottom is placed flat, perpendicular to the pivot's normal n, centred on the
+    vertex's axis: ``q_c = v + r R(n, tau) e_c - h n`` with ``e_c`` the copy's tangent
+    direction, ``R`` the rotation about n by the twist, circumradius ``r = t l / 2`` and
+    depth ``h = (1 - t) d`` (the depth of a cut through the star at fraction t of its
+    radials). ``r`` is tied to the edge length l, not to the crease-pattern radial d:
+    two bottoms at the ends of an edge then stay apart for every t < 1 (with r = t d the
+    bottoms of neighbouring n = 6 tucks overlapped from t = 0.3 and the solver failed).
+    At t = 0 this is the pivot itself, bit for bit.
+    """
+    ring = rg.ring
+    g = rg.gap_of_first[ring]
+    gs = np.where(g >= 0, g, rg.gap_of_second[ring])
+    piv = topo.gaps_pivot[gs]
+    n = frame.pivots_normal[piv]
+    d = frame.pivots_depth[piv]
+    v = frame.pivots_pos[piv] + d[:, None] * n          # the split vertex itself
+    t = params.truncation
+    if t == 0.0:
+        return frame.pivots_pos[piv].copy()
+    r = t * frame.pivots_edge[piv] / 2.0
+    h = (1.0 - t) * d
+    e = frame.copies_direction[ring]
+    if params.twist != 0.0:  # Rodrigues about n (e is perpendicular to n)
+        e = np.cos(params.twist) * e + np.sin(params.twist) * np.cross(n, e)
+    return v + r[:, None] * e - h[:, None] * n
+
+
+def _bottom_tuck(topo: TuckTopology, rg: _Ring, coords: FloatArray) -> TuckGeometry:
+    """Truncated-star topology: a bottom vertex q_c per ring copy, three triangles per gap
+    and the bottom polygon of every pivot, fan-triangulated (J)."""
+    C = topo.n_copies
+    qf = C + rg.slot[topo.gaps_first]
+    qs = C + rg.slot[topo.gaps_second]
+    f, w, s = topo.gaps_first, topo.gaps_far, topo.gaps_second
+    root = rg.gaps_root
+    qr = C + rg.slot[root]
+    fan = (f != root) & (s != root)
+    tris = np.concatenate([
+        np.stack([qf, f, w], 1), np.stack([qf, w, qs], 1), np.stack([qs, w, s], 1),
+        np.stack([qr[fan], qf[fan], qs[fan]], 1),
+    ])
+    # a fan edge root-q_f is a bottom side when f follows root, else a diagonal (J)
+    prev = rg.gap_of_second[f]
+    diag = fan & (topo.gaps_first[np.where(prev >= 0, prev, 0)] != root)
+    edges = [np.stack([qf, f], 1), np.stack([qs, s], 1), np.stack([qf, w], 1),
+             np.stack([qs, w], 1), np.stack([qf, qs], 1), np.stack([qr[diag], qf[diag]], 1)]
+    G = f.size
+    letters = [np.full(G, "M"), np.full(G, "M"), np.full(G, "V"), np.full(G, "V"),
+               np.full(G, "V"), np.full(int(diag.sum()), "J")]
+    edges, letters = _with_digon_segments(topo, edges, letters)
+    return TuckGeometry(tris.astype(np.int64), edges, letters, coords)
+
+
+def truncated_tuck(topo: TuckTopology, params: TuckParameters, frame: TuckFrame
+                   ) -> TuckGeometry:
+    """The truncated star: the pivot becomes a flat bottom polygon (module docstring).
+
+    Bottom vertex ``q_c = (1 - t) p + t c`` on every mountain radial p–c; per gap the
+    triangles ``(q_f, first, far)``, ``(q_f, far, q_s)``, ``(q_s, far, second)``; the
+    valley p–far becomes the two valleys q_f–far, q_s–far; bottom sides are valleys and
+    the bottom's fan diagonals J.
+    """
+    rg = _ring(topo)
+    return _bottom_tuck(topo, rg, _bottom_vertices(topo, rg, replace(params, twist=0.0), frame))
+
+
+def twist_tuck(topo: TuckTopology, params: TuckParameters, frame: TuckFrame) -> TuckGeometry:
+    """The twist fold: the truncated star with its bottom rotated by the twist.
+
+    Topology and assignment of :func:`truncated_tuck`; bottom vertex q_c at polar
+    coordinates (t |p c|, tau) in the star triangle (p, c, far) (see
+    :func:`_in_star_triangle`).
+    """
+    rg = _ring(topo)
+    _check_twist(topo, params, _apex_angle(topo, params))
+    return _bottom_tuck(topo, rg, _bottom_vertices(topo, rg, params, frame))
+
+
+def curly_tuck(topo: TuckTopology, params: TuckParameters, frame: TuckFrame) -> TuckGeometry:
+    """The curly star: every mountain radial bends at a knee, rotated by the twist.
+
+    Knee ``m_c`` of copy c at polar coordinates (|p c| cos tau, tau) in the star triangle
+    (p, c, far), so that the triangle (p, m_c, c) is right-angled at m_c; the mountain
+    radial p–c becomes p–m_c–c and each gap has the four triangles ``(p, m_f, far)``,
+    ``(m_f, first, far)``, ``(p, far, m_s)``, ``(m_s, far, second)`` (three when
+    ``second`` ends a boundary chain and has no knee). p–m, m–c and m_f–far are
+    mountains, m_s–far a valley (the knee is a degree-4 vertex; the crease bordering its
+    smallest sector is the odd one).
+    """
+    C, P = topo.n_copies, topo.pivots_vertex.size
+    phi = _apex_angle(topo, params)
+    _check_twist(topo, params, phi)
+    rg = _ring(topo)
+    # knees only at copies that are some gap's first
+    knee_copies = rg.ring[rg.gap_of_first[rg.ring] >= 0]
+    g = rg.gap_of_first[rg.ring]
+    phi_ring = phi[np.where(g >= 0, g, 0)]
+    knees = _in_star_triangle(topo, rg, params, frame, 1.0 - params.twist / phi_ring,
+                              params.twist)[rg.slot[knee_copies]]
+    knee = np.full(C, -1, dtype=np.int64)
+    knee[knee_copies] = C + P + np.arange(knee_copies.size)
+    p = C + topo.gaps_pivot
+    f, w, s = topo.gaps_first, topo.gaps_far, topo.gaps_second
+    mf = knee[f]
+    ks = knee[s] >= 0
+    ms = np.where(ks, knee[s], s)
+    tris = np.concatenate([
+        np.stack([p, mf, w], 1), np.stack([mf, f, w], 1), np.stack([p, w, ms], 1),
+        np.stack([ms[ks], w[ks], s[ks]], 1),
+    ])
+    edges = [np.stack([p, w], 1), np.stack([p, mf], 1), np.stack([mf, f], 1),
+             np.stack([mf, w], 1), np.stack([p, ms], 1), np.stack([ms[ks], w[ks]], 1)]
+    G = f.size
+    letters = [np.full(G, "V"), np.full(G, "M"), np.full(G, "M"), np.full(G, "M"),
+               np.full(G, "M"), np.full(int(ks.sum()), "V")]
+    edges, letters = _with_digon_segments(topo, edges, letters)
+    return TuckGeometry(tris.astype(np.int64), edges, letters,
+                        np.concatenate([frame.pivots_pos, knees]))
+
+
+TUCKS: Mapping[str, Callable[[TuckTopology, TuckParameters, TuckFrame], TuckGeometry]] = {
+    "star": star_tuck, "truncated": truncated_tuck, "curly": curly_tuck, "twist": twist_tuck}
+
+# which shape parameters each tuck reads (the others must stay 0)
+TUCK_PARAMETERS: Mapping[str, tuple[str, ...]] = {
+    "star": (), "truncated": ("truncation",), "curly": ("twist",),
+    "twist": ("truncation", "twist")}
 
 
 def tessellate(surface: Surface, *, tuck: str = "star", scale: float = 0.8,
-               depth_factor: float = 1.0, digons: bool | None = None) -> Pattern:
+               depth_factor: float = 1.0, digons: bool | None = None,
+               truncation: float = 0.0, twist: float = 0.0) -> Pattern:
     """Generate the Resch-type tessellation of ``surface`` and its initial 3D estimate.
 
     Parameters
@@ -307,12 +661,17 @@ def tessellate(surface: Surface, *, tuck: str = "star", scale: float = 0.8,
         Multiplies the pivot depth ``l cot(pi / n)``; > 0.
     digons : bool or None
         Force (True) or forbid (False) digons; None inserts them only where needed.
+    truncation : float
+        ``t`` in [0, 1) for the truncated star and the twist fold (0 elsewhere).
+    twist : float
+        ``tau`` in radians, in [0, phi) with phi the star's apex angle (pi / n at
+        depth factor 1), for the curly star and the twist fold (0 elsewhere).
 
     Returns
     -------
     Pattern
         Vertices: copies first (``vertices_target`` = their initial positions), then
-        pivots. Faces: surface triangles first (``faces_role`` "surface", polygon
+        the tuck's own vertices (pivots, bottom vertices, knees). Faces: surface triangles first (``faces_role`` "surface", polygon
         diagonals assigned J), then tuck triangles ("tuck"). ``meta`` records the
         generator parameters.
 
@@ -329,6 +688,15 @@ def tessellate(surface: Surface, *, tuck: str = "star", scale: float = 0.8,
         raise InputError(f"--scale must satisfy 0 < s <= 1, got {scale}")
     if not (depth_factor > 0.0 and np.isfinite(depth_factor)):
         raise InputError(f"--depth-factor must be positive, got {depth_factor}")
+    if not (0.0 <= truncation < 1.0):
+        raise InputError(f"--truncation must satisfy 0 <= t < 1, got {truncation}")
+    if not (0.0 <= twist < np.pi / 2):
+        raise InputError(f"--twist must satisfy 0 <= twist < 90deg, got "
+                         f"{np.degrees(twist):.6g}deg")
+    for name, value in (("truncation", truncation), ("twist", twist)):
+        if value != 0.0 and name not in TUCK_PARAMETERS[tuck]:
+            takes = [f"--tuck {k}" for k, v in TUCK_PARAMETERS.items() if name in v]
+            raise InputError(f"--{name} applies to {' and '.join(takes)}, not to --tuck {tuck}")
     topo = tuck_topology(surface, digons=digons)
     he = surface.halfedges
     V = surface.vertices
@@ -369,20 +737,30 @@ def tessellate(surface: Surface, *, tuck: str = "star", scale: float = 0.8,
     sides = np.stack([topo.corners_copy[inner_side],
                       topo.corners_copy[he.next[inner_side]]], axis=1)
 
-    tg = TUCKS[tuck](topo)
+    # each copy's tangent direction towards its faces (defined also at scale 1)
+    cdir = np.zeros((C, 3))
+    np.add.at(cdir, topo.corners_copy, centroid[he.face] - V[he.origin])
+    cn = normals[topo.copies_vertex]
+    cdir -= np.einsum("ij,ij->i", cdir, cn)[:, None] * cn
+    cdir /= np.maximum(np.linalg.norm(cdir, axis=1), 1e-300)[:, None]
+    frame = TuckFrame(copies_pos, pivots_pos, normals[pv], depth, cdir, mean_len[pv])
+    tg = TUCKS[tuck](topo, TuckParameters(truncation, twist, depth_factor), frame)
+    tuck_pos = tg.vertices_coords
     pairs = np.concatenate([diagonals, sides, tg.assigned_edges])
     letters = np.concatenate([np.full(len(diagonals), "J"), np.full(len(sides), "M"),
                               tg.assigned_letters])
     tris = np.concatenate([surf_tris, tg.faces_vertices])
     role = np.concatenate([np.full(len(surf_tris), "surface", dtype="<U7"),
                            np.full(len(tg.faces_vertices), "tuck", dtype="<U7")])
-    coords = np.concatenate([copies_pos, pivots_pos])
+    coords = np.concatenate([copies_pos, tuck_pos])
     target = np.full(coords.shape, np.nan)
     target[:C] = copies_pos
     meta = {
         "unit": surface.meta.get("unit", "mm"),
         "source": surface.meta.get("source"),
         "generator": {"tuck": tuck, "scale": scale, "depth_factor": depth_factor,
+                      **{name: (truncation if name == "truncation" else twist)
+                         for name in TUCK_PARAMETERS[tuck]},
                       "digons": topo.digons,
                       "colouring": "digons" if topo.digons else "two-colour",
                       "input_vertices": int(N), "input_faces": int(faces.shape[0])},

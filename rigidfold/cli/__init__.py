@@ -47,7 +47,9 @@ def _surface_args(p: argparse.ArgumentParser) -> None:
                    help="a bundled surface instead of a file (see `rigidfold examples`)")
     p.add_argument("--cut", metavar="CUT.json",
                    help="JSON list of [u, v] vertex pairs along which to open the mesh")
-    p.add_argument("--tuck", default="star", choices=["star"], help="tuck type (default star)")
+    from .design import add_tuck_arguments
+
+    add_tuck_arguments(p)
     p.add_argument("--scale", type=_positive_scale, default=0.8,
                    help="shrink factor 0 < s <= 1 of the surface faces (default 0.8)")
     p.add_argument("--depth-factor", type=_positive, default=1.0,
@@ -73,7 +75,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("tessellate", formatter_class=fmt,
                        help="generate the Resch-type tessellation of a surface (initial estimate)",
-                       description="Generate the star-tuck tessellation of a disk-shaped "
+                       description="Generate the Resch-type tessellation (star, truncated star, "
+                                   "curly star or twist-fold tucks) of a disk-shaped "
                                    "polyhedral surface and write its initial 3D estimate "
                                    "as FOLD.",
                        epilog=_examples("""
@@ -81,6 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
                            rigidfold tessellate --example tri-tiling --scale 1 -o tri.fold
                            rigidfold tessellate sphere.obj --cut seam.json -o sphere.fold
                            rigidfold tessellate --example square-tiling:n=6 -o sq.fold
+                           rigidfold tessellate dome.obj --tuck truncated --truncation 0.4 -o t.fold
                        """))
     _surface_args(p)
     p.add_argument("-o", "--output", required=True, metavar="OUT.fold")
@@ -101,6 +105,8 @@ def build_parser() -> argparse.ArgumentParser:
                            rigidfold design dome.obj --scale 0.8 --fold-limit 170deg -o build/dome
                            rigidfold design --example saddle -o build/saddle
                            rigidfold design --example quad-saddle --fit-weight 0.2 -o build/q
+                           rigidfold design dome.obj --tuck curly --twist 15deg -o build/curly
+                           rigidfold design --example tri-tiling --tuck twist --truncation 0.3 --twist 20deg -o build/tw
                        """))
     _surface_args(p)
     p.add_argument("--fold-limit", type=_angle, default=math.pi, metavar="ANGLE",

@@ -32,7 +32,8 @@ def cmd_tessellate(args: argparse.Namespace) -> int:
 
     surface = _load_surface(args)
     pattern = tessellate(surface, tuck=args.tuck, scale=args.scale,
-                         depth_factor=args.depth_factor, digons=True if args.digons else None)
+                         depth_factor=args.depth_factor, digons=True if args.digons else None,
+                         truncation=args.truncation, twist=args.twist)
     write_fold(args.output, pattern, frame_classes=("foldedForm", "rigidfold:initialEstimate"),
                title="initial estimate of the tessellation (before solving)")
     if not args.quiet:
@@ -59,7 +60,8 @@ def cmd_design(args: argparse.Namespace) -> int:
                            fit=not args.no_fit)
     surface = _load_surface(args)
     initial = tessellate(surface, tuck=args.tuck, scale=args.scale,
-                         depth_factor=args.depth_factor, digons=True if args.digons else None)
+                         depth_factor=args.depth_factor, digons=True if args.digons else None,
+                         truncation=args.truncation, twist=args.twist)
     with TerminalProgress("design", enabled=not args.quiet) as bar:
         result = solve(initial, options, progress=bar)
     out = Path(args.output)
@@ -96,6 +98,7 @@ def cmd_design(args: argparse.Namespace) -> int:
                              else {"status": "not developed", "message": why})
     report["input"] = {"surface": str(args.surface or args.example),
                        "tuck": args.tuck, "scale": args.scale,
+                       "truncation": args.truncation, "twist_deg": float(np.degrees(args.twist)),
                        "depth_factor": args.depth_factor,
                        "pattern": {"vertices": initial.n_vertices, "faces": initial.n_faces,
                                    "edges": initial.n_edges}}
@@ -212,6 +215,29 @@ def _print_info(info: dict[str, Any]) -> None:
     print(f"  fold angles {f['min']:.1f}° … {f['max']:.1f}°; "
           f"{f['creases_against_assignment']} crease(s) folded against their assignment")
     print("  bounds: " + " × ".join(f"[{a:.4g}, {b:.4g}]" for a, b in zip(lo, hi)) + f" {u}")
+
+
+def _truncation(text: str) -> float:
+    from ._common import _fraction
+
+    v = _fraction(text)
+    if v >= 1.0:
+        raise argparse.ArgumentTypeError(f"must satisfy 0 <= t < 1, got {text}")
+    return v
+
+
+def add_tuck_arguments(p: argparse.ArgumentParser) -> None:
+    """``--tuck`` and the variants' shape parameters (METHOD.md §2.4)."""
+    from ._common import _angle
+
+    p.add_argument("--tuck", default="star", choices=["star", "truncated", "curly", "twist"],
+                   help="tuck type: star (default), truncated star, curly star or twist fold")
+    p.add_argument("--truncation", type=_truncation, default=0.0, metavar="T",
+                   help="truncated/twist: size of the flat bottom, 0 <= T < 1 (its "
+                        "circumradius in the initial estimate is T·l/2; default 0)")
+    p.add_argument("--twist", type=_angle, default=0.0, metavar="ANGLE",
+                   help="curly/twist: rotation of the radial creases about the pivot, e.g. "
+                        "15deg, below 180°/n (default 0)")
 
 
 def add_develop_arguments(p: argparse.ArgumentParser) -> None:
