@@ -95,7 +95,8 @@ far w, second s) of the regular crease pattern, M/V marked, = J, the pivot below
   crease bordering the smallest sector is the one whose sign differs (measured: with
   the other 15 assignments the 2-coloured triangular tiling does not solve). The knee's
   initial estimate uses the same barycentric coordinates in the 3D star triangle
-  (:func:`_in_star_triangle`).
+  (:func:`_in_star_triangle`), lifted off it towards the front by 0.3 (3/n)^2 |m_c c|
+  so that m_f–w starts folded as a mountain (see :func:`curly_tuck`).
 - **Twist fold** (parameters t and tau). The truncated star's topology and assignment,
   with the bottom rotated by tau about the vertex normal: q_c at the truncated
   estimate's position turned by tau (Rodrigues about n), so the fins q_c–c no longer
@@ -614,6 +615,27 @@ def curly_tuck(topo: TuckTopology, params: TuckParameters, frame: TuckFrame) -> 
     phi_ring = phi[np.where(g >= 0, g, 0)]
     knees = _in_star_triangle(topo, rg, params, frame, 1.0 - params.twist / phi_ring,
                               params.twist)[rg.slot[knee_copies]]
+    # lift each knee off its star triangle towards the front, by lambda |m - c| with
+    # lambda = 0.3 (3 / n)^2, so that m_f–far starts folded as the mountain it is
+    # (measured: left in the plane, ~5 % of those creases ended held flat and blocked the
+    # folding path; lambda = 0.3 at n = 6 kept the digon triangle tiling from solving)
+    gk = rg.gap_of_first[knee_copies]
+    piv = topo.gaps_pivot[gk]
+    Pp, Cc = frame.pivots_pos[piv], frame.copies_pos[knee_copies]
+    def unit_normal(a, b):
+        n = np.cross(a, b)
+        return n / np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+
+    Nn = unit_normal(Cc - Pp, frame.copies_pos[topo.gaps_far[gk]] - Pp)
+    # ... and towards the back of the previous gap's triangle (p, far', c), where m–far'
+    # is a valley (a chain start has no previous gap)
+    gp = rg.gap_of_second[knee_copies]
+    has = gp >= 0
+    Np = unit_normal(frame.copies_pos[topo.gaps_far[np.where(has, gp, 0)]] - Pp, Cc - Pp)
+    Nn = Nn - np.where(has[:, None], Np, 0.0)
+    Nn /= np.maximum(np.linalg.norm(Nn, axis=1), 1e-300)[:, None]
+    lift = 0.3 * (3.0 / topo.vertices_n[topo.pivots_vertex[piv]]) ** 2
+    knees = knees + (lift * np.linalg.norm(knees - Cc, axis=1))[:, None] * Nn
     knee = np.full(C, -1, dtype=np.int64)
     knee[knee_copies] = C + P + np.arange(knee_copies.size)
     p = C + topo.gaps_pivot

@@ -272,3 +272,76 @@ def test_simulate_is_wired_and_bad_input_exits_2(tmp_path, capsys):
         assert cli_main(["simulate", *argv]) == 2
         err = capsys.readouterr().err
         assert needle in err and err.count("\n") == 1, err
+
+
+# ---------------------------------------------------------------------- tuck variants
+@pytest.mark.parametrize("tuck, extra", [("truncated", ["--truncation", "0.3"]),
+                                         ("curly", ["--twist", "15deg"]),
+                                         ("twist", ["--truncation", "0.3", "--twist", "15deg"])])
+def test_tessellate_and_design_take_every_tuck_variant(tuck, extra, tmp_path, capsys):
+    from rigidfold import intersect
+
+    star = tmp_path / "star.fold"
+    assert run(["tessellate", "--example", "tri-tiling:n=2", "-o", star], capsys)[0] == 0
+    out = tmp_path / f"{tuck}.fold"
+    code, stdout, err = run(["tessellate", "--example", "tri-tiling:n=2", "--tuck", tuck,
+                             *extra, "-o", out], capsys)
+    assert code == 0, err
+    p, s = read_pattern(out), read_pattern(star)
+    assert p.meta["generator"]["tuck"] == tuck and p.n_faces > s.n_faces
+    assert p.meta["generator"].get("truncation", 0.0) == (0.3 if "--truncation" in extra else 0.0)
+    d = tmp_path / tuck
+    code, stdout, err = run(["design", "--example", "tri-tiling:n=2", "--tuck", tuck, *extra,
+                             "--fold-limit", "170deg", "-o", d], capsys)
+    assert code == 0, err
+    solved = read_pattern(d / "pattern.fold")
+    assert np.abs(solved.developability_residual).max() < 1e-10
+    assert not intersect.find_intersections(solved).collides
+    report = json.loads((d / "solve.json").read_text())
+    assert report["input"]["tuck"] == tuck and report["development"]["status"] == "valid"
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--tuck", "star", "--twist", "10deg"], "--twist applies to --tuck curly and --tuck twist"),
+    (["--tuck", "curly", "--twist", "65deg"], "must stay below the star's apex angle 60deg"),
+    (["--tuck", "truncated", "--truncation", "1"], "must satisfy 0 <= t < 1"),
+    (["--tuck", "twist", "--twist", "sideways"], "not an angle"),
+])
+def test_bad_tuck_parameters_exit_2_with_one_line_and_no_output(args, words, tmp_path, capsys):
+    out = tmp_path / "x.fold"
+    code, _, err = run(["tessellate", "--example", "tri-tiling:n=2", *args, "-o", out], capsys)
+    assert code == 2 and words in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("surface", ["dome", "saddle"])
+@pytest.mark.parametrize("tuck, extra", [("truncated", ["--truncation", "0.4"]),
+                                         ("curly", ["--twist", "15deg"]),
+                                         ("twist", ["--truncation", "0.3", "--twist", "20deg"])])
+def test_every_variant_designs_and_folds_on_the_bundled_dome_and_saddle(surface, tuck, extra,
+                                                                        tmp_path, capsys):
+    """design converges with the star's validity, develops without overlap; fold either
+    reaches the flat sheet or stops at a collision that the exact test sees."""
+    from rigidfold import intersect
+    from rigidfold.linkage import fold_coords
+
+    d = tmp_path / tuck
+    code, _, err = run(["design", "--example", surface, "--tuck", tuck, *extra, "--scale", "0.8",
+                        "--fold-limit", "170deg", "-q", "-o", d], capsys)
+    assert code == 0, err
+    solved = read_pattern(d / "pattern.fold")
+    assert np.abs(solved.developability_residual).max() < 1e-10
+    assert not intersect.find_intersections(solved).collides
+    report = json.loads((d / "solve.json").read_text())
+    assert report["development"]["status"] == "valid"
+    code, _, err = run(["fold", d / "pattern.fold", "-q", "-o", d], capsys)
+    fold = json.loads((d / "fold.json").read_text())
+    if fold["status"] == "reached":
+        assert code == 0
+    else:
+        assert code == 3 and fold["status"] == "collision", fold["message"]
+        hit = fold["first_collision"]
+        X = fold_coords(solved, np.radians(hit["fold_angles_deg"]))
+        c = intersect.find_intersections(X, solved.faces_vertices)
+        assert c.collides and hit["faces"][0] in c.pairs.tolist()
