@@ -618,7 +618,10 @@ def curly_tuck(topo: TuckTopology, params: TuckParameters, frame: TuckFrame) -> 
     # lift each knee off its star triangle towards the front, by lambda |m - c| with
     # lambda = 0.3 (3 / n)^2, so that m_f–far starts folded as the mountain it is
     # (measured: left in the plane, ~5 % of those creases ended held flat and blocked the
-    # folding path; lambda = 0.3 at n = 6 kept the digon triangle tiling from solving)
+    # folding path; lambda = 0.3 at n = 6 kept the digon triangle tiling from solving).
+    # Measured too: also pushing it behind the previous gap's triangle (where m–far' is
+    # a valley) fixed that valley's sign in the estimate but stalled the unfolding of the
+    # solved triangular and hexagonal tilings, which fold flat with this lift.
     gk = rg.gap_of_first[knee_copies]
     piv = topo.gaps_pivot[gk]
     Pp, Cc = frame.pivots_pos[piv], frame.copies_pos[knee_copies]
@@ -627,13 +630,6 @@ def curly_tuck(topo: TuckTopology, params: TuckParameters, frame: TuckFrame) -> 
         return n / np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
 
     Nn = unit_normal(Cc - Pp, frame.copies_pos[topo.gaps_far[gk]] - Pp)
-    # ... and towards the back of the previous gap's triangle (p, far', c), where m–far'
-    # is a valley (a chain start has no previous gap)
-    gp = rg.gap_of_second[knee_copies]
-    has = gp >= 0
-    Np = unit_normal(frame.copies_pos[topo.gaps_far[np.where(has, gp, 0)]] - Pp, Cc - Pp)
-    Nn = Nn - np.where(has[:, None], Np, 0.0)
-    Nn /= np.maximum(np.linalg.norm(Nn, axis=1), 1e-300)[:, None]
     lift = 0.3 * (3.0 / topo.vertices_n[topo.pivots_vertex[piv]]) ** 2
     knees = knees + (lift * np.linalg.norm(knees - Cc, axis=1))[:, None] * Nn
     knee = np.full(C, -1, dtype=np.int64)
