@@ -346,7 +346,8 @@ def _design(surface, params: PipelineParams, out: Path, ctx: dict,
 
     initial = tessellate(surface, tuck=params.tuck, scale=params.scale,
                          depth_factor=params.depth_factor,
-                         digons=True if params.digons else None)
+                         digons=True if params.digons else None,
+                         truncation=params.truncation, twist=params.twist)
     options = SolveOptions(fold_limit=params.fold_limit, fit_weight=params.fit_weight,
                            max_iterations=params.max_iterations,
                            max_seconds=params.max_seconds, fit=params.fit)
@@ -359,6 +360,7 @@ def _design(surface, params: PipelineParams, out: Path, ctx: dict,
     doc["fit_to_input_surface"] = fit_to_surface(solved, surface)
     doc["input"] = {"surface": _source_name(surface), "tuck": params.tuck,
                     "scale": params.scale, "depth_factor": params.depth_factor,
+                    "truncation": params.truncation, "twist": params.twist,
                     "pattern": {"vertices": initial.n_vertices, "faces": initial.n_faces,
                                 "edges": initial.n_edges}}
     doc["fold_angles"] = fold_angle_stats(solved, params.fold_limit)

@@ -80,6 +80,7 @@ def cmd_pipeline(args: argparse.Namespace) -> int:
         source = args.surface
     params = PipelineParams(
         tuck=args.tuck, scale=args.scale, depth_factor=args.depth_factor,
+        truncation=args.truncation, twist=args.twist,
         digons=args.digons, fold_limit=args.fold_limit, fit_weight=args.fit_weight,
         fit=not args.no_fit, max_iterations=args.max_iterations,
         max_seconds=args.max_seconds,

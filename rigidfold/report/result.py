@@ -35,7 +35,9 @@ class PipelineParams:
     Attributes
     ----------
     tuck : str
-        Tuck type of the tessellation (``"star"``).
+        Tuck type of the tessellation: ``"star"``, ``"truncated"``, ``"curly"``, ``"twist"``.
+    truncation, twist : float
+        The variants' shape parameters (``tessellate``; twist in radians).
     scale : float
         Shrink factor 0 < s <= 1 of the surface faces.
     depth_factor : float
@@ -72,6 +74,8 @@ class PipelineParams:
     tuck: str = "star"
     scale: float = 0.8
     depth_factor: float = 1.0
+    truncation: float = 0.0
+    twist: float = 0.0
     digons: bool = False
     fold_limit: float = math.pi
     fit_weight: float = 0.5
