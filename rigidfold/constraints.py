@@ -103,6 +103,111 @@ def developability(pattern: Pattern, X: FloatArray, vertices: IntArray | None = 
     return Residual("developability", vertices, values, _coo(rows, verts, grads, m, N))
 
 
+class DevelopabilityAssembly:
+    """:func:`developability` with its sparsity pattern worked out once (the solver's fast
+    path, issue 18).
+
+    The Jacobian's pattern depends only on the topology, so the canonical CSR structure
+    (sorted column indices, no duplicates, 3 columns per vertex) and the place of every
+    gradient contribution in it are worked out here once; :meth:`__call__` then fills the
+    values with one gather and one ``bincount`` instead of a COO → CSR conversion, a sort
+    and a duplicate sum per evaluation, and computes each face's three edge terms
+    ``n × E / |E|²`` once for the two corners that share them.
+
+    The result is bitwise that of :func:`developability`: the contributions are the same
+    floating-point numbers, and they are summed in the order scipy's COO → CSR conversion
+    sums them (its row sort is replayed once on the entries' ids, since it compares keys
+    only, and ``bincount`` then adds them in that order, left to right, as
+    ``sum_duplicates`` does).
+    """
+
+    def __init__(self, pattern: Pattern, vertices: IntArray | None = None) -> None:
+        N = pattern.n_vertices
+        F = np.ascontiguousarray(pattern.faces_vertices, dtype=np.int64)
+        if vertices is None:
+            vertices = pattern.interior_vertices
+        vertices = np.asarray(vertices, dtype=np.int64)
+        m = vertices.size
+        row_of = np.full(N, -1, dtype=np.int64)
+        row_of[vertices] = np.arange(m)
+        self.faces = F
+        self.vertices = vertices
+        self.n_vertices = N
+        self.shape = (m, 3 * N)
+        rF = row_of[F]                                     # (nf, 3) row of each corner
+        self._corner_mask = (rF >= 0).ravel()              # corners that are rows
+        self._corner_rows = rF.ravel()[self._corner_mask]  # their rows, in F.ravel() order
+        # the reference's COO entries, in its order: (face, corner) with a row, then the
+        # face's vertex j = 0..2, then the coordinate c
+        fi = np.argwhere(rF >= 0)
+        f, i = fi[:, 0], fi[:, 1]
+        j = np.arange(3)
+        rows = np.repeat(rF[f, i], 9)
+        cols = (3 * F[f][:, :, None] + j[None, None, :]).ravel()
+        # where each entry's value lives in __call__'s (face, corner, kind, coordinate)
+        # array, kind = (j - i) mod 3: 0 the corner's own vertex, 1 the next, 2 the previous
+        kind = (j[None, :] - i[:, None]) % 3
+        src = ((((f * 3 + i)[:, None] * 3 + kind)[:, :, None] * 3) + j[None, None, :]).ravel()
+        # replay scipy's conversion: a stable counting sort by row (coo_tocsr), then its
+        # per-row sort of the column indices (csr_sort_indices), on the entries' ids
+        # (the 9 entries of one (face, corner) share its row and stay together)
+        order = (9 * np.argsort(rF[f, i], kind="stable")[:, None] + np.arange(9)).ravel()
+        counts = np.bincount(rows, minlength=m)
+        indptr = np.zeros(m + 1, dtype=np.int64)
+        np.cumsum(counts, out=indptr[1:])
+        # scipy's choice of index type for the reference's matrix
+        idx = np.int32 if max(rows.size, 3 * N) <= np.iinfo(np.int32).max else np.int64
+        probe = sp.csr_matrix((order.astype(np.float64), cols[order].astype(idx),
+                               indptr.astype(idx)), shape=self.shape)
+        probe.sort_indices()
+        perm = probe.data.astype(np.int64)
+        scol = probe.indices.astype(np.int64)
+        srow = rows[perm]
+        first = np.ones(perm.size, dtype=bool)
+        first[1:] = (srow[1:] != srow[:-1]) | (scol[1:] != scol[:-1])
+        self._slot = (np.cumsum(first) - 1).astype(np.intp)
+        self._src = src[perm].astype(np.intp)
+        self.nnz = int(first.sum())
+        counts = np.bincount(srow[first], minlength=m)
+        self.indptr = np.zeros(m + 1, dtype=idx)
+        np.cumsum(counts, out=self.indptr[1:])
+        self.indices = scol[first].astype(idx)
+
+    def values(self, X: FloatArray) -> FloatArray:
+        """The residual alone (as :func:`developability_values`, bitwise)."""
+        return self._sum(geometry.sector_angles(X, self.faces))
+
+    def _sum(self, theta: FloatArray) -> FloatArray:
+        m = self.shape[0]
+        return 2.0 * np.pi - np.bincount(self._corner_rows,
+                                         weights=theta.ravel()[self._corner_mask],
+                                         minlength=m)
+
+    def __call__(self, X: FloatArray) -> Residual:
+        F = self.faces
+        p = X[F]
+        e1 = np.roll(p, -1, axis=1) - p          # E_i = p_{i+1} - p_i, per corner i
+        e2 = np.roll(p, 1, axis=1) - p
+        c = geometry.cross(e1, e2)
+        theta = np.arctan2(np.linalg.norm(c, axis=2), np.einsum("fij,fij->fi", e1, e2))
+        n = geometry._unit(c[:, 0])              # = geometry.face_normals(X, F), bitwise
+        # w_i = n x E_i / |E_i|^2; d theta_i / d p_{i+1} = -w_i, d/d p_{i-1} = -w_{i-1},
+        # d/d p_i = w_i + w_{i-1}; the residual is 2 pi - sum theta, so its gradient
+        # contributions are -(w_i + w_{i-1}), w_i and w_{i-1}
+        w = geometry.cross(n[:, None, :], e1) / np.einsum("fij,fij->fi", e1, e1)[..., None]
+        wp = np.roll(w, 1, axis=1)                # w_{i-1} at corner i
+        contrib = np.empty((F.shape[0], 3, 3, 3))  # (face, corner, kind, coordinate)
+        np.add(-w, -wp, out=contrib[:, :, 0])     # bitwise the reference's gb + gc
+        contrib[:, :, 1] = w
+        contrib[:, :, 2] = wp
+        data = np.bincount(self._slot, weights=contrib.ravel()[self._src],
+                           minlength=self.nnz)
+        J = sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
+        J.has_sorted_indices = True
+        J.has_canonical_format = True
+        return Residual("developability", self.vertices, self._sum(theta), J)
+
+
 def developability_values(pattern: Pattern, X: FloatArray) -> FloatArray:
     """The values of :func:`developability` on all interior vertices, without the
     Jacobian (for line searches)."""
@@ -117,29 +222,32 @@ def fold_angles_of(pattern: Pattern, X: FloatArray, edges: IntArray) -> FloatArr
 
 
 # ------------------------------------------------------------------ fold limits
-def cropped_fold_angles(pattern: Pattern, X: FloatArray) -> FloatArray:
+def cropped_fold_angles(pattern: Pattern, X: FloatArray,
+                        fold_angles: FloatArray | None = None) -> FloatArray:
     """Fold angles of all edges cropped by assignment (METHOD.md §3 item 3).
 
     A valley is read in ``(-pi/2, 3pi/2]`` and a mountain in ``(-3pi/2, pi/2]``, so a
     crease folded past ±pi keeps a continuous angle beyond its limit instead of wrapping
-    to the opposite sign. Other edges keep ``(-pi, pi]``.
+    to the opposite sign. Other edges keep ``(-pi, pi]``. ``fold_angles``: the
+    uncropped angles at ``X`` (:func:`geometry.fold_angles`) when the caller has them.
     """
-    rho = geometry.fold_angles(X, pattern.faces_vertices, pattern.edges_vertices,
-                               pattern.edges_faces)
+    rho = fold_angles if fold_angles is not None else geometry.fold_angles(
+        X, pattern.faces_vertices, pattern.edges_vertices, pattern.edges_faces)
     a = pattern.edges_assignment
     rho = np.where((a == "V") & (rho <= -np.pi / 2), rho + 2 * np.pi, rho)
     rho = np.where((a == "M") & (rho > np.pi / 2), rho - 2 * np.pi, rho)
     return rho
 
 
-def active_fold_limit(pattern: Pattern, X: FloatArray, rho_lim: float, margin: float = 0.0
-                      ) -> IntArray:
+def active_fold_limit(pattern: Pattern, X: FloatArray, rho_lim: float, margin: float = 0.0,
+                      fold_angles: FloatArray | None = None) -> IntArray:
     """Creases outside their valid range: valley ``[0, rho_lim]``, mountain ``[-rho_lim, 0]``.
 
     ``margin`` (radians, >= 0) also activates creases within ``margin`` of a bound, so the
-    active set does not chatter at the bound.
+    active set does not chatter at the bound. ``fold_angles`` as in
+    :func:`cropped_fold_angles`.
     """
-    rho = cropped_fold_angles(pattern, X)
+    rho = cropped_fold_angles(pattern, X, fold_angles)
     a = pattern.edges_assignment
     val = (a == "V") & ((rho > rho_lim - margin) | (rho < 0.0))
     mnt = (a == "M") & ((rho < -rho_lim + margin) | (rho > 0.0))
@@ -330,6 +438,9 @@ class DerivedFans:
     end; ``pairs_edge`` (P,): the foldline's edge index; ``pairs_degree`` (P,): n_v.
     ``facets_pair``, ``facets_i``, ``facets_j`` (T,): each derived-fan facet (the pair it
     belongs to and its two neighbour vertices, CCW), T = sum n_v (n_v - 1).
+    ``facets_si``, ``facets_sj`` (T,): the pairs whose foldlines are the facet's two spokes
+    (pair ``k`` is the spoke from ``pairs_vertex[k]`` to ``pairs_o[k]``), so that a unit
+    spoke is computed once per pair and gathered for the facets.
     """
 
     pairs_vertex: IntArray
@@ -339,6 +450,8 @@ class DerivedFans:
     facets_pair: IntArray
     facets_i: IntArray
     facets_j: IntArray
+    facets_si: IntArray
+    facets_sj: IntArray
 
 
 def derived_fans(pattern: Pattern) -> DerivedFans:
@@ -376,7 +489,19 @@ def derived_fans(pattern: Pattern) -> DerivedFans:
     k = (o_f + 1 + t) % d_f
     i_slot = np.where(is_cap, (o_f - 1) % d_f, k)
     j_slot = np.where(is_cap, (o_f + 1) % d_f, (k + 1) % d_f)
-    return DerivedFans(pv, o_vert, pe, pd, fp, nbr[s_f + i_slot], nbr[s_f + j_slot])
+    ring_to_pair = np.full(nbr.size, -1, dtype=np.int64)
+    ring_to_pair[pstart + po] = np.arange(P)
+    return DerivedFans(pv, o_vert, pe, pd, fp, nbr[s_f + i_slot], nbr[s_f + j_slot],
+                       ring_to_pair[s_f + i_slot], ring_to_pair[s_f + j_slot])
+
+
+def unit_spokes(X: FloatArray, fans: DerivedFans, pairs: IntArray | None = None
+                ) -> FloatArray:
+    """Unit vectors from each pair's vertex to its foldline's far end, (P, 3) (or for
+    ``pairs`` only)."""
+    if pairs is None:
+        return _unit_rows(X[fans.pairs_o] - X[fans.pairs_vertex])[0]
+    return _unit_rows(X[fans.pairs_o[pairs]] - X[fans.pairs_vertex[pairs]])[0]
 
 
 def _unit_rows(v: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -403,7 +528,8 @@ def _arcs_cross(a: FloatArray, b: FloatArray, c: FloatArray, d: FloatArray) -> N
 
 
 def foldlines_in_front(pattern: Pattern, X: FloatArray, fans: DerivedFans,
-                       pairs: IntArray | None = None) -> NDArray[np.bool_]:
+                       pairs: IntArray | None = None, spokes: FloatArray | None = None
+                       ) -> NDArray[np.bool_]:
     """For every (vertex, foldline) pair: does the foldline lie on the front side of its
     derived fan? (eq. 5's inside/outside test, made orientation-aware.)
 
@@ -433,11 +559,12 @@ def foldlines_in_front(pattern: Pattern, X: FloatArray, fans: DerivedFans,
     row_of[pairs] = np.arange(pairs.size)
     sel = np.flatnonzero(row_of[fans.facets_pair] >= 0)
     fp = row_of[fans.facets_pair[sel]]
-    v = X[fans.pairs_vertex[pairs]]
-    o, _ = _unit_rows(X[fans.pairs_o[pairs]] - v)
-    fv = v[fp]
-    a, _ = _unit_rows(X[fans.facets_i[sel]] - fv)
-    b, _ = _unit_rows(X[fans.facets_j[sel]] - fv)
+    if spokes is None:
+        spokes = unit_spokes(X, fans)
+    # every spoke is one pair's foldline: the same unit vectors, computed once
+    o = spokes[pairs]
+    a = spokes[fans.facets_si[sel]]
+    b = spokes[fans.facets_sj[sel]]
     # the cap is the last facet of every pair
     last = np.cumsum(fans.pairs_degree[pairs] - 1) - 1
     ca, cb = a[last], b[last]
@@ -472,14 +599,16 @@ def _angle_and_grad(a: FloatArray, b: FloatArray, ra: FloatArray, rb: FloatArray
     return ang, ga, gb
 
 
-def removed_wedge_angles(X: FloatArray, fans: DerivedFans) -> FloatArray:
+def removed_wedge_angles(X: FloatArray, fans: DerivedFans, spokes: FloatArray | None = None
+                         ) -> FloatArray:
     """Sum of the two sector angles at the vertex of the facets a derived fan removes
     (the angle between the cap's two spokes, measured through the foldline)."""
-    v = X[fans.pairs_vertex]
-    o, _ = _unit_rows(X[fans.pairs_o] - v)
+    if spokes is None:
+        spokes = unit_spokes(X, fans)
+    o = spokes
     last = np.cumsum(fans.pairs_degree - 1) - 1
-    a, _ = _unit_rows(X[fans.facets_i[last]] - v)
-    b, _ = _unit_rows(X[fans.facets_j[last]] - v)
+    a = spokes[fans.facets_si[last]]
+    b = spokes[fans.facets_sj[last]]
     ang = lambda x, y: np.arctan2(np.linalg.norm(geometry.cross(x, y), axis=1),  # noqa: E731
                                   np.einsum("ij,ij->i", x, y))
     return ang(a, o) + ang(o, b)
@@ -487,7 +616,8 @@ def removed_wedge_angles(X: FloatArray, fans: DerivedFans) -> FloatArray:
 
 def active_foldlines(pattern: Pattern, X: FloatArray, fans: DerivedFans, *,
                      min_fold: float = 1e-9, developable_within: float = 0.1,
-                     cap_margin: float = 0.1) -> tuple[IntArray, IntArray]:
+                     cap_margin: float = 0.1, fold_angles: FloatArray | None = None,
+                     angle_sums: FloatArray | None = None) -> tuple[IntArray, IntArray]:
     """Invalid (vertex, foldline) pairs of eqs. 5–7, and pairs that could not be judged.
 
     A foldline is invalid if it is a valley (rho > 0) lying in front of its derived fan, or
@@ -506,16 +636,23 @@ def active_foldlines(pattern: Pattern, X: FloatArray, fans: DerivedFans, *,
     Unjudged pairs are left to the exact penetration test after solving, whose
     penetrating pairs the solver separates.
 
+    ``fold_angles`` (all edges, :func:`geometry.fold_angles`) and ``angle_sums`` (all
+    vertices, :func:`geometry.angle_sums`) may be passed when the caller has them at ``X``.
+
     Returns
     -------
     invalid, unjudged : (k,) int
         Indices into the pairs of ``fans``: the invalid foldlines, and the foldlines the
         test cannot judge (see above; not tested at all).
     """
-    wedge = removed_wedge_angles(X, fans)
-    rho = geometry.fold_angles(X, pattern.faces_vertices, pattern.edges_vertices,
-                               pattern.edges_faces)[fans.pairs_edge]
-    sums = geometry.angle_sums(X, pattern.faces_vertices, pattern.n_vertices)
+    spokes = unit_spokes(X, fans)
+    wedge = removed_wedge_angles(X, fans, spokes)
+    if fold_angles is None:
+        fold_angles = geometry.fold_angles(X, pattern.faces_vertices, pattern.edges_vertices,
+                                           pattern.edges_faces)
+    rho = fold_angles[fans.pairs_edge]
+    sums = angle_sums if angle_sums is not None else \
+        geometry.angle_sums(X, pattern.faces_vertices, pattern.n_vertices)
     near = np.abs(2 * np.pi - sums[fans.pairs_vertex]) <= developable_within
     # the cap closes the derived fan only when the two removed facets span less than pi
     near &= wedge < np.pi - cap_margin
@@ -526,7 +663,7 @@ def active_foldlines(pattern: Pattern, X: FloatArray, fans: DerivedFans, *,
     folded = np.abs(rho) > min_fold
     front = np.zeros(rho.size, dtype=bool)
     todo = np.flatnonzero(folded & near)
-    front[todo] = foldlines_in_front(pattern, X, fans, todo)
+    front[todo] = foldlines_in_front(pattern, X, fans, todo, spokes)
     bad = folded & near & np.where(rho > 0, front, ~front)
     return np.flatnonzero(bad), np.flatnonzero(folded & ~near)
 

@@ -269,9 +269,21 @@ class _Active:
 
 
 class _System:
-    """Evaluates the stacked residual and Jacobian for a given active set."""
+    """Evaluates the stacked residual and Jacobian for a given active set.
 
-    def __init__(self, pattern: Pattern, opts: SolveOptions, pins: tuple | None) -> None:
+    The fast path (issue 18): the developability Jacobian, the biggest family, is filled
+    into a sparsity pattern worked out once (:class:`constraints.DevelopabilityAssembly`),
+    the last evaluations are remembered (the solver evaluates the same state at the end of
+    one phase and the start of the next, and at the start of every fitting round), and
+    the activation tests share the fold angles, angle sums and unit spokes they all need.
+    ``reference=True`` keeps the original assembly (COO per evaluation, no cache): the
+    slow path the tests compare the fast one against.
+    """
+
+    _CACHE = 2
+
+    def __init__(self, pattern: Pattern, opts: SolveOptions, pins: tuple | None,
+                 reference: bool = False) -> None:
         self.p = pattern
         self.opts = opts
         self.fans = cons.derived_fans(pattern)
@@ -279,13 +291,22 @@ class _System:
                                     (pattern.edges_faces[:, 1] >= 0))
         self.pins = pins
         self.L = float(pattern.edge_lengths.mean())
+        self.reference = reference
+        self.dev = None if reference else cons.DevelopabilityAssembly(pattern)
+        self._cache: list[tuple] = []
+        #: seconds spent per part (residuals, Jacobian assembly, activation tests ...),
+        #: for the benchmark's breakdown
+        self.seconds: dict[str, float] = {}
+
+    def _tick(self, name: str, t0: float) -> None:
+        self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
 
     def families(self, X: FloatArray, act: _Active, equalities: bool = True
                  ) -> list[cons.Residual]:
         p, o = self.p, self.opts
         fam = []
         if equalities:
-            fam.append(cons.developability(p, X))
+            fam.append(cons.developability(p, X) if self.dev is None else self.dev(X))
             if self.joins.size:
                 fam.append(cons.flat_joins(p, X, self.joins))
         if act.fold.size:
@@ -300,33 +321,68 @@ class _System:
             fam.append(cons.pinned(p, X, *self.pins))
         return fam
 
+    @staticmethod
+    def _key(act: _Active) -> tuple:
+        return tuple((a.shape, a.tobytes()) for a in (act.fold, act.foldlines, act.runs,
+                                                      act.separations))
+
     def evaluate(self, X: FloatArray, act: _Active) -> tuple[FloatArray, sp.csr_matrix, list]:
+        t0 = time.perf_counter()
+        key = None
+        if not self.reference:
+            key = self._key(act)
+            for Xc, kc, out in self._cache:
+                if kc == key and np.array_equal(Xc, X):
+                    self._tick("jacobian", t0)
+                    return out
         fam = self.families(X, act)
         g = np.concatenate([f.values for f in fam])
-        C = sp.vstack([f.jacobian for f in fam], format="csr")
-        return g, C, fam
+        C = fam[0].jacobian if len(fam) == 1 else \
+            sp.vstack([f.jacobian for f in fam], format="csr")
+        out = (g, C, fam)
+        if key is not None:
+            self._cache = [(X.copy(), key, out)] + self._cache[:self._CACHE - 1]
+        self._tick("jacobian", t0)
+        return out
 
     def residual(self, X: FloatArray, act: _Active) -> FloatArray:
         """The stacked residual alone (line search): the two big families without their
         Jacobians, the small active families as they are."""
+        t0 = time.perf_counter()
         p = self.p
-        parts = [cons.developability_values(p, X)]
+        parts = [cons.developability_values(p, X) if self.dev is None else
+                 self.dev.values(X)]
         if self.joins.size:
             parts.append(cons.fold_angles_of(p, X, self.joins))
         parts += [f.values for f in self.families(X, act, equalities=False)]
-        return np.concatenate(parts)
+        out = np.concatenate(parts)
+        self._tick("residual", t0)
+        return out
 
     def update_active(self, X: FloatArray, act: _Active) -> bool:
         """Add newly violated items to the active sets; True if anything was added."""
+        t0 = time.perf_counter()
+        try:
+            return self._update_active(X, act)
+        finally:
+            self._tick("activation", t0)
+
+    def _update_active(self, X: FloatArray, act: _Active) -> bool:
         p, o = self.p, self.opts
         grew = False
-        fold = cons.active_fold_limit(p, X, o.fold_limit, o.fold_margin)
+        shared: dict[str, Any] = {}
+        if not self.reference:  # one evaluation of what every test needs
+            shared["fold_angles"] = geometry.fold_angles(
+                X, p.faces_vertices, p.edges_vertices, p.edges_faces)
+            shared["angle_sums"] = geometry.angle_sums(X, p.faces_vertices, p.n_vertices)
+        fold = cons.active_fold_limit(p, X, o.fold_limit, o.fold_margin,
+                                      fold_angles=shared.get("fold_angles"))
         new = np.setdiff1d(fold, act.fold)
         if new.size:
             act.fold = np.union1d(act.fold, new)
             grew = True
         bad, _ = cons.active_foldlines(p, X, self.fans,
-                                       developable_within=o.developable_within)
+                                       developable_within=o.developable_within, **shared)
         if bad.size:
             bad = self.confirmed_foldlines(X, bad)
         new = np.setdiff1d(bad, act.foldlines)
@@ -343,21 +399,31 @@ class _System:
                     grew = True
         return grew
 
-
     def confirmed_foldlines(self, X: FloatArray, pairs: NDArray) -> NDArray:
         """The flagged (vertex, foldline) pairs whose foldline's facets really penetrate a
         facet at that vertex (exact test). The derived-fan test alone also flags valid
         configurations (measured on solved digon tessellations: up to 115 flagged pairs
         where the exact test found no penetration), so it only proposes and the exact
-        test decides."""
+        test decides.
+
+        Only the facet pairs that can confirm a flag are classified: two facets of the
+        flagged vertex's star that share just that vertex (the fast path; the reference
+        path runs the whole sheet's broad phase and keeps the same pairs, since the
+        classification of a pair does not depend on the other pairs tested)."""
         from . import intersect
 
         p = self.p
-        c = intersect.find_intersections(X, p.faces_vertices, include_adjacent=True)
-        pen = c.pairs[(c.kind == intersect.ContactKind.PENETRATING) & (c.shared == 1)]
+        F = p.faces_vertices
+        t0 = time.perf_counter()
+        if self.reference:
+            c = intersect.find_intersections(X, F, include_adjacent=True)
+            pen = c.pairs[(c.kind == intersect.ContactKind.PENETRATING) & (c.shared == 1)]
+        else:
+            pen = _star_penetrations(X, F, p.vertex_rings,
+                                     np.unique(self.fans.pairs_vertex[pairs]))
+        self._tick("exact intersections", t0)
         if pen.size == 0:
             return pairs[:0]
-        F = p.faces_vertices
         shared_v = np.array([np.intersect1d(F[a], F[b])[0] for a, b in pen], dtype=np.int64)
         hits = set()
         for (a, b), v in zip(pen.tolist(), shared_v.tolist()):
@@ -369,6 +435,36 @@ class _System:
                                                       ef[:, 1].tolist()))
                 if (v, f0) in hits or (v, f1) in hits]
         return pairs[np.array(keep, dtype=np.int64)] if keep else pairs[:0]
+
+
+def _star_penetrations(X: FloatArray, F: NDArray, rings: tuple[NDArray, NDArray],
+                       vertices: NDArray) -> NDArray:
+    """Penetrating pairs of facets that share exactly one vertex, that vertex among
+    ``vertices``: the pairs :func:`intersect.find_intersections` reports with
+    ``shared == 1`` at those vertices, found without the whole sheet's broad phase (two
+    facets sharing a vertex always overlap in the broad phase, so it would keep them)."""
+    from . import intersect
+
+    ptr, ring = rings
+    deg = ptr[vertices + 1] - ptr[vertices]
+    if vertices.size == 0:
+        return np.zeros((0, 2), np.int64)
+    # all facet pairs within each star
+    faces = ring[np.concatenate([np.arange(ptr[v], ptr[v + 1]) for v in vertices])] // 3
+    start = np.cumsum(deg) - deg
+    a_idx, b_idx = [], []
+    for k in range(vertices.size):  # per flagged vertex (few): its d (d - 1) / 2 pairs
+        i, j = np.triu_indices(int(deg[k]), 1)
+        a_idx.append(start[k] + i)
+        b_idx.append(start[k] + j)
+    fa = faces[np.concatenate(a_idx)]
+    fb = faces[np.concatenate(b_idx)]
+    pairs = np.unique(np.stack([np.minimum(fa, fb), np.maximum(fa, fb)], 1), axis=0)
+    pairs = pairs[intersect.shared_vertex_counts(F, pairs) == 1]
+    if pairs.size == 0:
+        return pairs
+    c = intersect.classify_pairs(X, F, pairs)
+    return c.pairs[(c.kind == intersect.ContactKind.PENETRATING) & (c.shared == 1)]
 
 
 def _max_by_family(fam: list[cons.Residual]) -> dict[str, float]:
@@ -412,11 +508,28 @@ def solve(pattern: Pattern, options: SolveOptions | None = None, *,
                       else np.asarray(reference, dtype=np.float64))
 
 
-def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference) -> SolveResult:
-    from . import linalg
+def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference, *,
+           reference_path: bool = False, system: _System | None = None) -> SolveResult:
+    """The solver. ``reference_path`` runs the original (slow) assembly and checks, which
+    the tests compare the fast path against; ``system`` lets the benchmark read the
+    per-part timings of the :class:`_System` it passes."""
+    from . import intersect, linalg
 
     t0 = time.perf_counter()
-    sysm = _System(pattern, o, pins)
+    sysm = system if system is not None else _System(pattern, o, pins, reference_path)
+    exact: list = []  # the latest exact test: (X, contacts)
+
+    def contacts_at(Xq: FloatArray):
+        """The exact penetration test of the whole sheet at ``Xq``; the fast path reuses
+        the previous one when ``Xq`` has not changed (separation's last round and the
+        verification test the same state)."""
+        if not reference_path and exact and np.array_equal(exact[0][0], Xq):
+            return exact[0][1]
+        t1 = time.perf_counter()
+        c = intersect.find_intersections(Xq, pattern.faces_vertices, include_adjacent=True)
+        sysm._tick("exact intersections", t1)
+        exact[:] = [(Xq.copy(), c)]
+        return c
     act = _Active()
     X = np.array(pattern.vertices_coords, dtype=np.float64)
     normals = target_normals(pattern)
@@ -510,10 +623,8 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference) -> Solv
 
     def separate(rounds: int = 8) -> bool:
         """Find penetrating facet pairs exactly; separate them; repeat until none."""
-        from . import intersect
-
         for _ in range(rounds):
-            c = intersect.find_intersections(X, pattern.faces_vertices, include_adjacent=True)
+            c = contacts_at(X)
             pen = c.pairs[(c.kind == intersect.ContactKind.PENETRATING) & (c.shared < 2)]
             if pen.size == 0:
                 return True
@@ -571,7 +682,11 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference) -> Solv
         feasible = separate()
 
     # verification on the result
-    violations, intersections = verify(pattern, X, o, sysm.fans)
+    t1 = time.perf_counter()
+    violations, intersections = verify(pattern, X, o, sysm.fans,
+                                       contacts=None if not o.check_intersections
+                                       else contacts_at(X))
+    sysm._tick("verification", t1)
     result_pattern = pattern.with_coords(X)
     if status is None or feasible:
         status = Status.CONVERGED if not violations and not intersections["penetrating"] \
@@ -583,16 +698,19 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference) -> Solv
                        hausdorff_to_target(pattern, X), o)
 
 
-def verify(pattern: Pattern, X: FloatArray, o: SolveOptions, fans=None
+def verify(pattern: Pattern, X: FloatArray, o: SolveOptions, fans=None, contacts=None
            ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """Re-check every constraint on ``X`` independently of the solver's active sets."""
-    fans = fans if fans is not None else cons.derived_fans(pattern)
+    """Re-check every constraint on ``X`` independently of the solver's active sets.
+
+    ``contacts``: :func:`intersect.find_intersections` of ``(X, faces)`` when the caller
+    has just run it on this very state."""
     v: list[dict[str, Any]] = []
-    dev = cons.developability(pattern, X)
-    bad = np.flatnonzero(np.abs(dev.values) > max(o.tol, 1e-10) * 10)
+    dev_values = cons.developability_values(pattern, X)
+    bad = np.flatnonzero(np.abs(dev_values) > max(o.tol, 1e-10) * 10)
     if bad.size:
-        v.append({"family": "developability", "items": dev.items[bad].tolist(),
-                  "values": dev.values[bad].tolist()})
+        v.append({"family": "developability",
+                  "items": pattern.interior_vertices[bad].tolist(),
+                  "values": dev_values[bad].tolist()})
     rho = cons.cropped_fold_angles(pattern, X)
     a = pattern.edges_assignment
     slack = 1e-7
@@ -615,15 +733,17 @@ def verify(pattern: Pattern, X: FloatArray, o: SolveOptions, fans=None
             v.append({"family": "boundary", "items": runs.tolist()})
     inter: dict[str, Any] = {"checked": False, "penetrating": 0}
     if o.check_intersections:
-        inter = intersection_summary(pattern, X)
+        inter = intersection_summary(pattern, X, contacts)
     return v, inter
 
 
-def intersection_summary(pattern: Pattern, X: FloatArray) -> dict[str, Any]:
-    """Exact penetration check over all facet pairs, summarised for solve.json."""
+def intersection_summary(pattern: Pattern, X: FloatArray, contacts=None) -> dict[str, Any]:
+    """Exact penetration check over all facet pairs, summarised for solve.json
+    (``contacts``: that check's result at ``X`` when the caller has it)."""
     from . import intersect
 
-    c = intersect.find_intersections(X, pattern.faces_vertices, include_adjacent=True)
+    c = contacts if contacts is not None else \
+        intersect.find_intersections(X, pattern.faces_vertices, include_adjacent=True)
     pen = c.kind == intersect.ContactKind.PENETRATING
     shared = c.shared[pen]
     return {
