@@ -172,10 +172,27 @@ class DevelopabilityAssembly:
         self.indptr = np.zeros(m + 1, dtype=idx)
         np.cumsum(counts, out=self.indptr[1:])
         self.indices = scol[first].astype(idx)
+        self._last: tuple | None = None
+
+    def _angles(self, X: FloatArray) -> tuple[FloatArray, ...]:
+        """Per-corner edge vectors, their cross products and the sector angles, as
+        :func:`geometry.sector_angles` computes them; the last state's are kept, so that
+        the Jacobian at a state the line search just accepted reuses its residual's work."""
+        last = self._last
+        if last is not None and last[0].shape == X.shape and np.array_equal(last[0], X):
+            return last[1]
+        p = X[self.faces]
+        e1 = np.roll(p, -1, axis=1) - p          # E_i = p_{i+1} - p_i, per corner i
+        e2 = np.roll(p, 1, axis=1) - p
+        c = geometry.cross(e1, e2)
+        theta = np.arctan2(np.linalg.norm(c, axis=2), np.einsum("fij,fij->fi", e1, e2))
+        out = (e1, c, theta)
+        self._last = (np.array(X, dtype=np.float64, copy=True), out)
+        return out
 
     def values(self, X: FloatArray) -> FloatArray:
         """The residual alone (as :func:`developability_values`, bitwise)."""
-        return self._sum(geometry.sector_angles(X, self.faces))
+        return self._sum(self._angles(X)[2])
 
     def _sum(self, theta: FloatArray) -> FloatArray:
         m = self.shape[0]
@@ -185,11 +202,7 @@ class DevelopabilityAssembly:
 
     def __call__(self, X: FloatArray) -> Residual:
         F = self.faces
-        p = X[F]
-        e1 = np.roll(p, -1, axis=1) - p          # E_i = p_{i+1} - p_i, per corner i
-        e2 = np.roll(p, 1, axis=1) - p
-        c = geometry.cross(e1, e2)
-        theta = np.arctan2(np.linalg.norm(c, axis=2), np.einsum("fij,fij->fi", e1, e2))
+        e1, c, theta = self._angles(X)
         n = geometry._unit(c[:, 0])              # = geometry.face_normals(X, F), bitwise
         # w_i = n x E_i / |E_i|^2; d theta_i / d p_{i+1} = -w_i, d/d p_{i-1} = -w_{i-1},
         # d/d p_i = w_i + w_{i-1}; the residual is 2 pi - sum theta, so its gradient
@@ -509,21 +522,30 @@ def _unit_rows(v: FloatArray) -> tuple[FloatArray, FloatArray]:
     return v / n[:, None], n
 
 
-def _arcs_cross(a: FloatArray, b: FloatArray, c: FloatArray, d: FloatArray) -> NDArray[np.bool_]:
-    """Whether the minor great-circle arcs a-b and c-d (unit row vectors) cross."""
-    n1 = geometry.cross(a, b)
-    n2 = geometry.cross(c, d)
+def _arcs_cross(a: FloatArray, b: FloatArray, c: FloatArray, d: FloatArray,
+                n1: FloatArray | None = None, n2: FloatArray | None = None
+                ) -> NDArray[np.bool_]:
+    """Whether the minor great-circle arcs a-b and c-d (unit row vectors) cross.
+
+    ``n1 = a × b`` and ``n2 = c × d`` may be passed when the caller has them. The two
+    candidate crossing points are ``±t``; the tests at ``-t`` are the tests at ``t`` with
+    the sign of each triple product flipped (exactly so in floating point: negation
+    commutes with rounding), so four triple products serve both.
+    """
+    n1 = geometry.cross(a, b) if n1 is None else n1
+    n2 = geometry.cross(c, d) if n2 is None else n2
     t = geometry.cross(n1, n2)
     tn = np.linalg.norm(t, axis=1)
     ok = tn > 1e-15
     t = t / np.where(ok, tn, 1.0)[:, None]
-
-    def on_arc(x, y, n, q):  # q between x and y along the minor arc x -> y
-        return (np.einsum("ij,ij->i", geometry.cross(x, q), n) >= 0) & \
-               (np.einsum("ij,ij->i", geometry.cross(q, y), n) >= 0)
-
-    hit = (on_arc(a, b, n1, t) & on_arc(c, d, n2, t)) | \
-          (on_arc(a, b, n1, -t) & on_arc(c, d, n2, -t))
+    # q = t lies between x and y along the minor arc x -> y iff (x × q)·n >= 0 and
+    # (q × y)·n >= 0; for q = -t both products change sign
+    s1 = np.einsum("ij,ij->i", geometry.cross(a, t), n1)
+    s2 = np.einsum("ij,ij->i", geometry.cross(t, b), n1)
+    s3 = np.einsum("ij,ij->i", geometry.cross(c, t), n2)
+    s4 = np.einsum("ij,ij->i", geometry.cross(t, d), n2)
+    hit = ((s1 >= 0) & (s2 >= 0) & (s3 >= 0) & (s4 >= 0)) | \
+          ((s1 <= 0) & (s2 <= 0) & (s3 <= 0) & (s4 <= 0))
     return hit & ok
 
 
@@ -574,15 +596,17 @@ def foldlines_in_front(pattern: Pattern, X: FloatArray, fans: DerivedFans,
     # an arc can cross the path r -> o only if its ends straddle the path's great circle:
     # two dot products per facet sort out almost all of them before the full test
     n_path = geometry.cross(r, o)
-    straddle = np.einsum("ij,ij->i", n_path[fp], a) * np.einsum("ij,ij->i", n_path[fp], b) <= 0
+    npf = n_path[fp]
+    straddle = np.einsum("ij,ij->i", npf, a) * np.einsum("ij,ij->i", npf, b) <= 0
     k = np.flatnonzero(straddle)
     fk, ak, bk = fp[k], a[k], b[k]
     ro = o[fk]
-    crossings = _arcs_cross(r[fk], ro, ak, bk)
+    n_arc = geometry.cross(ak, bk)
+    crossings = _arcs_cross(r[fk], ro, ak, bk, npf[k], n_arc)
     # signed: +1 where the path leaves an arc's front (left) side, -1 where it enters it;
     # a tuck folded flat puts two arcs on top of each other with opposite senses, and
     # their crossings cancel instead of flipping a parity
-    sense = np.where(np.einsum("ij,ij->i", geometry.cross(ak, bk), ro) < 0, 1.0, -1.0)
+    sense = np.where(np.einsum("ij,ij->i", n_arc, ro) < 0, 1.0, -1.0)
     total = np.bincount(fk, weights=crossings * sense, minlength=pairs.size)
     return np.abs(total) < 0.5
 

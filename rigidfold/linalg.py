@@ -788,7 +788,14 @@ def least_norm(C: sp.spmatrix | sp.sparray, *, regularization: float = 1e-12,
     else:
         name = _resolve_backend(backend)
     m = C.shape[0]
-    digest = _pattern_digest(C)
+    if previous is not None and previous.C.shape == C.shape and \
+            previous.C.indices.dtype == C.indices.dtype and \
+            previous.C.indptr.dtype == C.indptr.dtype and \
+            np.array_equal(previous.C.indptr, C.indptr) and \
+            np.array_equal(previous.C.indices, C.indices):
+        digest = previous._analysis.digest  # the same pattern: no need to hash it again
+    else:
+        digest = _pattern_digest(C)
     reused = (previous is not None and previous.backend == name and
               previous._analysis.digest == digest)
     analysis = previous._analysis if reused else None
