@@ -26,7 +26,6 @@ STAGES = [
     ("rigidfold.solve", "solve", "solve"),
     ("rigidfold.develop", "develop", "develop"),
     ("rigidfold.export", "write_design_fold", "write pattern.fold"),
-    ("rigidfold.svg", "write_svg", "write crease_pattern.svg"),
     ("rigidfold.svgwrite", "write_svg", "write crease_pattern.svg"),
     ("rigidfold.export", "write_dxf", "write crease_pattern.dxf"),
     ("rigidfold.export", "write_pdf", "write crease_pattern.pdf"),
