@@ -80,6 +80,7 @@ The ``rigidfold develop`` and ``rigidfold export`` commands around these writers
 
 from __future__ import annotations
 
+import io
 import math
 import os
 from pathlib import Path
@@ -306,10 +307,19 @@ def write_dxf(path: str | os.PathLike, crease_pattern: Pattern, *,
         layer.off()
         layer.dxf.plot = 0
     msp = doc.modelspace()
+    # The LINE entities are written as ezdxf writes them (the same tags, handles from the
+    # document's own generator, owned by the model space) but as text, spliced into the
+    # ENTITIES section: ezdxf's per-entity export took a minute for a 100k design's
+    # 330k lines. Read back by ezdxf, they are ordinary model-space LINEs.
+    owner = msp.block_record_handle
+    handles = doc.entitydb.handles
+    lines: list[str] = []
     for letter, seg in segments.items():
-        attribs = {"layer": DXF_LAYERS[letter][0]}
+        layer = DXF_LAYERS[letter][0]
+        head = f"330\n{owner}\n100\nAcDbEntity\n  8\n{layer}\n100\nAcDbLine\n 10\n"
         for (x0, y0), (x1, y1) in seg.tolist():
-            msp.add_line((x0, y0, 0.0), (x1, y1, 0.0), dxfattribs=attribs)
+            lines.append(f"  0\nLINE\n  5\n{handles.next()}\n{head}{x0}\n 20\n{y0}\n 30\n"
+                         f"0.0\n 11\n{x1}\n 21\n{y1}\n 31\n0.0\n")
     if segments:
         allpts = np.concatenate([s.reshape(-1, 2) for s in segments.values()])
         lo, hi = allpts.min(axis=0), allpts.max(axis=0)
@@ -317,8 +327,16 @@ def write_dxf(path: str | os.PathLike, crease_pattern: Pattern, *,
         doc.header["$EXTMAX"] = (float(hi[0]), float(hi[1]), 0.0)
         doc.set_modelspace_vport(height=float(hi[1] - lo[1]) * 1.1 or 1.0,
                                  center=(float(lo[0] + hi[0]) / 2, float(lo[1] + hi[1]) / 2))
+    buf = io.StringIO()
+    doc.write(buf)
+    text = buf.getvalue()
+    start = text.index("\nENTITIES\n")
+    end = text.index("  0\nENDSEC\n", start)
     with atomic_path(path) as tmp:
-        doc.saveas(tmp)
+        with open(tmp, "w", encoding=doc.output_encoding, newline="") as f:
+            f.write(text[:end])
+            f.writelines(lines)
+            f.write(text[end:])
 
 
 # ============================================================================ PDF
@@ -414,7 +432,6 @@ def write_pdf(path: str | os.PathLike, crease_pattern: Pattern, *,
         The layout (:func:`pdf_layout`) plus ``pages`` and ``sheet_mm``.
     """
     from matplotlib.backends.backend_pdf import PdfPages
-    from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
     from matplotlib.patches import Rectangle
 
@@ -450,11 +467,8 @@ def write_pdf(path: str | os.PathLike, crease_pattern: Pattern, *,
                     ax.set_ylim(y0, y0 + wh)
                     ax.set_axis_off()
                     for letter, seg in segments.items():
-                        st = PDF_STYLES[letter]
-                        ax.add_collection(LineCollection(
-                            seg, colors=st["color"], linestyles=[st["linestyle"]],
-                            linewidths=st["linewidth"], capstyle="round",
-                            clip_on=(page != "sheet")))
+                        ax.add_patch(_segments_patch(seg, PDF_STYLES[letter],
+                                                     clip_on=(page != "sheet")))
                     if page != "sheet":
                         ax.add_patch(Rectangle((x0, y0), ww, wh, fill=False, lw=0.3,
                                                edgecolor="#999999", clip_on=False))
@@ -464,6 +478,26 @@ def write_pdf(path: str | os.PathLike, crease_pattern: Pattern, *,
                                  (W, H), where)
                     pdf.savefig(fig)
     return {**layout, "pages": n_pages, "sheet_mm": (W, H)}
+
+
+def _segments_patch(seg: FloatArray, style: Mapping[str, Any], *, clip_on: bool) -> Any:
+    """All segments of one letter as ONE path of ``moveto``/``lineto`` pairs, stroked
+    once: PDF restarts the dash pattern at every subpath, so it draws what one line per
+    segment draws, but the file has one path object per letter instead of one per edge
+    (a ``LineCollection`` of 330k segments took most of a 100k design's PDF time).
+    Matplotlib's path simplification is switched off: it could merge nearly collinear
+    creases."""
+    from matplotlib.patches import PathPatch
+    from matplotlib.path import Path as MplPath
+
+    verts = np.asarray(seg, dtype=np.float64).reshape(-1, 2)
+    codes = np.tile(np.array([MplPath.MOVETO, MplPath.LINETO], dtype=MplPath.code_type),
+                    len(seg))
+    path = MplPath(verts, codes)
+    path.should_simplify = False
+    return PathPatch(path, fill=False, edgecolor=style["color"],
+                     linestyle=style["linestyle"], linewidth=style["linewidth"],
+                     capstyle="round", clip_on=clip_on)
 
 
 def _draw_footer(fig: Any, page_mm: tuple[float, float], m: float, bar_mm: float,

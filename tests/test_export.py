@@ -171,6 +171,25 @@ def test_dxf_round_trip_by_layer(tmp_path, flat):
         assert e.dxf.color == 256                  # BYLAYER
 
 
+def test_dxf_lines_are_sound_model_space_entities(tmp_path, flat):
+    """The LINEs are written as text into ezdxf's document: ezdxf's audit finds nothing
+    to fix, every handle is unique and below $HANDSEED, and the model space owns them."""
+    path = tmp_path / "cp.dxf"
+    export.write_dxf(path, flat, facets=True)
+    doc = ezdxf.readfile(str(path))
+    auditor = doc.audit()
+    assert not auditor.errors and not auditor.fixes
+    lines = doc.modelspace().query("LINE")
+    assert len(lines) == flat.n_edges
+    handles = [int(e.dxf.handle, 16) for e in lines]
+    assert len(set(handles)) == len(handles)
+    every = [int(e.dxf.handle, 16) for e in doc.entitydb.values() if e.dxf.handle]
+    assert len(set(every)) == len(every)
+    assert max(every) < int(doc.header["$HANDSEED"], 16)
+    owner = doc.modelspace().block_record_handle
+    assert all(e.dxf.owner == owner for e in lines)
+
+
 def test_dxf_facets_layer_is_off(tmp_path, flat):
     path = tmp_path / "cp.dxf"
     export.write_dxf(path, flat, facets=True)
@@ -241,6 +260,46 @@ def test_pdf_one_page_of_the_sheet_size(tmp_path, saddle):
     assert info["pages"] == 1 and info["sheet_mm"] == pytest.approx((W, H))
     assert info["scale_bar_mm"] in (1, 2, 5, 10, 20, 50, 100, 200, 500)
     assert info["scale_bar_mm"] <= 0.4 * (max(W, 70.0))
+
+
+def test_pdf_draws_each_letter_as_one_path_that_looks_like_a_line_per_segment(saddle):
+    """The PDF strokes every letter's segments as one path (moveto/lineto pairs): drawn
+    with the same style, it must ink what one line per segment inks (Agg render of both;
+    only antialiasing where strokes overlap may differ), and no segment may be dropped
+    by path simplification."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.collections import LineCollection
+    from matplotlib.figure import Figure
+
+    segs = export.crease_segments(develop(saddle).pattern)
+    pts = np.concatenate([s.reshape(-1, 2) for s in segs.values()])
+
+    def render(one_path):
+        fig = Figure(figsize=(5, 5), dpi=150)
+        FigureCanvasAgg(fig)
+        ax = fig.add_axes((0, 0, 1, 1))
+        ax.set_xlim(pts[:, 0].min(), pts[:, 0].max())
+        ax.set_ylim(pts[:, 1].min(), pts[:, 1].max())
+        ax.set_axis_off()
+        for letter, seg in segs.items():
+            st = export.PDF_STYLES[letter]
+            if one_path:
+                patch = export._segments_patch(seg, st, clip_on=False)
+                assert len(patch.get_path().vertices) == 2 * len(seg)
+                assert not patch.get_path().should_simplify
+                ax.add_patch(patch)
+            else:
+                ax.add_collection(LineCollection(
+                    seg, colors=st["color"], linestyles=[st["linestyle"]],
+                    linewidths=st["linewidth"], capstyle="round", clip_on=False))
+        fig.canvas.draw()
+        return np.asarray(fig.canvas.buffer_rgba(), dtype=float) / 255.0
+
+    a, b = render(False), render(True)
+    d = np.abs(a - b).max(axis=2)
+    inked = (a[..., :3].min(axis=2) < 0.99).sum()
+    assert inked > 0.05 * d.size
+    assert d.max() < 0.5 and (d > 0.1).sum() < 0.01 * inked
 
 
 def test_pdf_small_sheet_is_widened_for_the_legend(tmp_path):
@@ -340,13 +399,12 @@ def test_failure_leaves_no_file(tmp_path, monkeypatch, folded, flat, kind):
 
 
 def test_dxf_failure_midway_through_the_library(tmp_path, monkeypatch, flat):
-    """ezdxf dies halfway through writing its file: nothing is left behind."""
-    def half(self, filename, *a, **k):
-        with open(filename, "w") as fh:
-            fh.write("  0\nSECTION\n  2\nHEADER\n")
+    """ezdxf dies halfway through writing the document: nothing is left behind."""
+    def half(self, stream, *a, **k):
+        stream.write("  0\nSECTION\n  2\nHEADER\n")
         raise RuntimeError("disk went away")
 
-    monkeypatch.setattr(ezdxf.document.Drawing, "saveas", half)
+    monkeypatch.setattr(ezdxf.document.Drawing, "write", half)
     with pytest.raises(RuntimeError, match="disk went away"):
         export.write_dxf(tmp_path / "cp.dxf", flat)
     assert listing(tmp_path) == []
