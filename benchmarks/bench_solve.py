@@ -214,6 +214,8 @@ def design_run(spec: str) -> dict:
 
 def main() -> None:
     rows, parts_rows, design_rows = [], [], []
+    print(f"load average at the start (1, 5, 15 min): "
+          + " ".join(f"{v:.1f}" for v in os.getloadavg()) + f" on {os.cpu_count()} cores")
     for target in TARGETS:
         spec = spec_with_vertices(target)
         p = tessellate(example(spec), scale=0.8)
@@ -276,7 +278,11 @@ def main() -> None:
         for d in design_rows:
             print(f"  {d['pattern_vertices']} vertices, stages: " +
                   ", ".join(f"{k} {v:.3g} s" for k, v in d["stages"].items()))
+    load = os.getloadavg()
+    print(f"load average at the end (1, 5, 15 min): {load[0]:.1f} {load[1]:.1f} {load[2]:.1f} "
+          f"on {os.cpu_count()} cores")
     path = write_results("solve", rows, {"tolerance": TOL, "parts": parts_rows,
+                                         "load_average": load,
                                          "design": design_rows,
                                          "backend": linalg.available_backends()[0]})
     print(f"written {path}")
