@@ -16,7 +16,8 @@ For each size, all measured in this run:
   factorisation, least-norm solve, the line search's residual), three steps from the
   initial estimate, each followed by the bare factorisation of its C; best of each. The
   ratio is the issue's target (≤ 1.5). ``iteration_with_check`` adds the activation test
-  the solver runs at every iteration near feasibility.
+  the solver runs at every iteration near feasibility; ``reference_...`` is the same
+  ratio on the reference path (the "before").
 - **Where the time goes**: residual, Jacobian assembly, C Cᵀ product (CHOLMOD forms it
   inside ``cholesky_AAt``; shown as scipy's ``C @ C.T`` for scale), factorisation, solve,
   activation tests (fold limits, vertex-adjacent fans, boundary runs), exact intersection
@@ -122,8 +123,8 @@ def iteration_and_breakdown(p, X):
 
     out = {}
     with linalg.single_threaded_numpy_blas():
-        def newton_steps(check: bool):
-            sysm, act = _System(p, SolveOptions(), None), _Active()
+        def newton_steps(check: bool, reference: bool = False):
+            sysm, act = _System(p, SolveOptions(), None, reference), _Active()
             Y = np.array(p.vertices_coords, dtype=np.float64)
             sysm.residual(Y, act)                 # as the previous step's line search
             first = linalg.least_norm(sysm.evaluate(Y, act)[1])  # the analysis, once
@@ -151,6 +152,8 @@ def iteration_and_breakdown(p, X):
 
         it, fac = newton_steps(False)
         itc, fac2 = newton_steps(True)
+        itr, fac3 = newton_steps(False, reference=True)
+        out["reference_per_iteration_over_factorisation"] = min(itr) / min(fac3)
         out["factorisation_s"] = min(fac)
         out["per_iteration_s"] = min(it)
         out["iteration_with_check_s"] = min(itc)
@@ -250,7 +253,8 @@ def main() -> None:
                 "interleaved)", rows,
                 ["pattern_vertices", "factorisation_s", "per_iteration_s",
                  "per_iteration_over_factorisation", "iteration_with_check_s",
-                 "with_check_over_factorisation", "least_norm_call_s"])
+                 "with_check_over_factorisation",
+                 "reference_per_iteration_over_factorisation", "least_norm_call_s"])
     print_table("solve: where an iteration's time goes (s, each part alone, solved state)",
                 parts_rows, ["pattern_vertices", "residual", "jacobian", "CCt_product_scipy",
                              "factorisation", "solve", "activation", "exact_intersections"])
