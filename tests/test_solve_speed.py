@@ -146,3 +146,19 @@ def test_fast_path_gives_the_reference_result_on_every_suite_design(spec, scale,
     p = _design(spec, scale, digons)
     ref, new = _both(p, opts)
     _assert_same(p, ref, new)
+
+
+def test_fast_path_gives_the_reference_result_when_separating_penetrations():
+    """The strip folded through itself (tests/test_solve.py): separation rounds with the
+    exact test, whose last result the fast path reuses for the verification."""
+    from test_solve import folded_strip
+
+    bent = folded_strip(np.radians(170), np.radians(170))
+    reference = folded_strip(np.radians(120), np.radians(120)).vertices_coords
+    opts = SolveOptions(fit=False)
+    with linalg.single_threaded_numpy_blas():
+        ref = solve_module._solve(bent, opts, None, None, reference, reference_path=True)
+    new = solve(bent, opts, reference=reference)
+    assert ref.status is Status.CONVERGED
+    assert new.history[-1]["active"]["separation"] > 0
+    _assert_same(bent, ref, new)
