@@ -9,7 +9,9 @@ For each size, all measured in this run:
   "before" of issue 18), beside ``scipy.optimize.least_squares`` up to 10k (method 'trf',
   sparse Jacobian, same residuals and Jacobian, LSMR inner solver: what a user would
   otherwise reach for; run with numpy's BLAS pinned to one thread like the solver, so
-  that BLAS threads fighting on a loaded machine do not flatter the ratio).
+  that BLAS threads fighting on a loaded machine do not flatter the ratio). Wall and CPU
+  time both: on a shared, oversubscribed machine a 2-thread factorisation's wall time
+  swings by 10x and more, CPU time much less.
 - **One iteration against one factorisation**: a bare numeric factorisation of C Cᵀ
   (CHOLMOD ``cholesky_AAt`` from C with the analysis reused: the linear-algebra limit)
   and one complete Newton iteration as the solver runs it (Jacobian assembly,
@@ -77,17 +79,18 @@ def newton_only(p, reference_path: bool = False, repeat: int = 2):
     import importlib
 
     sm = importlib.import_module("rigidfold.solve")
-    times = []
+    times, cpu = [], []
     r = None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         if reference_path:
             with linalg.single_threaded_numpy_blas():
                 r = sm._solve(p, NEWTON, None, None, p.vertices_coords, reference_path=True)
         else:
             r = solve(p, NEWTON)
         times.append(time.perf_counter() - t0)
-    return r, min(times), max(times)
+        cpu.append(time.process_time() - c0)
+    return r, min(times), max(times), min(cpu)
 
 
 def least_squares_run(p):
@@ -103,12 +106,12 @@ def least_squares_run(p):
         return cons.developability(p, x.reshape(shape)).jacobian
 
     with linalg.single_threaded_numpy_blas():
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = least_squares(fun, X0, jac=jac, method="trf", tr_solver="lsmr",
                             ftol=1e-15, xtol=1e-15, gtol=1e-15,
                             max_nfev=200, x_scale=1.0)
-        dt = time.perf_counter() - t0
-    return float(np.abs(res.fun).max()), res.nfev, dt
+        dt, dc = time.perf_counter() - t0, time.process_time() - c0
+    return float(np.abs(res.fun).max()), res.nfev, dt, dc
 
 
 def iteration_and_breakdown(p, X):
@@ -123,7 +126,7 @@ def iteration_and_breakdown(p, X):
 
     out = {}
     with linalg.single_threaded_numpy_blas():
-        def newton_steps(check: bool, reference: bool = False):
+        def newton_steps(check: bool, reference: bool = False, clock=time.perf_counter):
             sysm, act = _System(p, SolveOptions(), None, reference), _Active()
             Y = np.array(p.vertices_coords, dtype=np.float64)
             sysm.residual(Y, act)                 # as the previous step's line search
@@ -131,22 +134,22 @@ def iteration_and_breakdown(p, X):
             sym = first._analysis.symbolic
             its, facs = [], []
             for _ in range(3):
-                t0 = time.perf_counter()
+                t0 = clock()
                 g, C, _ = sysm.evaluate(Y, act)
                 if check:
                     sysm.update_active(Y, _Active())
                 f = linalg.least_norm(C, previous=first)
                 Yn = Y - f.step(g).reshape(Y.shape)
                 sysm.residual(Yn, act)
-                its.append(time.perf_counter() - t0)
+                its.append(clock() - t0)
                 if sym is not None:
                     Ccsc = linalg._cholmod_csc(sym, f.C)
-                    t0 = time.perf_counter()
+                    t0 = clock()
                     sym.factor.cholesky_AAt(Ccsc, beta=f.regularization)
                 else:                             # no CHOLMOD: the backend's own
-                    t0 = time.perf_counter()
+                    t0 = clock()
                     linalg.least_norm(C, previous=first)
-                facs.append(time.perf_counter() - t0)
+                facs.append(clock() - t0)
                 Y = Yn
             return its, facs
 
@@ -154,6 +157,21 @@ def iteration_and_breakdown(p, X):
         itc, fac2 = newton_steps(True)
         itr, fac3 = newton_steps(False, reference=True)
         out["reference_per_iteration_over_factorisation"] = min(itr) / min(fac3)
+        # the same ratio in CPU time with every BLAS (CHOLMOD's too) on one thread: on a
+        # shared, oversubscribed machine wall times of a 2-thread factorisation swing
+        # wildly, single-threaded CPU time does not (but one thread makes the
+        # factorisation slower, so this ratio is lower than the 2-thread one would be)
+        try:
+            from threadpoolctl import threadpool_limits
+        except ImportError:
+            threadpool_limits = None
+        if threadpool_limits is not None:
+            with threadpool_limits(limits=1, user_api="blas"):
+                it1, fac1 = newton_steps(False, clock=time.process_time)
+                itr1, facr1 = newton_steps(False, reference=True, clock=time.process_time)
+            out["cpu_1thread_per_iteration_over_factorisation"] = min(it1) / min(fac1)
+            out["cpu_1thread_reference_over_factorisation"] = min(itr1) / min(facr1)
+            out["cpu_1thread_factorisation_s"] = min(fac1)
         out["factorisation_s"] = min(fac)
         out["per_iteration_s"] = min(it)
         out["iteration_with_check_s"] = min(itc)
@@ -222,22 +240,25 @@ def main() -> None:
     for target in TARGETS:
         spec = spec_with_vertices(target)
         p = tessellate(example(spec), scale=0.8)
-        r, total, total_max = newton_only(p)
-        ref, ref_total, ref_max = newton_only(p, reference_path=True,
-                                              repeat=2 if target <= 10_000 else 1)
+        r, total, total_max, total_cpu = newton_only(p)
+        ref, ref_total, ref_max, ref_cpu = newton_only(p, reference_path=True,
+                                                       repeat=2 if target <= 10_000 else 1)
         same = bool(np.array_equal(r.x, ref.x))
         newton_its = [h for h in r.history if h["phase"] == "developability" and h["alpha"] > 0]
         it = iteration_and_breakdown(p, r.x)
         row = {"pattern_vertices": p.n_vertices, "spec": spec,
                "newton_iterations": len(newton_its), "newton_total_s": total,
                "newton_total_max_s": total_max, "reference_newton_total_s": ref_total,
+               "newton_cpu_s": total_cpu, "reference_newton_cpu_s": ref_cpu,
                "speedup_vs_reference": ref_total / total, "same_result_as_reference": same,
                "final_residual": r.history[-1]["residual"]["developability"], **it}
         if target <= 10_000:
-            res, nfev, dt = least_squares_run(p)
+            res, nfev, dt, dc = least_squares_run(p)
             row.update({"least_squares_s": dt, "least_squares_nfev": nfev,
                         "least_squares_residual": res,
-                        "speedup_vs_least_squares": dt / total})
+                        "speedup_vs_least_squares": dt / total,
+                        "least_squares_cpu_s": dc,
+                        "cpu_speedup_vs_least_squares": dc / total_cpu})
         rows.append(row)
         parts_rows.append({"pattern_vertices": p.n_vertices,
                            **{k[2:-2]: v for k, v in it.items() if k.startswith("t_")}})
@@ -249,12 +270,21 @@ def main() -> None:
                  "reference_newton_total_s", "speedup_vs_reference",
                  "same_result_as_reference", "least_squares_s", "least_squares_residual",
                  "speedup_vs_least_squares", "growth_size", "growth_time"])
+    print_table("solve: the same in CPU time (robust to load; Newton's counts both CHOLMOD "
+                "threads, best of its runs)", rows,
+                ["pattern_vertices", "newton_cpu_s", "reference_newton_cpu_s",
+                 "least_squares_cpu_s", "cpu_speedup_vs_least_squares"])
     print_table("solve: one iteration against one factorisation of C C^T (best of 3, "
                 "interleaved)", rows,
                 ["pattern_vertices", "factorisation_s", "per_iteration_s",
                  "per_iteration_over_factorisation", "iteration_with_check_s",
                  "with_check_over_factorisation",
                  "reference_per_iteration_over_factorisation", "least_norm_call_s"])
+    print_table("solve: the same ratio in CPU time, every BLAS on one thread (robust to "
+                "load; lower than the 2-thread ratio)", rows,
+                ["pattern_vertices", "cpu_1thread_factorisation_s",
+                 "cpu_1thread_per_iteration_over_factorisation",
+                 "cpu_1thread_reference_over_factorisation"])
     print_table("solve: where an iteration's time goes (s, each part alone, solved state)",
                 parts_rows, ["pattern_vertices", "residual", "jacobian", "CCt_product_scipy",
                              "factorisation", "solve", "activation", "exact_intersections"])

@@ -5,7 +5,7 @@
 wall-clock timer wrapped around each stage function it calls (tessellate, solve, develop,
 and each writer), and prints one JSON line: total and per-stage times, the solve's own
 split (its Newton/fitting iterations vs the verification after them, from its history),
-the exit code, and the process's peak resident memory (``ru_maxrss``). A fresh process so
+the exit code, and the process's peak resident memory (``VmHWM``). A fresh process so
 that the peak memory is that of one design, not of the benchmark that launched it.
 Stages the command calls through a name it imported before the timers were put in place
 are not split out; their time shows up in ``other``.
@@ -30,6 +30,19 @@ STAGES = [
     ("rigidfold.export", "write_dxf", "write crease_pattern.dxf"),
     ("rigidfold.export", "write_pdf", "write crease_pattern.pdf"),
 ]
+
+
+def _peak_rss_mib() -> float:
+    """This process's peak resident memory: ``VmHWM`` (reset by ``exec``, unlike
+    ``ru_maxrss``, which a child started by a big benchmark process inherits from it)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def main(argv: list[str]) -> int:
@@ -69,8 +82,7 @@ def main(argv: list[str]) -> int:
         info["solve_after_iterations_s"] = stages["solve"] - float(info["solve_iterations_s"])
     print(json.dumps({"spec": spec, "exit_code": code, "total_s": total, "stages_s": stages,
                       "other_s": total - sum(stages.values()), **info,
-                      "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-                      / 1024.0}))
+                      "peak_rss_mib": _peak_rss_mib()}))
     return 0
 
 

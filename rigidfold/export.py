@@ -467,8 +467,11 @@ def write_pdf(path: str | os.PathLike, crease_pattern: Pattern, *,
                     ax.set_ylim(y0, y0 + wh)
                     ax.set_axis_off()
                     for letter, seg in segments.items():
-                        ax.add_patch(_segments_patch(seg, PDF_STYLES[letter],
-                                                     clip_on=(page != "sheet")))
+                        # add_artist, not add_patch: the limits are set, and add_patch's
+                        # data-limit update walks every segment in Python (20 of 31 s
+                        # for a 10k design's crease pattern)
+                        ax.add_artist(_segments_patch(seg, PDF_STYLES[letter],
+                                                      clip_on=(page != "sheet")))
                     if page != "sheet":
                         ax.add_patch(Rectangle((x0, y0), ww, wh, fill=False, lw=0.3,
                                                edgecolor="#999999", clip_on=False))

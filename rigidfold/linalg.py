@@ -479,11 +479,16 @@ class LeastNorm:
         absC = abs(C)
         m = C.shape[0]
         self.norm_estimate = float(np.sqrt((absC @ (absC.T @ np.ones(m))).max())) if m else 0.0
-        self.rank_deficiency = self._count_dependent()
         self.last: LeastNormSolution | None = None
         self.last_projection_residual: float | None = None
 
     # ---------------------------------------------------------------- properties
+    @functools.cached_property
+    def rank_deficiency(self) -> int | None:
+        """Pivots judged dependent (see the class attributes); counted on first use, not
+        per factorisation (the solver never asks, and the count costs a pass over C)."""
+        return self._count_dependent()
+
     @property
     def backend(self) -> str:
         return self._analysis.backend

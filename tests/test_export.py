@@ -287,7 +287,7 @@ def test_pdf_draws_each_letter_as_one_path_that_looks_like_a_line_per_segment(sa
                 patch = export._segments_patch(seg, st, clip_on=False)
                 assert len(patch.get_path().vertices) == 2 * len(seg)
                 assert not patch.get_path().should_simplify
-                ax.add_patch(patch)
+                ax.add_artist(patch)
             else:
                 ax.add_collection(LineCollection(
                     seg, colors=st["color"], linestyles=[st["linestyle"]],
