@@ -479,11 +479,16 @@ class LeastNorm:
         absC = abs(C)
         m = C.shape[0]
         self.norm_estimate = float(np.sqrt((absC @ (absC.T @ np.ones(m))).max())) if m else 0.0
-        self.rank_deficiency = self._count_dependent()
         self.last: LeastNormSolution | None = None
         self.last_projection_residual: float | None = None
 
     # ---------------------------------------------------------------- properties
+    @functools.cached_property
+    def rank_deficiency(self) -> int | None:
+        """Pivots judged dependent (see the class attributes); counted on first use, not
+        per factorisation (the solver never asks, and the count costs a pass over C)."""
+        return self._count_dependent()
+
     @property
     def backend(self) -> str:
         return self._analysis.backend
@@ -788,7 +793,14 @@ def least_norm(C: sp.spmatrix | sp.sparray, *, regularization: float = 1e-12,
     else:
         name = _resolve_backend(backend)
     m = C.shape[0]
-    digest = _pattern_digest(C)
+    if previous is not None and previous.C.shape == C.shape and \
+            previous.C.indices.dtype == C.indices.dtype and \
+            previous.C.indptr.dtype == C.indptr.dtype and \
+            np.array_equal(previous.C.indptr, C.indptr) and \
+            np.array_equal(previous.C.indices, C.indices):
+        digest = previous._analysis.digest  # the same pattern: no need to hash it again
+    else:
+        digest = _pattern_digest(C)
     reused = (previous is not None and previous.backend == name and
               previous._analysis.digest == digest)
     analysis = previous._analysis if reused else None
