@@ -3,7 +3,8 @@
 A laser job of about 5,000 cutting segments (a Miura sheet, 8 mm cells, on the shipped
 ``laser-grbl`` profile) streamed to the emulator behind pyserial (``grblemu://``: the
 controller runs in real time behind a 115200-baud 8-N-1 line, 10 ms acknowledgement
-latency, 1 ms per planner block). Reported, all measured in this run:
+latency, its motion 1000 times faster than real time, so that the line and the
+acknowledgements are what is measured). Reported, all measured in this run:
 
 - wall time with character counting and with send-response (one line, then wait), and
   their ratio: the baseline is send-response on the same job, same link;
@@ -33,7 +34,8 @@ from .common import print_table, write_results
 BAUD = 115200
 LATENCY_MS = 10
 CELL_MM = 8.0
-URL = f"grblemu://?latency_ms={LATENCY_MS}&baud={BAUD}&block_ms=1"
+SPEEDUP = 1000
+URL = f"grblemu://?latency_ms={LATENCY_MS}&baud={BAUD}&speedup={SPEEDUP}"
 
 
 def _job(lines: list[str]) -> StreamJob:
@@ -86,7 +88,7 @@ def main() -> None:
                 travel, ["paths", "travel_pattern_order_mm", "travel_ordered_mm", "ratio",
                          "build_s"])
     write_results("bench_stream", rows + travel,
-                  {"baud": BAUD, "latency_ms": LATENCY_MS, "block_ms": 1})
+                  {"baud": BAUD, "latency_ms": LATENCY_MS, "speedup": SPEEDUP})
 
 
 if __name__ == "__main__":

@@ -7,28 +7,20 @@ import random
 from hypothesis import given, settings, strategies as st
 
 from rig.emulator import BANNER, Emulator
-from rig.protocol import Alarm, Banner, Done, Error, Ok, Reset, Status, Streamer, Unknown
+from rig.protocol import (Alarm, Banner, Done, Error, Message, Ok, Reset, Status, Streamer,
+                          Unknown)
 
 
 def make_line(length: int, rnd: random.Random) -> str:
-    """A valid G-code-like ASCII line of exactly ``length`` characters (2..70)."""
+    """A line grbl accepts of exactly ``length`` characters (2..70): a command or a word
+    whose number is padded with digits, sometimes with a space after the first word."""
     if length == 2:
-        return rnd.choice(["G1", "G0", "M5", "M3"])
+        return rnd.choice(["G0", "M9", "M5", "M3"])
     if length == 3:
         return rnd.choice(["G90", "G21", "M05"])
-    line = rnd.choice(["G1", "G0", "M4"])
-    while len(line) < length:
-        room = length - len(line)
-        if room >= 4 and rnd.random() < 0.3:
-            line += " "
-            continue
-        if room < 2:
-            line += str(rnd.randint(0, 9))  # lengthen the last number
-            continue
-        word = rnd.choice("XYZFS") + str(rnd.randint(0, 9))
-        if room >= 6 and rnd.random() < 0.5:
-            word += "." + str(rnd.randint(0, 999))
-        line += word[:room] if room >= len(word) else word[:2]
+    head = rnd.choice([h for h in ("G0X", "G0Y", "G0Z", "F", "S", "G0 X", "G91X")
+                       if len(h) < length])
+    line = head + "1" * (length - len(head))
     assert len(line) == length, (line, length)
     return line
 
@@ -169,12 +161,18 @@ def test_alarm_mid_job_stops_with_line():
     oldest = s.in_flight[0]
     emu.alarm(1)
     events = s.receive(emu.read())
-    assert events == [Alarm(1, events[0].meaning, oldest)] and "Hard limit" in events[0].meaning
+    assert events[0] == Alarm(1, events[0].meaning, oldest) and "Hard limit" in events[0].meaning
+    assert events[1:] == [Message("[MSG:Reset to continue]")]
     assert s.state == "alarm" and s.bytes_to_send() == b""
     emu.feed(s.poll())
-    assert s.receive(emu.read())[0].state == "Alarm"
     emu.run()
-    assert b"error:9" in emu.read()  # later buffered lines are locked out
+    assert emu.read() == b""         # protocol.c: locked, not even a status report
+    emu.feed(b"\x18")
+    emu.feed(b"G0X1\n")
+    emu.run()
+    out = emu.read()
+    assert out.endswith(b"[MSG:'$H'|'$X' to unlock]\r\nerror:9\r\n")  # G-code locked out
+    assert not [e for e in s.receive(out) if isinstance(e, Ok)]
 
 
 def test_pause_resume_abort_bytes():
@@ -226,8 +224,8 @@ def test_emulator_crlf_gives_two_oks_and_realtime_in_comment():
 
 def test_emulator_ring_drops_overflow_silently():
     emu = Emulator()
-    emu.feed(b"G1X1\n" * 30)  # 150 bytes into a 128-byte ring
-    assert emu.ring_used == 128 and emu.dropped == 22
+    emu.feed(b"G1X1\n" * 30)  # 150 bytes into a 128-byte ring that holds 127 (serial.c)
+    assert emu.ring_used == 127 and emu.dropped == 23
     emu.feed(b"?")  # real-time bytes still act when the ring is full
     assert b"<Idle|" in emu.read()
 

@@ -8,7 +8,7 @@ the port is read, written or asked how much is waiting. Query options (all optio
 ``rx``          receive-buffer size in bytes (default 128)
 ``blocks``      planner blocks (default 15)
 ``baud``        emulated line rate (default: the port's baudrate)
-``block_ms``    time one planner block takes (default 1)
+``speedup``     motion runs this many times faster than real time (default 1)
 ``laser``       ``0`` to report ``$32=0`` (default 1)
 ``soft_limits`` ``1`` to enable ``$20`` soft limits (default 0)
 ``banner``      ``0``: no power-up banner (a native-USB board that does not reset)
@@ -28,7 +28,7 @@ from rig.emulator import Emulator, Wire
 
 __all__ = ["Serial"]
 
-_OPTIONS = ("latency_ms", "rx", "blocks", "baud", "block_ms", "laser", "soft_limits",
+_OPTIONS = ("latency_ms", "rx", "blocks", "baud", "speedup", "laser", "soft_limits",
             "banner")
 
 
@@ -47,9 +47,11 @@ class Serial(SerialBase):
                                  20: int(opts.get("soft_limits", 0))})
         if opts.get("banner", 1) == 0:
             emu.read()
+        if not opts.get("speedup", 1.0) > 0:
+            raise SerialException(f"grblemu: speedup must be > 0, got {opts['speedup']:g}")
         self.wire = Wire(emu, baud=int(opts.get("baud", self._baudrate or 115200)),
                          ack_latency_s=opts.get("latency_ms", 0.0) / 1000.0,
-                         block_time_s=opts.get("block_ms", 1.0) / 1000.0)
+                         speedup=opts.get("speedup", 1.0))
         self._buffer = bytearray()
         self.is_open = True
 
