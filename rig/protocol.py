@@ -179,7 +179,7 @@ class Streamer:
     ``alarm``, ``reset`` or ``aborted``. Once stopped, nothing more is ever sent.
     """
 
-    def __init__(self, lines: Iterable[str | bytes], rx_size: int = 128, *,
+    def __init__(self, lines: Iterable[str | bytes], rx_size: int = 127, *,
                  numbers: Iterable[int] | None = None, halt_on_error: bool = True,
                  idle_states: tuple[str, ...] = ("Idle",), planner_blocks: int | None = None,
                  max_in_flight: int | None = None):
@@ -226,6 +226,8 @@ class Streamer:
         self.paused = False
         self.error: Error | Alarm | Reset | None = None
         self.reset_seen: Reset | None = None   # a banner mid-job, whatever stopped us first
+        self.behind_error: list[int] = []      # lines in flight behind the error line
+        self.acked_at_error = 0
         self._partial = b""
 
     def line_number(self, index: int) -> int:
@@ -323,7 +325,9 @@ class Streamer:
         return [Unknown(text)]
 
     def _ack(self, code: int | None) -> list[Event]:
-        if not self._in_flight:
+        if not self._in_flight or self.state == "alarm":
+            # after an alarm grbl runs no line: a later reply is the lock-out error:9 or
+            # the ok of the line a reset interrupted (protocol.c), never progress
             return [Unknown("ok" if code is None else f"error:{code}")]
         number, length = self._in_flight.popleft()
         self.buffered -= length
@@ -336,6 +340,9 @@ class Streamer:
         if self.halt_on_error and not self.stopped:
             self.state = "error"
             self.error = ev
+            # lines sent after it: grbl parses and runs them all the same (GRBL.md)
+            self.behind_error = [n for n, _ in self._in_flight]
+            self.acked_at_error = self.acked
         return [ev]
 
     def _alarm(self, code: int) -> Alarm:

@@ -4,40 +4,55 @@
 :func:`connect` opens the conversation with a controller on a :class:`~rig.transport.
 SerialLink`; :func:`preflight` refuses jobs the controller cannot run safely;
 :func:`stream_job` runs the job and returns a :class:`StreamResult` (a value, never an
-exception, for everything the controller says; port failures raise
-:class:`~rig.transport.PortLost`).
+exception, for everything the controller says and for a port that fails mid-run).
 
-The facts this relies on are in ../shared/GRBL.md. The decisions:
+The facts this relies on are in ../shared/GRBL.md and gnea/grbl's source (issue 14 checked
+each against ``protocol.c``, ``gcode.c``, ``report.c``, ``limits.c``,
+``spindle_control.c``, ``motion_control.c``). The decisions:
 
 - **Connect**: wait for the banner (opening resets most boards; it comes ~2 s later); if
   none comes, send a soft reset (0x18) once and wait again (native-USB boards do not
-  reset on open). Refuse a controller in ``Alarm`` (never ``$X`` by ourselves) or busy.
+  reset on open). Refuse a controller in ``Alarm`` (never ``$X`` by ourselves; a
+  controller locked by a limit answers no status at all, and is refused too) or busy.
   ``$I`` gives the RX size: we count against the ``[OPT:]`` value minus one (GRBL.md);
   0.9, which has no ``[OPT:]``, gets 127 - 1. ``$$`` and ``$#`` give the settings and
-  offsets for the checks.
+  offsets for the checks, the status the machine position.
 - **Refusals** (before a byte of the job is sent): a laser job (``M3``/``M4`` with
-  ``S > 0``) on a controller with ``$32=0``; with soft limits on (``$20=1``), any target
-  outside machine travel ``[-$13N, 0]`` after the G54 and G92 offsets (grbl's default
-  build); with soft limits off, a job wider than the travel.
-- **Stopping**: on ``error:N`` the sender stops at once and then holds and resets the
-  controller, because grbl still executes the lines already in its buffer (GRBL.md). A
-  user abort is the same hold-then-reset (``!``, wait for the hold to complete so that
-  no position is lost, then 0x18). A pause is a feed hold ``!``; in a laser job, once
-  the controller reports the hold complete (``Hold:0``), the spindle-stop override 0x9E
-  switches the laser off explicitly (grbl 1.1's default build already disables the
-  laser in a hold, ``DISABLE_LASER_DURING_HOLD``; other builds may not), and resume
-  ``~`` restores it before motion continues.
+  ``S > 0``) on a controller with ``$32=0``; with soft limits on (``$20=1``), any point
+  the machine would reach outside machine travel ``[-$13N, 0]`` (grbl's default build),
+  found by running the job through grbl's parser model (:func:`job_targets`: ``G91``,
+  ``G92``, ``G53``, ``G20``, ``G28``/``G30`` and arc segments as grbl plans them, from the
+  controller's offsets and position); with soft limits off, a job wider than the travel.
+- **Verify** (``StreamOptions.verify``): the job runs through check mode ``$C`` first and
+  is streamed only if every line passes. With character counting grbl parses and runs
+  the lines already in its receive buffer after an ``error:N``; only a dry run first
+  keeps a bad line from moving the machine at all.
+- **Stopping**: on ``error:N`` the sender stops sending at once, then holds and resets
+  the controller, and reports how many of the lines behind the bad one grbl accepted
+  before the reset (they may have moved the machine). A user abort, a watchdog and an
+  alarm end the same way: ``!``, wait (polling at ``poll_hz``) for the hold to complete so
+  that no position is lost, then 0x18 and the banner; a second Ctrl-C skips the wait,
+  never the reset. After ``ALARM:1``/``ALARM:2`` grbl answers nothing until reset
+  (protocol.c), so the reset comes without the hold. A port that fails cannot be reset:
+  the result says so. Every stop reports the line count and the resume path.
+- **Pause** is a feed hold ``!``. Stock 1.1h (``DISABLE_LASER_DURING_HOLD``) switches the
+  laser off when the hold completes, and the spindle-stop override 0x9E is a toggle
+  (protocol.c): on a completed hold (``Hold:0``) it is sent only if the status shows the
+  laser on (:func:`laser_on_in`: ``FS:`` speed, ``A:``), once — on stock grbl never.
+  Resume ``~`` is sent once the hold is complete (grbl ignores it before) and restores
+  the laser as motion continues.
 - **Watchdogs**: ``?`` is polled at ``poll_hz``; no byte at all for ``silence_s`` means
   the controller stopped answering; lines in flight with no acknowledgement for
-  ``ack_s`` while the controller reports ``Idle`` means acknowledgements were lost. Both
-  end the run (after a feed hold) as ``LOST``. A reset seen mid-job (the banner) ends it
-  as ``RESET``; nothing ever resumes by itself.
+  ``ack_s`` (plus the dwell of a ``G4 P…`` whose ``ok`` grbl holds, :func:`held_ok_seconds`)
+  while the controller reports ``Idle`` means acknowledgements were lost. Both end the
+  run as ``LOST``. A reset seen mid-job (the banner) ends it as ``RESET``; nothing ever
+  resumes by itself.
 - **Done** only when every line was acknowledged and then a status report said Idle with
   the planner empty (``Bf``), or ``Check`` state in a ``$C`` dry run, which is then left
   with a second ``$C`` (grbl resets itself on leaving check mode).
 - **Resume**: after a stop, the suggested path to resume from is the one holding the
   earliest line that may not have run: the planner holds up to ``planner_blocks``
-  acknowledged lines that had not executed yet.
+  acknowledged lines that had not executed yet (after an error: the error line's path).
 """
 
 from __future__ import annotations
@@ -45,7 +60,7 @@ from __future__ import annotations
 import json
 import re
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import Enum
 from pathlib import Path
 from types import MappingProxyType
@@ -53,15 +68,17 @@ from typing import Any, Callable, Mapping, Sequence
 
 from rigidfold.errors import InputError, MachineError
 
-from .protocol import Banner, Error, Message, Ok, Status, Streamer
-from .transport import SerialLink
+from .protocol import Alarm, Banner, Error, Message, Ok, Status, Streamer
+from .transport import PortLost, SerialLink
 
 __all__ = ["Job", "prepare_job", "ControllerInfo", "connect", "preflight", "StreamOptions",
-           "StreamStatus", "StreamResult", "stream_job", "GRBL_MAX_LINE"]
+           "StreamStatus", "StreamResult", "stream_job", "GRBL_MAX_LINE", "job_targets",
+           "held_ok_seconds", "laser_on_in"]
 
 SPINDLE_STOP = b"\x9e"
-"""grbl 1.1's spindle-stop override: toggles the spindle / laser off, only in a completed
-hold; resuming (``~``) restores it before motion continues."""
+"""grbl 1.1's spindle-stop override: in a hold it *toggles* the spindle / laser (off, or
+back on with ``[MSG:Restoring spindle]``, protocol.c); resuming (``~``) restores it before
+motion continues. Never sent without a status showing the laser on."""
 
 GRBL_MAX_LINE = 80
 """Characters per line grbl accepts after removing spaces and comments."""
@@ -143,19 +160,48 @@ def _is_laser(lines: Sequence[str]) -> bool:
     return False
 
 
+def job_targets(lines: Sequence[str], *, start: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                offsets: Mapping[str, tuple[float, float, float]] | None = None,
+                settings: Mapping[int, float] | None = None) -> list[tuple[int, tuple]]:
+    """Every point the machine moves to, in machine coordinates (mm), with its line index.
+
+    The lines go through grbl's own parser model (:func:`rig.grbl_parser.parse_block`), so
+    ``G91`` incremental moves, ``G92`` offsets, ``G53`` machine moves, ``G20`` inches,
+    ``G28``/``G30`` and the segments of ``G2``/``G3`` arcs (their real extent, not only
+    their end points) count as grbl counts them; soft limits are checked on exactly these
+    points (limits.c checks each planned segment). A line grbl would reject moves nothing.
+    """
+    from .grbl_parser import Modal, parse_block
+
+    coords = {f"G{n}": (0.0, 0.0, 0.0) for n in (54, 55, 56, 57, 58, 59, 28, 30, 92)}
+    coords.update(offsets or {})
+    sets = dict(settings or {})
+    sets[32] = 0                       # power does not matter here; skip laser rules
+    state = Modal(position=tuple(start))
+    out: list[tuple[int, tuple]] = []
+    for i, ln in enumerate(lines):
+        block = ln.upper().replace(" ", "").replace("\t", "")
+        if not block or block.startswith("$"):
+            continue
+        err, new, actions = parse_block(block, state, coords, sets)
+        if err:
+            continue
+        state = new
+        for a in actions:
+            if a[0] == "line":
+                out.append((i, a[1].target))
+            elif a[0] == "coords":
+                coords[a[1]] = tuple(a[2])
+    return out
+
+
 def _extent(lines: Sequence[str]) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """Min and max of every programmed XYZ target (absolute work coordinates)."""
-    pos = [0.0, 0.0, 0.0]
-    lo = [float("inf")] * 3
-    hi = [float("-inf")] * 3
-    for ln in lines:
-        for letter, value in re.findall(r"([XYZxyz])\s*([-+]?\d*\.?\d+)", ln):
-            k = "XYZ".index(letter.upper())
-            pos[k] = float(value)
-            lo[k], hi[k] = min(lo[k], pos[k]), max(hi[k], pos[k])
-    lo = [v if v != float("inf") else 0.0 for v in lo]
-    hi = [v if v != float("-inf") else 0.0 for v in hi]
-    return tuple(lo), tuple(hi)
+    """Min and max of every point the job moves to (work coordinates, zero offsets)."""
+    pts = [p for _, p in job_targets(lines)]
+    if not pts:
+        return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    return (tuple(min(p[k] for p in pts) for k in range(3)),
+            tuple(max(p[k] for p in pts) for k in range(3)))
 
 
 def prepare_job(path: str | Path, *, resume_from_path: int | None = None) -> Job:
@@ -236,6 +282,7 @@ class ControllerInfo:
     settings: Mapping[int, float]
     offsets: Mapping[str, tuple[float, float, float]]
     state: str
+    machine_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 class _Conversation:
@@ -307,9 +354,21 @@ def connect(link: SerialLink, *, banner_timeout_s: float = 3.0, reply_timeout_s:
                            "a soft reset: is a GRBL controller on this port at 115200 baud?")
     version = next(e.version for e in evs if isinstance(e, Banner))
     t_settle = clock() + 0.05                  # the unlock message follows the banner
+    seen = list(evs)
     while clock() < t_settle:
-        conv.read_events()
-    st = conv.status(reply_timeout_s)
+        seen += conv.read_events()
+    alarms = [e for e in seen if isinstance(e, Alarm)]
+    try:
+        st = conv.status(reply_timeout_s)
+    except MachineError:
+        if alarms or any(isinstance(e, Message) and "Reset to continue" in e.text
+                         for e in seen):
+            code = alarms[-1].code if alarms else 0
+            raise MachineError(f"{port}: the controller is in Alarm state (ALARM:{code}) "
+                               "and waits for a reset ([MSG:Reset to continue]); check the "
+                               "machine, reset it, then home ($H) or unlock ($X) it "
+                               "yourself — rigidfold never unlocks a controller") from None
+        raise
     if st.state.startswith("Alarm"):
         raise MachineError(f"{port}: the controller is in Alarm state; home ($H) or unlock "
                            "($X) it yourself after checking the machine — rigidfold never "
@@ -333,7 +392,30 @@ def connect(link: SerialLink, *, banner_timeout_s: float = 3.0, reply_timeout_s:
         if m:
             offsets[m.group(1)] = tuple(float(m.group(k)) for k in (2, 3, 4))
     return ControllerInfo(version, rx - 1, blocks, MappingProxyType(settings),
-                          MappingProxyType(offsets), st.state)
+                          MappingProxyType(offsets), st.state, _machine_position(st, offsets))
+
+
+def _machine_position(st: Status, offsets: Mapping[str, tuple]) -> tuple[float, float, float]:
+    """MPos from a status report: ``MPos:``, or ``WPos:`` plus ``WCO:`` (report.c), else
+    plus the G54 and G92 offsets of ``$#`` (G54 is active after a reset)."""
+    def xyz(text: str | None):
+        try:
+            v = [float(t) for t in (text or "").split(",")[:3]]
+        except ValueError:
+            return None
+        return v if len(v) == 3 else None
+    m = xyz(st.get("MPos"))
+    if m is not None:
+        return tuple(m)
+    w = xyz(st.get("WPos"))
+    if w is None:
+        return (0.0, 0.0, 0.0)
+    wco = xyz(st.get("WCO"))
+    if wco is None:
+        g54 = offsets.get("G54", (0.0, 0.0, 0.0))
+        g92 = offsets.get("G92", (0.0, 0.0, 0.0))
+        wco = [a + b for a, b in zip(g54, g92)]
+    return tuple(a + b for a, b in zip(w, wco))
 
 
 def preflight(job: Job, info: ControllerInfo, port: str) -> None:
@@ -351,22 +433,27 @@ def preflight(job: Job, info: ControllerInfo, port: str) -> None:
                            f"$32={s.get(32, 0):g} (laser mode off: grbl would stop at every "
                            "power change and keep the beam on through G0); set $32=1 first")
     travel = [s.get(130 + k) for k in range(3)]
+    offsets = dict(info.offsets)
+    start = info.machine_position
+    pts = job_targets(job.lines, start=start, offsets=offsets, settings=dict(s))
+    if not pts:
+        return
     if s.get(20, 0) == 1:
-        g54 = info.offsets.get("G54", (0.0, 0.0, 0.0))
-        g92 = info.offsets.get("G92", (0.0, 0.0, 0.0))
-        for k, axis in enumerate("XYZ"):
-            if travel[k] is None:
-                continue
-            lo = job.extent_min[k] + g54[k] + g92[k]
-            hi = job.extent_max[k] + g54[k] + g92[k]
-            if hi > 1e-6 or lo < -travel[k] - 1e-6:
-                raise MachineError(
-                    f"{port}: {job.source} leaves the soft limits on {axis}: machine "
-                    f"{axis} from {lo:.3f} to {hi:.3f} mm, travel is -{travel[k]:g} to 0 mm "
-                    f"(work offset {g54[k] + g92[k]:.3f}); move the work origin")
+        # grbl's default build: machine travel is [-$13N, 0] (limits.c / system.c)
+        for i, p in pts:
+            for k, axis in enumerate("XYZ"):
+                if travel[k] is None:
+                    continue
+                if p[k] > 1e-6 or p[k] < -travel[k] - 1e-6:
+                    raise MachineError(
+                        f"{port}: {job.source} line {job.numbers[i]} ({job.lines[i]!r}) "
+                        f"leaves the soft limits on {axis}: it moves to machine {axis} "
+                        f"{p[k]:.3f} mm, travel is -{travel[k]:g} to 0 mm (G91, G92, G53 "
+                        "and arcs included; grbl would stop with ALARM:2); move the work "
+                        "origin")
     else:
         for k, axis in enumerate("XY"):
-            span = job.extent_max[k] - job.extent_min[k]
+            span = max(p[k] for _, p in pts) - min(p[k] for _, p in pts)
             if travel[k] is not None and span > travel[k] + 1e-6:
                 raise MachineError(f"{port}: {job.source} spans {span:.1f} mm in {axis} but "
                                    f"the machine travels {travel[k]:g} mm ($13{k})")
@@ -387,7 +474,12 @@ class StreamStatus(Enum):
 
 @dataclass(frozen=True)
 class StreamOptions:
-    """Timing of :func:`stream_job` (seconds)."""
+    """Timing of :func:`stream_job` (seconds) and what it does.
+
+    ``poll_hz`` is the status rate everywhere, stops included (GRBL.md: 4-5 Hz).
+    ``verify`` runs the whole job through check mode ``$C`` first and streams it only if
+    every line passes (see the module notes: with character counting grbl runs the lines
+    already in its buffer after an ``error:N``)."""
 
     poll_hz: float = 5.0
     silence_s: float = 1.5
@@ -395,6 +487,7 @@ class StreamOptions:
     hold_s: float = 2.0       # how long a hold may take to complete before the reset
     check: bool = False
     send_response: bool = False   # one line at a time (slow; for controllers that need it)
+    verify: bool = False
 
 
 @dataclass(frozen=True)
@@ -420,22 +513,105 @@ class StreamResult:
 Keys = Callable[[], str]
 Progress = Callable[[dict[str, Any]], None]
 
+_DWELL = re.compile(r"G0*4(?![\d.])")
+_P_WORD = re.compile(r"P([-+]?\d*\.?\d+)")
 
-def _hold_then_reset(conv: _Conversation, s: Streamer, hold_s: float) -> None:
-    """``!``, wait for the hold to complete (or Idle), then 0x18 — never ALARM:3."""
-    seq = s.abort()
-    for i, byte in enumerate(seq):
-        conv.link.write(bytes((byte,)))
-        if byte == ord("!") and i + 1 < len(seq):
+
+def held_ok_seconds(line: str) -> float:
+    """How long grbl may hold this line's ``ok`` while reporting Idle: a dwell ``G4 Pn``
+    holds it ``n`` seconds after the planner empties (motion_control.c ``mc_dwell``).
+    Program end and spindle/coolant changes hold it only while the planner drains, when
+    grbl reports Run, so they need no allowance."""
+    u = line.upper().replace(" ", "")
+    if _DWELL.search(u):
+        m = _P_WORD.search(u)
+        if m:
+            try:
+                return max(0.0, float(m.group(1)))
+            except ValueError:
+                return 0.0
+    return 0.0
+
+
+class _Poller:
+    """Writes ``?`` at most ``hz`` times a second, whoever asks."""
+
+    def __init__(self, link: SerialLink, hz: float, clock: Callable[[], float]):
+        self.link, self.period, self.clock = link, 1.0 / hz, clock
+        self.next = clock()
+        self.sent = 0
+
+    def poll(self) -> bool:
+        now = self.clock()
+        if now < self.next:
+            return False
+        self.link.write(b"?")
+        self.sent += 1
+        self.next = max(self.next + self.period, now)
+        return True
+
+
+def laser_on_in(status: Status) -> bool | None:
+    """Whether a status report shows the spindle/laser output on.
+
+    ``FS:feed,speed``: grbl's speed is the output it drives (0 when the PWM is off,
+    spindle_control.c); ``A:`` lists ``S``/``C`` when the output is on, but report.c only
+    prints it beside ``Ov:``, so a report without ``Ov:`` says nothing by omitting it.
+    ``None`` when the report cannot tell."""
+    acc = status.get("A")
+    if acc is not None and ("S" in acc or "C" in acc):
+        return True
+    fs = status.get("FS")
+    if fs is not None:
+        try:
+            return float(fs.split(",")[1]) > 0
+        except (IndexError, ValueError):
+            pass
+    if status.get("Ov") is not None:
+        return bool(acc and ("S" in acc or "C" in acc))
+    return None
+
+
+def _halt(conv: _Conversation, s: Streamer, poller: _Poller, hold_s: float, *,
+          hold: bool = True) -> str:
+    """Stop the controller: feed hold ``!``, wait (polling at the poll rate) until the hold
+    is complete so that no position is lost, then soft reset 0x18 and wait for the banner.
+
+    A second Ctrl-C (KeyboardInterrupt) while waiting sends the reset at once; the reset
+    is written whatever happens. Returns what was done, for the message."""
+    note = ""
+    try:
+        if hold:
+            conv.link.write(b"!")
             deadline = conv.clock() + hold_s
             while conv.clock() < deadline:
-                conv.link.write(b"?")
-                evs = conv.wait_for(lambda e: isinstance(e, Status), 0.1, parser=s)
-                st = [e for e in evs if isinstance(e, Status)]
+                poller.poll()
+                st = [e for e in conv.read_events(s) if isinstance(e, Status)]
                 if st and (st[-1].state in ("Hold:0", "Idle", "Check")
                            or st[-1].state.startswith("Alarm")):
                     break
-    conv.wait_for(lambda e: isinstance(e, Banner), 1.0, parser=s)
+            else:
+                note = (f"; the hold did not complete within {hold_s:g} s, so the reset "
+                        "came while moving (position may be lost: ALARM:3)")
+    except KeyboardInterrupt:
+        note = ("; interrupted again, so the reset was sent without waiting for the hold "
+                "(position may be lost: ALARM:3)")
+    for _ in range(10):
+        try:
+            conv.link.write(b"\x18")
+            break
+        except KeyboardInterrupt:
+            continue
+    try:
+        # replies grbl sent before the reset still arrive before its banner: counted
+        got = conv.wait_for(lambda e: isinstance(e, Banner), 1.0, parser=s)
+    except KeyboardInterrupt:
+        got = []
+    s.abort()
+    if not got:
+        return (note + "; the reset got no banner within 1 s: check that the controller "
+                "stopped, and reset or power it off yourself")
+    return note
 
 
 def stream_job(link: SerialLink, job: Job, info: ControllerInfo,
@@ -447,8 +623,30 @@ def stream_job(link: SerialLink, job: Job, info: ControllerInfo,
     ``keys()`` returns the keys pressed since the last call: ``p`` or space toggles
     pause, ``r`` resumes, ``a``, ``q`` or Esc aborts; a KeyboardInterrupt aborts too.
     ``progress(record)`` receives ``line``, ``acked``, ``total``, ``path``, ``paths``,
-    ``state``, ``elapsed_s``, ``paused`` about every poll.
+    ``state``, ``elapsed_s``, ``paused`` about every poll. Every way of ending returns a
+    result (a failed port included: :attr:`StreamStatus.LOST`).
     """
+    if options.verify and not options.check:
+        t0 = clock()
+        dry = _stream(link, job, info, replace(options, check=True, verify=False), keys,
+                      progress, clock)
+        if dry.status is StreamStatus.ERROR:
+            return replace(dry, message=f"--verify found the job unsafe to stream, nothing "
+                           f"was streamed: {dry.message}", resume_from_path=None)
+        if dry.status is not StreamStatus.CHECKED:
+            return replace(dry, message=f"during the --verify check-mode pass (nothing had "
+                           f"moved yet): {dry.message}", resume_from_path=None)
+        run = _stream(link, job, info, replace(options, verify=False), keys, progress, clock)
+        return replace(run, elapsed_s=clock() - t0,
+                       message=f"{run.message} (verified in check mode first: "
+                               f"{dry.elapsed_s:.1f} s)",
+                       bytes_sent=run.bytes_sent + dry.bytes_sent)
+    return _stream(link, job, info, options, keys, progress, clock)
+
+
+def _stream(link: SerialLink, job: Job, info: ControllerInfo, options: StreamOptions,
+            keys: Keys | None, progress: Progress | None,
+            clock: Callable[[], float]) -> StreamResult:
     conv = _Conversation(link, clock)
     try:
         s = Streamer(job.lines, rx_size=info.rx_size, numbers=job.numbers,
@@ -458,88 +656,27 @@ def stream_job(link: SerialLink, job: Job, info: ControllerInfo,
                      max_in_flight=1 if options.send_response else None)
     except ValueError as exc:   # a line longer than the controller's receive buffer
         raise InputError(f"{exc} (the controller's receive buffer)", job.source) from None
+    text_of = dict(zip(job.numbers, job.lines))
+    laser = job.laser and bool(info.settings.get(32, 0))
     t0 = clock()
-    if options.check:
-        conv.command("$C", 2.0)
-    period = 1.0 / options.poll_hz
-    next_poll = t0
-    last_ack = t0
-    last_status: Status | None = None
-    status_after_ack = False
-    planner_empty_after_ack = False
     bytes0 = link.bytes_written
+    poller = _Poller(link, options.poll_hz, clock)
+    st = {"last_ack": t0, "idle_since": None, "last_status": None,
+          "planner_empty": False}
     aborted = False
-    laser_off_due = False
     lost: str | None = None
-    try:
-        while not (s.done or s.stopped):
-            now = clock()
-            for key in (keys() if keys else ""):
-                if key in "p " and not s.paused:
-                    link.write(s.pause())
-                    laser_off_due = job.laser
-                elif key in "pr " and s.paused:
-                    link.write(s.resume())
-                    last_ack = clock()    # the ack watchdog restarts after a pause
-                elif key in "aq\x1b":
-                    aborted = True
-            if aborted:
-                break
-            link.write(s.bytes_to_send())
-            if now >= next_poll:
-                link.write(s.poll())
-                next_poll = max(next_poll + period, now)
-                if progress:
-                    progress({"line": s.last_acked_line, "acked": s.acked, "total": s.total,
-                              "path": job.path_of_line(s.last_acked_line),
-                              "paths": len(job.paths), "paused": s.paused,
-                              "state": last_status.state if last_status else "?",
-                              "elapsed_s": now - t0})
-            for ev in conv.read_events(s):
-                if isinstance(ev, (Ok, Error)):
-                    last_ack = clock()
-                    status_after_ack = planner_empty_after_ack = False
-                elif isinstance(ev, Status):
-                    last_status = ev
-                    if laser_off_due and s.paused and ev.state == "Hold:0":
-                        link.write(SPINDLE_STOP)   # laser off while held; ~ restores it
-                        laser_off_due = False
-                    status_after_ack = True
-                    bf = ev.get("Bf")
-                    if bf and info.planner_blocks is not None:
-                        try:
-                            planner_empty_after_ack = (int(bf.split(",")[0])
-                                                       >= info.planner_blocks)
-                        except ValueError:
-                            pass
-                    elif ev.state == "Idle":
-                        planner_empty_after_ack = True
-            now = clock()
-            if now - conv.last_rx > options.silence_s:
-                lost = (f"the controller stopped answering: no reply to status polls for "
-                        f"{now - conv.last_rx:.1f} s")
-                break
-            if (s.in_flight and not s.paused and now - last_ack > options.ack_s
-                    and status_after_ack and last_status is not None
-                    and last_status.state == "Idle"):
-                lost = (f"{len(s.in_flight)} line(s) from line {s.in_flight[0]} were never "
-                        f"acknowledged although the controller is Idle "
-                        f"({now - last_ack:.1f} s): acknowledgements or bytes were lost")
-                break
-    except KeyboardInterrupt:
-        aborted = True
-    elapsed = clock() - t0
-    sent_bytes = link.bytes_written - bytes0
+    port_lost: str | None = None
+    hold = {"on": False, "toggled_at": None, "resume_due": False, "laser": None}
 
     def earliest_unfinished() -> int | None:
         if s.acked == 0:
             idx = 0
-        elif planner_empty_after_ack:
+        elif st["planner_empty"]:
             idx = s.acked
         else:
             idx = max(0, s.acked - (info.planner_blocks or 15))
         if isinstance(s.error, Error) and not options.check:
-            idx = min(idx, s.acked - 1)
+            idx = min(idx, s.acked_at_error - 1)     # the error line itself
         if idx >= s.total:
             return None
         k = job.first_path_from(s.line_number(idx))
@@ -548,38 +685,166 @@ def stream_job(link: SerialLink, job: Job, info: ControllerInfo,
         return k
 
     def result(status: StreamStatus, message: str, resume: bool = True) -> StreamResult:
-        return StreamResult(status, message, s.total, s.sent, s.acked, elapsed,
+        return StreamResult(status, message, s.total, s.sent, s.acked, clock() - t0,
                             tuple(s.errors), s.last_acked_line,
                             earliest_unfinished() if resume and job.paths else None,
-                            sent_bytes)
+                            link.bytes_written - bytes0)
 
+    def on_status(ev: Status, now: float) -> str | None:
+        """Watch a status report; a reason to stop, or None."""
+        st["last_status"] = ev
+        if ev.state == "Idle":
+            if st["idle_since"] is None:
+                st["idle_since"] = now
+        else:
+            st["idle_since"] = None
+        bf = ev.get("Bf")
+        if bf and info.planner_blocks is not None:
+            try:
+                st["planner_empty"] = int(bf.split(",")[0]) >= info.planner_blocks
+            except ValueError:
+                pass
+        elif ev.state == "Idle":
+            st["planner_empty"] = True
+        if not (s.paused and ev.state == "Hold:0"):
+            return None
+        if hold["resume_due"]:
+            link.write(s.resume())               # the hold is complete: ~ acts now
+            hold.update(on=False, toggled_at=None, resume_due=False, laser=None)
+            st["last_ack"] = now
+            return None
+        if not laser:
+            return None
+        on = laser_on_in(ev)
+        hold["laser"] = on
+        if on and hold["toggled_at"] is None:
+            # this build left the laser on in the hold: the spindle-stop override (a
+            # toggle) switches it off; only ever sent when a report shows it on
+            link.write(SPINDLE_STOP)
+            hold["toggled_at"] = now
+        elif on and now - hold["toggled_at"] > 1.0:
+            return ("the laser stayed on in the hold although the spindle-stop override "
+                    "0x9E was sent")
+        return None
+
+    try:
+        if options.check:
+            conv.command("$C", 2.0)
+        while not (s.done or s.stopped):
+            now = clock()
+            for key in (keys() if keys else ""):
+                if key in "p " and not s.paused:
+                    link.write(s.pause())
+                    hold.update(on=True, toggled_at=None, resume_due=False, laser=None)
+                    st["last_status"] = None       # only a report after the ! counts
+                elif key in "pr " and s.paused and not hold["resume_due"]:
+                    last = st["last_status"]
+                    if last is not None and last.state == "Hold:0":
+                        link.write(s.resume())
+                        hold.update(on=False, toggled_at=None, resume_due=False)
+                        st["last_ack"] = clock()   # the ack watchdog restarts
+                    else:
+                        hold["resume_due"] = True  # grbl ignores ~ until the hold is done
+                elif key in "aq\x1b":
+                    aborted = True
+            if aborted:
+                break
+            link.write(s.bytes_to_send())
+            if poller.poll() and progress:
+                progress({"line": s.last_acked_line, "acked": s.acked, "total": s.total,
+                          "path": job.path_of_line(s.last_acked_line),
+                          "paths": len(job.paths), "paused": s.paused,
+                          "state": st["last_status"].state if st["last_status"] else "?",
+                          "elapsed_s": now - t0})
+            for ev in conv.read_events(s):
+                if isinstance(ev, (Ok, Error)):
+                    st["last_ack"] = clock()
+                    st["planner_empty"] = False
+                    st["idle_since"] = None
+                elif isinstance(ev, Status):
+                    why = on_status(ev, clock())
+                    if why:
+                        lost = why
+            if lost:
+                break
+            now = clock()
+            if now - conv.last_rx > options.silence_s:
+                lost = (f"the controller stopped answering: no reply to status polls for "
+                        f"{now - conv.last_rx:.1f} s")
+                break
+            last = st["last_status"]
+            if (s.in_flight and not s.paused and last is not None and last.state == "Idle"
+                    and st["idle_since"] is not None):
+                allowance = held_ok_seconds(text_of.get(s.in_flight[0], ""))
+                waited = now - max(st["last_ack"], st["idle_since"])
+                if waited > options.ack_s + allowance:
+                    lost = (f"{len(s.in_flight)} line(s) from line {s.in_flight[0]} were "
+                            f"never acknowledged although the controller is Idle "
+                            f"({waited:.1f} s): acknowledgements or bytes were lost")
+                    break
+    except KeyboardInterrupt:
+        aborted = True
+    except PortLost as exc:
+        port_lost = str(exc)
+
+    if port_lost is not None:
+        behind = len(s.in_flight)
+        return result(StreamStatus.LOST, f"{port_lost}; rigidfold could not hold or reset "
+                      f"the controller (no port): it may still run the {behind} line(s) "
+                      "it had received"
+                      + (f" (from line {s.in_flight[0]})" if s.in_flight else "")
+                      + " — stop it yourself (reset button or power)")
+    try:
+        return _finish(conv, s, job, options, poller, st, aborted, lost, result)
+    except PortLost as exc:
+        return result(StreamStatus.LOST, f"{exc} while stopping the job; the controller "
+                      "could not be reset: stop it yourself (reset button or power)")
+
+
+def _finish(conv, s, job, options, poller, st, aborted, lost, result) -> StreamResult:
     if aborted:
-        _hold_then_reset(conv, s, options.hold_s)
+        note = _halt(conv, s, poller, options.hold_s)
         return result(StreamStatus.ABORTED,
                       f"aborted by the user after line {s.last_acked_line}: feed hold, "
-                      "then soft reset")
+                      f"then soft reset{note}")
     if lost is not None:
-        link.write(b"!")
-        return result(StreamStatus.LOST, f"{lost}; feed hold sent, the job was stopped")
+        note = _halt(conv, s, poller, options.hold_s)
+        return result(StreamStatus.LOST, f"{lost}; the job was stopped: feed hold, then "
+                      f"soft reset{note}")
     if s.state == "error":
         err = s.error
-        _hold_then_reset(conv, s, options.hold_s)
+        behind = s.behind_error
+        note = _halt(conv, s, poller, options.hold_s)
+        ran = s.acked - s.acked_at_error
+        if behind:
+            tail = (f"; {len(behind)} line(s) sent after it (lines {behind[0]} to "
+                    f"{behind[-1]}) were already in grbl's receive buffer, and grbl keeps "
+                    f"running buffered lines after an error (character counting): it "
+                    f"accepted {ran} of them before rigidfold held and reset it, so they "
+                    f"may have moved the machine{note}; --verify checks a job in check "
+                    "mode before streaming it")
+        else:
+            tail = f"; no line after it had been sent; held and reset{note}"
         return result(StreamStatus.ERROR, f"line {err.line}: error:{err.code} "
-                      f"({err.meaning}); the stream halted and the controller was held "
-                      f"and reset so that no buffered line runs")
+                      f"({err.meaning}); the stream halted{tail}")
     if s.state == "alarm":
         a = s.error
         if a.code == 3 and s.reset_seen is None:   # a reset while moving: its banner follows
             conv.wait_for(lambda e: isinstance(e, Banner), 0.5, parser=s)
         what = f"ALARM:{a.code} ({a.meaning})" if a.code else a.meaning
-        lost_text = ""
         if s.reset_seen is not None:
             r = s.reset_seen
-            lost_text = (f"; the controller reset: {r.lost} line(s) in flight from line "
-                         f"{r.first_lost} were lost and nothing was resumed")
+            reset = (f"the controller reset itself: {r.lost} line(s) in flight from line "
+                     f"{r.first_lost} were lost and nothing was resumed")
+        else:
+            # grbl locks after a hard or soft limit ([MSG:Reset to continue]) and answers
+            # nothing until reset; after any alarm a reset flushes the buffered lines
+            note = _halt(conv, s, poller, options.hold_s, hold=False)
+            reset = ("rigidfold reset the controller (grbl needs a reset after an alarm), "
+                     f"flushing the lines it had buffered{note}")
         return result(StreamStatus.ALARM, f"{what} at about line {a.line}; the stream "
-                      f"halted{lost_text}; check the machine, then home or unlock it "
-                      "yourself")
+                      f"halted; {reset}; it stays in Alarm: check the machine, "
+                      "then home ($H) or unlock ($X) it yourself")
     if s.state == "reset":
         r = s.error
         return result(StreamStatus.RESET, f"the controller reset mid-job: {r.lost} line(s) "

@@ -269,9 +269,21 @@ def add_stream_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--connect-timeout", type=float, default=3.0, metavar="S",
                    help="seconds to wait for the banner (again after a soft reset)")
     p.add_argument("--poll-hz", type=float, default=5.0, metavar="HZ")
+    p.add_argument("--verify", action=argparse.BooleanOptionalAction, default=None,
+                   help="run the job through check mode ($C) first and stream it only if "
+                        "every line passes (default: on, except for grblemu://)")
     p.add_argument("--send-response", action="store_true",
                    help="one line at a time instead of character counting (slower)")
     p.add_argument("-q", "--quiet", action="store_true")
+
+
+def _verify(args: argparse.Namespace) -> bool:
+    """--verify defaults on for a real port: under character counting grbl runs the lines
+    already in its buffer after an error, and a check-mode pass costs only the transfer
+    time; the built-in emulator has no machine to protect."""
+    if args.check:
+        return False
+    return (not args.port.startswith("grblemu:")) if args.verify is None else args.verify
 
 
 def cmd_stream(args: argparse.Namespace) -> int:
@@ -304,7 +316,8 @@ def cmd_stream(args: argparse.Namespace) -> int:
             try:
                 result = stream_job(link, job, info, StreamOptions(poll_hz=args.poll_hz,
                                                                    check=args.check,
-                                                                   send_response=args.send_response),
+                                                                   send_response=args.send_response,
+                                                                   verify=_verify(args)),
                                     keys=keys, progress=progress)
             finally:
                 progress.close()
