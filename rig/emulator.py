@@ -644,6 +644,8 @@ class Emulator:
     def _hold_done(self) -> None:
         self.v = 0.0
         self.hold_complete = True
+        if self.settings.get(32) and self._sp_dir == 4:
+            self._sp_rpm = 0.0        # M4: power in proportion to speed, none at rest
         self._suspend_manager()
 
     def _suspend_manager(self) -> None:

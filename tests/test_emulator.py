@@ -340,3 +340,17 @@ def test_arc_is_planned_in_segments_within_the_arc_tolerance():
     assert n > 15
     emu.run()
     assert emu.position == pytest.approx([-20.0, 0.0, 0.0])
+
+
+def test_m4_is_dark_in_a_completed_hold_on_any_build():
+    """Dynamic power (M4) scales with speed: at rest in a hold it emits nothing, with or
+    without DISABLE_LASER_DURING_HOLD (which is why M4 hides the 0x9E toggle)."""
+    for stock in (True, False):
+        emu, clock = timed(laser_off_in_hold=stock)
+        emu.feed(b"G1 F3000\nM4 S800\nG1 X-100\n")
+        emu.service()
+        run_for(emu, clock, 0.5)
+        assert emu.laser_pwm > 100
+        emu.feed(b"!")
+        run_for(emu, clock, 0.3)
+        assert emu.state == "Hold:0" and emu.laser_pwm == 0
