@@ -19,7 +19,16 @@ Decisions
 - Sign rule along the path: a mountain (valley) crease that has the right sign may not
   cross zero. Steps are cut short before a crease would reach zero; one that arrives at
   zero while the pattern is still folded elsewhere is *held flat* from then on (it is a
-  legitimate rigid motion, and the only way to continue without flipping it).
+  legitimate rigid motion, and the only way to continue without flipping it). A crease
+  that is flat already (a solved design can leave one at exactly 0) and that a step
+  would fold against its assignment is held flat the same way.
+- Angles by assignment: the start state's measured angles are read in their
+  assignment's range (:func:`rigidfold.assignment.assigned_fold_angles`): a mountain
+  folded flat is −180°, never the +180° ``atan2`` may return.
+- Fold limit as an inequality: a crease that reaches the fold limit while the drive
+  pushes it further is held there and the rest goes on; when the rest cannot go on, the
+  creases held at the limit that the drive (with them free) would turn back inside are
+  released, once per stretch of accepted steps; if none, the path ends at FOLD_LIMIT.
 
 >>> import numpy as np
 >>> from rigidfold.pattern import Pattern
@@ -44,11 +53,13 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
+from .assignment import assigned_fold_angles
 from .errors import InputError
 from .linalg import (LeastNorm, LeastNormTolerances, least_norm,
                      single_threaded_numpy_blas)
-from .linkage import (DegreesOfFreedom, _angles, _check_foldable, _dof_from, _face_tree,
-                      _held_mask, _isometry_error, _place, fold_coords, linkage)
+from .linkage import (DegreesOfFreedom, Linkage, _angles, _check_foldable, _dof_from,
+                      _face_tree, _held_mask, _isometry_error, _place, fold_coords,
+                      linkage)
 from .pattern import Pattern
 
 __all__ = [
@@ -76,7 +87,9 @@ class FoldStatus(enum.Enum):
     #: The target is not a rigid state: the path stopped where the projected drive
     #: vanishes, the reachable state closest to the target (locally).
     CLOSEST = "closest"
-    #: A crease reached the fold limit and the drive pushes it further.
+    #: Creases reached the fold limit with the drive pushing them further; they were
+    #: held there (an inequality) and the rest of the sheet could not go on (or no
+    #: crease was left to move).
     FOLD_LIMIT = "fold limit"
     #: Going on would flip a crease against its assignment (or no branch out of the flat
     #: state matches the assignment).
@@ -128,7 +141,9 @@ class FoldOptions:
     Attributes
     ----------
     held : str
-        Assignments held at their start angle (default ``"J"``: rigid panels).
+        Assignments held at their start angle (default ``"JF"``: the joins of rigid
+        panels, and creases assigned flat — FOLD's F, "unfolded in this state" — which
+        a motion that keeps every assignment leaves flat).
     stiff : str
         Assignments that are variables but *stiff*: the least-norm metric weights their
         angles by ``stiffness`` (columns of the Jacobian scaled by ``1 / stiffness``), so
@@ -146,13 +161,22 @@ class FoldOptions:
         limit.
     target_tol : float
         ``max |rho - target|`` that counts as reached.
+    to_tol : float
+        How close to a requested fold fraction (``to`` between 0 and 1) counts as
+        reached.
     stationary_tol : float
         The path stops (CLOSEST) when the projected drive is below this fraction of the
         drive.
+    closest_tol : float
+        A path that stops making progress (steps collapsing, or no progress over
+        ``progress_window`` steps) ends CLOSEST only if the projected drive is at most
+        this fraction of the drive (a local minimum), else STALLED.
     loop_tol : float
         Largest loop residual ``max |Q - I|`` accepted at a step.
     isometry_tol : float
-        Largest relative edge-length error accepted at a step (the rebuilt coordinates).
+        Largest relative edge-length error accepted at a step (the rebuilt coordinates),
+        or four times the start state's own rebuild error when that is larger (a design
+        solved to finite precision is rebuilt no better than that).
     newton_tol : float
         The corrector stops early below this loop residual.
     max_newton : int
@@ -202,15 +226,17 @@ class FoldOptions:
         Face that stays in place (default: a central face).
     """
 
-    held: str = "J"
+    held: str = "JF"
     stiff: str = ""
     stiffness: float = 1e3
     fold_limit: float = np.pi
     limit_tol: float = 1e-3
     target_tol: float = 1e-9
+    to_tol: float = 1e-6
     stationary_tol: float = 1e-7
+    closest_tol: float = 1e-2
     loop_tol: float = 1e-10
-    isometry_tol: float = 1e-10
+    isometry_tol: float = 1e-9
     newton_tol: float = 1e-13
     max_newton: int = 10
     step: float = 0.05
@@ -288,6 +314,12 @@ class FoldPath:
     log : tuple of dict
         Per accepted step: step length, what limited it, corrector iterations and
         factorisations, residuals, fraction, time.
+    full : (E,) float or None
+        The 100 % state the fold fraction is measured against (the full target).
+    requested : float or None
+        The fold fraction asked for (``to`` as a number), None for absolute angles.
+    fold_fractions : (K,) float or None
+        :attr:`fold_fraction` of every keyframe.
     """
 
     pattern: Pattern
@@ -305,10 +337,13 @@ class FoldPath:
     held: BoolArray
     dof: DegreesOfFreedom | None
     log: tuple[dict[str, Any], ...]
+    full: FloatArray | None = None
+    requested: float | None = None
+    fold_fractions: FloatArray | None = None
 
     def __post_init__(self) -> None:
         for name in ("fold_angles", "coords", "fraction", "loop_residual",
-                     "isometry_error", "target", "held"):
+                     "isometry_error", "target", "held", "full", "fold_fractions"):
             a = getattr(self, name)
             if a is not None:
                 a.setflags(write=False)
@@ -330,6 +365,20 @@ class FoldPath:
     def max_isometry_error(self) -> float:
         return float(np.nanmax(self.isometry_error)) if self.coords is not None else np.nan
 
+    @property
+    def fold_fraction(self) -> FloatArray:
+        """(K,) how folded each keyframe is: ``1 - |rho - full| / |full|`` over the
+        creases free at the start (0 flat, 1 the full target) — the measure of ``to``.
+        Without ``fold_fractions`` (a path built by hand), the path's own fraction."""
+        return self.fraction if self.fold_fractions is None else self.fold_fractions
+
+    @property
+    def max_fold_angle(self) -> float:
+        """Largest |fold angle| of any crease on the path (radians)."""
+        a = self.pattern.edges_assignment
+        crease = np.isin(a, ["M", "V", "F", "U"]) & (self.pattern.edges_faces[:, 1] >= 0)
+        return float(np.abs(self.fold_angles[:, crease]).max(initial=0.0))
+
     def frame(self, k: int) -> Pattern:
         """Keyframe ``k`` as a pattern (same topology, its coordinates)."""
         if self.coords is None:
@@ -343,6 +392,9 @@ class FoldPath:
         return {"status": self.status.value, "success": self.success,
                 "message": self.message, "steps": self.nit, "rejected": self.rejected,
                 "keyframes": self.n_keyframes, "final_fraction": float(self.fraction[-1]),
+                "fold_fraction": float(self.fold_fraction[-1]),
+                "requested_fraction": self.requested,
+                "max_fold_angle_deg": float(np.degrees(self.max_fold_angle)),
                 "max_loop_residual": self.max_loop_residual,
                 "max_isometry_error": (None if self.coords is None
                                        else self.max_isometry_error),
@@ -400,6 +452,7 @@ class _Integrator:
         self.loops: list[float] = []
         self.isos: list[float] = []
         self.fracs: list[float] = []
+        self.folds: list[float] = []
         self.events: list[FoldEvent] = []
         self.log: list[dict[str, Any]] = []
         self.last_rank: int | None = None
@@ -409,7 +462,14 @@ class _Integrator:
         self.checked: tuple[FloatArray, FloatArray, float] | None = None
         self.held_at: int = -1
         self.t0 = time.perf_counter()
+        self.free0 = self.L.free.copy()
+        self.full = target.copy()
+        self.stop_at: float | None = None
+        self.stop_dir = 1.0
+        self.at_limit = np.zeros(pattern.n_edges, dtype=bool)
+        self._release: tuple[bytes, Linkage] | None = None
         self.dist0 = self._distance(rho_start)
+        self.isometry_allowed = o.isometry_tol
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -417,13 +477,18 @@ class _Integrator:
         return self.rho[self.L.free_edges]
 
     def _distance(self, rho: FloatArray) -> float:
-        free = self.L.free
-        return float(np.linalg.norm((rho - self.target)[free]))
+        # over the creases free at the start: holding creases does not move the measure
+        return float(np.linalg.norm((rho - self.target)[self.free0]))
 
     def fraction(self, rho: FloatArray) -> float:
         if self.dist0 == 0.0:
             return 1.0
         return float(np.clip(1.0 - self._distance(rho) / self.dist0, 0.0, 1.0))
+
+    def fold_fraction(self, rho: FloatArray) -> float:
+        """How folded ``rho`` is: ``1 - |rho - full| / |full|`` over the creases free at
+        the start (0 flat, 1 the full target; the measure of ``to``)."""
+        return _fold_fraction(rho, self.full, self.free0)
 
     def event(self, kind: str, message: str, edges: Sequence[int] = ()) -> None:
         k = max(len(self.frames) - 1, 0)
@@ -457,11 +522,48 @@ class _Integrator:
     def project(self, d: FloatArray) -> FloatArray:
         return self.scale * self.ln.project(d / self.scale)
 
-    def hold(self, edges: IntArray) -> None:
-        """Hold ``edges`` flat from now on (new variables, same loop rows)."""
+    def hold(self, edges: IntArray, *, flat: bool = True) -> None:
+        """Hold ``edges`` from now on (new variables, same loop rows): flat (their angle
+        set to 0), or where they are (``flat=False``: at the fold limit)."""
         held = ~self.L.free & (self.pattern.edges_faces[:, 1] >= 0)
         held[edges] = True
-        self.rho[edges] = 0.0
+        if flat:
+            self.rho[edges] = 0.0
+        self._relink(held)
+
+    def release(self, edges: IntArray) -> None:
+        """Make creases held at the fold limit variables again."""
+        held = ~self.L.free & (self.pattern.edges_faces[:, 1] >= 0)
+        held[edges] = False
+        self.at_limit[edges] = False
+        self._relink(held)
+
+    def released_inward(self) -> IntArray:
+        """Creases held at the fold limit that the drive, with them free again, would
+        turn back inside their range (the active set's release test)."""
+        if not self.at_limit.any():
+            return np.zeros(0, dtype=np.int64)
+        held = ~self.L.free & (self.pattern.edges_faces[:, 1] >= 0) & ~self.at_limit
+        key = held.tobytes()
+        if self._release is None or self._release[0] != key:
+            self._release = (key, linkage(self.pattern, held=held))
+        L = self._release[1]
+        _, C, _ = L.evaluate(self.rho)
+        if self.stiff.any():
+            scale = np.where(self.stiff[L.free_edges], 1.0 / self.o.stiffness, 1.0)
+            C = C.copy()
+            C.data *= scale[C.indices]
+        else:
+            scale = np.ones(L.n_variables)
+        ln = least_norm(C, tolerances=_STEP_TOLERANCES)
+        d = (self.target - self.rho)[L.free_edges]
+        t = scale * ln.project(d / scale)
+        cols = L.columns[np.flatnonzero(self.at_limit)]
+        x = self.rho[np.flatnonzero(self.at_limit)]
+        inward = np.sign(t[cols]) == -np.sign(x)
+        return np.flatnonzero(self.at_limit)[inward]
+
+    def _relink(self, held: BoolArray) -> None:
         self.L = linkage(self.pattern, held=held)
         self.scale = self._scale()
         self.held_at = len(self.objectives)
@@ -474,6 +576,23 @@ class _Integrator:
         ok_before = self.sign * before >= -self.o.sign_tol
         bad = (self.sign * rho < -self.o.sign_tol) & ok_before & self.L.free
         return np.flatnonzero(bad)
+
+    def closest_or_stalled(self, t: FloatArray, d: FloatArray, how: str
+                           ) -> tuple[FoldStatus, str]:
+        """The end of a path that stopped making progress: CLOSEST only at a real
+        local minimum of the distance to the target along the motion (the drive has
+        almost no rigid component left, ``|t| <= closest_tol |d|`` in the step metric),
+        else STALLED (the steps collapsed while the motion still leads nearer)."""
+        ratio = float(np.linalg.norm(t / self.scale) / max(np.linalg.norm(d / self.scale),
+                                                            1e-300))
+        if ratio <= self.o.closest_tol:
+            return FoldStatus.CLOSEST, (
+                f"the target is not a rigid state: stopped at the closest reachable state "
+                f"(a local minimum along the motion: the drive's rigid component is "
+                f"{ratio:.2g} of it); {how}")
+        return FoldStatus.STALLED, (
+            f"stalled: {how}, although the motion still leads nearer the target (the "
+            f"drive's rigid component is {ratio:.2g} of it): a singular or locked state")
 
     # ------------------------------------------------------------------ corrector
     def correct(self, rho: FloatArray) -> tuple[FloatArray, bool, int, int, float]:
@@ -517,6 +636,7 @@ class _Integrator:
         self.frames.append(rho.copy())
         self.loops.append(res)
         self.fracs.append(self.fraction(rho))
+        self.folds.append(self.fold_fraction(rho))
         if info:
             info.update(fraction=self.fracs[-1], loop_residual=res,
                         isometry_error=self.isos[-1], max_angle=float(np.abs(self.x).max(
@@ -532,58 +652,102 @@ class _Integrator:
         X, _ = _place(self.pattern, self.tree, rho - self.reference)
         err = _isometry_error(self.pattern, X)
         self.checked = (rho.copy(), X, err)
-        return err <= self.o.isometry_tol, err
+        return err <= self.isometry_allowed, err
 
     # ------------------------------------------------------------------ flat start
     def leave_flat(self) -> None:
-        """First step out of the flat state onto the branch the assignment asks for."""
+        """First step out of the flat state onto a branch the assignment allows.
+
+        The flat state is a bifurcation: the first-order motions form a linear space,
+        the rigid motions out of it only a cone in it (second-order conditions). Each
+        candidate direction of that space is tried by a Newton solve from a state
+        folded by ``eps`` along it (``start_angle``, then smaller): the target drive
+        projected on the first-order motions, the assignment's signs projected, and
+        the projection alternated with clipping into the assignment's sign orthant.
+        A landing counts when the corrector converges, the rebuilt coordinates are
+        isometric, every crease keeps its sign, and it keeps the step's size (a
+        direction off the cone is pulled back towards flat). Of the landings, the one
+        whose motion points most towards the target is taken."""
         o, L = self.o, self.L
-        d = (self.target - self.rho)[L.free_edges]
+        free = L.free_edges
+        d = (self.target - self.rho)[free]
         _, C0, _ = L.evaluate(self.rho)
         self.factor(C0)
-        t = self.project(d)
-        tn = float(np.abs(t).max(initial=0.0))
-        if tn <= o.stationary_tol * float(np.abs(d).max()):
-            raise _Stop(FoldStatus.BLOCKED, "the target drive has no first-order rigid "
-                        "motion out of the flat state (its projection on the flat "
-                        "state's motion space vanishes)")
-        # sign the direction by the assignment: a crease with a target keeps its sign
-        s = self.sign[L.free_edges]
+        s = self.sign[free]
         want = np.where(s != 0, s, np.sign(d))
-        eps = o.start_angle
-        tried = []
-        for attempt in range(6):
-            trial = self.rho.copy()
-            trial[L.free_edges] += eps * t / tn
-            rho, ok, it, nfac, res = self.correct(trial)
-            # a crease clearly against its sign (relative to the step's scale)
-            wrong = np.flatnonzero((want * rho[L.free_edges] < -1e-6 * eps) & (want != 0))
-            iso_ok, iso = self.check(rho) if ok else (False, np.nan)
-            if ok and iso_ok and not wrong.size:
-                self.rho = rho
-                self.record(rho, res, {"step": 1, "h": eps, "alpha": eps / tn,
-                                       "limited_by": "start", "newton": it,
-                                       "factorisations": nfac})
-                folded = L.free_edges[np.abs(rho[L.free_edges]) > 1e-3 * eps]
-                self.event("branch", f"left the flat state (singular) with max |rho| = "
-                           f"{eps:.3g} rad along the target drive projected on the "
-                           f"first-order motions; {folded.size} creases fold, all with "
-                           "their assigned sign", folded)
-                self.h = min(max(o.step, eps), o.max_step)
-                return
-            tried.append((eps, ok, wrong))
-            self.rejected += 1
-            eps *= 0.25
-        eps, ok, wrong = tried[0]
-        edges = L.free_edges[wrong]
-        if not ok:
-            raise _Stop(FoldStatus.STALLED, "could not leave the flat state: the "
-                        "corrector did not converge from the first step at any size "
-                        f"down to {eps * 0.25 ** 5:.2g} rad")
-        raise _Stop(FoldStatus.BLOCKED, "no branch out of the flat state matches the "
-                    f"assignment: the nearest rigid motion folds {len(edges)} crease(s) "
-                    f"against their assignment, e.g. {_edge_names(self.pattern, edges)}",
-                    edges)
+        dmax = float(np.abs(d).max(initial=0.0))
+        t_drive = self.project(d)
+        u = t_drive.copy()
+        for _ in range(30):                      # alternate: sign orthant, motions
+            u = self.project(np.where(want * u < 0.0, 0.0, u))
+        candidates = [("the target drive", t_drive),
+                      ("the assignment's signs", self.project(want * dmax)),
+                      ("the target drive kept in the assignment's signs", u)]
+        landings = []
+        failures: dict[str, list[tuple[float, str]]] = {}
+        worst_vertices: list[int] = []
+        wrong_edges: list[int] = []
+        for name, t in candidates:
+            tn = float(np.abs(t).max(initial=0.0))
+            if tn <= o.stationary_tol * max(dmax, 1e-300):
+                failures.setdefault(name, []).append((0.0, "no first-order motion"))
+                continue
+            eps = o.start_angle
+            for attempt in range(6):
+                trial = self.rho.copy()
+                trial[free] += eps * t / tn
+                rho, ok, it, nfac, res = self.correct(trial)
+                wrong = np.flatnonzero((want * rho[free] < -1e-6 * eps) & (want != 0))
+                kept = float(np.abs(rho[free]).max(initial=0.0)) >= 0.5 * eps
+                iso_ok, iso = self.check(rho) if ok else (False, np.nan)
+                if ok and iso_ok and not wrong.size and kept:
+                    step = (rho - self.rho)[free]
+                    score = float(step @ d) / max(float(np.linalg.norm(step) *
+                                                        np.linalg.norm(d)), 1e-300)
+                    landings.append((score, name, rho, eps, it, nfac, res))
+                    break
+                why = ("the corrector did not converge" if not ok else
+                       f"isometry {iso:.2g}" if not iso_ok else
+                       f"{wrong.size} crease(s) against their assignment" if wrong.size
+                       else "pulled back towards flat (no branch along it)")
+                failures.setdefault(name, []).append((eps, why))
+                if name == "the target drive" and attempt == 0:
+                    # where the second-order conditions fail most along this direction
+                    Q, _ = L.loop_matrices(trial)
+                    per = np.abs(Q - np.eye(3)).max(axis=(1, 2))
+                    top = np.argsort(-per)[:5]
+                    worst_vertices = [int(L.vertices[k]) for k in top if per[k] > 0]
+                    wrong_edges = [int(e) for e in free[wrong]]
+                self.rejected += 1
+                eps *= 0.25
+        if landings:
+            score, name, rho, eps, it, nfac, res = max(landings, key=lambda r: r[0])
+            self.rho = rho
+            self.record(rho, res, {"step": 1, "h": eps, "alpha": 1.0,
+                                   "limited_by": "start", "newton": it,
+                                   "factorisations": nfac})
+            folded = free[np.abs(rho[free]) > 1e-3 * eps]
+            self.event("branch", f"left the flat state (singular) with max |rho| = "
+                       f"{eps:.3g} rad along {name} ({len(landings)} of "
+                       f"{len(candidates)} candidate directions land on a branch; this one "
+                       f"points most towards the target, cosine {score:.3f}); "
+                       f"{folded.size} creases fold, all with their assigned sign", folded)
+            self.h = min(max(o.step, eps), o.max_step)
+            return
+        def summary(v: list[tuple[float, str]]) -> str:
+            whys = list(dict.fromkeys(w for _, w in v))
+            sizes = [e for e, _ in v if e > 0]
+            at = (f" (from {max(sizes):.2g} down to {min(sizes):.2g} rad)" if len(sizes) > 1
+                  else f" ({sizes[0]:.2g} rad)" if sizes else "")
+            return " / ".join(whys) + at
+        tried = "; ".join(f"{name}: {summary(v)}" for name, v in failures.items())
+        where = (f"; the loops fail most at vertices {worst_vertices}" if worst_vertices
+                 else "")
+        if wrong_edges:
+            where += f"; creases folded against their assignment e.g. " \
+                     f"{_edge_names(self.pattern, wrong_edges)}"
+        raise _Stop(FoldStatus.BLOCKED, "no branch out of the flat state keeps every "
+                    f"crease's assigned sign: tried {tried}{where}", wrong_edges)
 
     # ------------------------------------------------------------------ main loop
     def run(self) -> tuple[FoldStatus, str]:
@@ -598,9 +762,30 @@ class _Integrator:
             self.event("flat", "the start state is flat (singular: the Jacobian loses "
                        "its normal-rotation rank there)")
             self.leave_flat()
+        released_at = -1
         for step in range(len(self.frames), o.max_steps + 1):
             status = self.advance(step)
+            if status is not None and status[0] in (FoldStatus.CLOSEST,
+                                                    FoldStatus.STALLED) \
+                    and self.at_limit.any() and len(self.frames) > released_at:
+                # stuck with creases held at the limit: free those the drive turns back
+                # (once per stretch of accepted steps, so holding cannot chatter)
+                back = self.released_inward()
+                if back.size:
+                    released_at = len(self.frames)
+                    self.release(back)
+                    self.event("limit", f"{back.size} crease(s) held at the fold limit "
+                               "turn back inside it and are free again: "
+                               f"{_edge_names(self.pattern, back)}", back)
+                    continue
             if status is not None:
+                if status[0] in (FoldStatus.CLOSEST, FoldStatus.STALLED) \
+                        and self.at_limit.any():
+                    edges = np.flatnonzero(self.at_limit)
+                    return FoldStatus.FOLD_LIMIT, (
+                        f"{edges.size} crease(s) held at the fold limit "
+                        f"{np.degrees(o.fold_limit):.6g}° ({_edge_names(self.pattern, edges)})"
+                        f" and the rest cannot go on: {status[1]}")
                 return status
         return FoldStatus.STEP_LIMIT, f"stopped after {o.max_steps} steps (max_steps)"
 
@@ -612,8 +797,16 @@ class _Integrator:
         x = self.rho[free]
         d = self.target[free] - x
         dmax = float(np.abs(d).max(initial=0.0))
-        if dmax <= o.target_tol:
+        # reached means every crease free at the start, held ones included
+        if float(np.abs((self.target - self.rho)[self.free0]).max(initial=0.0)) \
+                <= o.target_tol:
             return FoldStatus.REACHED, "reached the target fold angles"
+        if self.stop_at is not None:
+            p = self.fold_fraction(self.rho)
+            if (p - self.stop_at) * self.stop_dir >= -o.to_tol:
+                return FoldStatus.REACHED, (
+                    f"reached fold fraction {p:.6f} (asked {self.stop_at:g}: "
+                    "1 - |rho - target| / |target| over the creases)")
         xmax = float(np.abs(x).max(initial=0.0))
         target_flat = not np.any(self.target[free])
         if target_flat and xmax <= o.snap_angle:
@@ -675,6 +868,16 @@ class _Integrator:
                 gap = o.fold_limit - np.abs(x)
                 if (outward & (gap <= o.limit_tol)).any():
                     edges = free[outward & (gap <= o.limit_tol)]
+                    rest = np.setdiff1d(free, edges)
+                    if (~self.stiff[rest]).any():
+                        # an inequality: hold them at the limit and go on with the rest
+                        # (released when the drive turns them back, released_inward)
+                        self.hold(edges, flat=False)
+                        self.at_limit[edges] = True
+                        self.event("limit", f"{edges.size} crease(s) reached the fold "
+                                   f"limit {np.degrees(o.fold_limit):.6g}° and are held "
+                                   f"there: {_edge_names(pattern, edges)}", edges)
+                        return None
                     self.event("limit", f"{edges.size} crease(s) at the fold limit "
                                f"{np.degrees(o.fold_limit):.6g}°", edges)
                     return FoldStatus.FOLD_LIMIT, (
@@ -688,6 +891,7 @@ class _Integrator:
         alpha = limits[why]
         last_reason = "corrector"
         f_old = self.objective(self.rho)
+        secant = 0
         while True:
             trial = self.rho.copy()
             trial[free] += alpha * t
@@ -698,16 +902,40 @@ class _Integrator:
             iso_ok, iso = self.check(rho) if (ok and descent and not wrong.size
                                               and not len(over)) else (False, np.nan)
             if ok and iso_ok:
+                if self.stop_at is not None and secant < 30:
+                    # land on the requested fold fraction, not past it (secant on alpha)
+                    gap1 = (self.fold_fraction(rho) - self.stop_at) * self.stop_dir
+                    if gap1 > o.to_tol:
+                        gap0 = (self.fold_fraction(self.rho) - self.stop_at) * self.stop_dir
+                        alpha *= max(min(gap0 / (gap0 - gap1), 0.999), 1e-3)
+                        secant += 1
+                        continue
                 break
+            if ok and wrong.size:
+                # creases that are flat now (e.g. left at exactly 0 by the solver) and
+                # would leave on the wrong side stay flat: hold them, step again
+                flat_now = wrong[np.abs(self.rho[wrong]) <= max(o.hold_rtol * xmax,
+                                                                 o.sign_tol)]
+                if flat_now.size == wrong.size:
+                    self.hold(flat_now)
+                    rho2, ok2, *_ = self.correct(self.rho)
+                    if ok2:
+                        self.rho = rho2
+                    self.event("held", f"{flat_now.size} flat crease(s) would fold "
+                               "against their assignment and are held flat from here "
+                               f"on: {_edge_names(pattern, flat_now)}", flat_now)
+                    return None
             last_reason = ("sign" if wrong.size else "limit" if len(over) else
                            "overshoot" if ok and not descent else
                            "isometry" if ok else "corrector")
             if last_reason == "overshoot" and alpha * tmax < 1e3 * o.min_step:
-                return FoldStatus.CLOSEST, (
-                    f"the target is not a rigid state: stopped at the closest reachable "
-                    f"state (locally; no step brings it nearer), max |rho - target| = "
-                    f"{dmax:.3g} rad, fraction {self.fraction(self.rho):.4f}")
+                return self.closest_or_stalled(t, d, (
+                    f"no step brings it nearer (down to {alpha * tmax:.2g} rad), max "
+                    f"|rho - target| = {dmax:.3g} rad, fraction "
+                    f"{self.fraction(self.rho):.4f}"))
             self.rejected += 1
+            log.debug("step %d rejected (%s): step %.3g rad, loop residual %.3g, "
+                      "isometry %.3g", step, last_reason, alpha * tmax, res, iso)
             self.h = max(min(self.h, alpha * tmax) * o.shrink, 0.0)
             alpha *= o.shrink
             if alpha * tmax < o.min_step:
@@ -731,11 +959,10 @@ class _Integrator:
                 self.record(rho, res, {"step": step, "h": float(alpha * tmax),
                                        "alpha": float(alpha), "limited_by": why,
                                        "newton": it, "factorisations": nfac})
-                return FoldStatus.CLOSEST, (
-                    f"the target is not a rigid state: no progress over the last {w} "
-                    f"steps (distance to the target down by {(f0 - f1) / f0:.2g} of "
-                    f"itself), stopped at the closest reachable state, max |rho - "
-                    f"target| = {dmax:.3g} rad, fraction {self.fraction(rho):.4f}")
+                return self.closest_or_stalled(t, d, (
+                    f"no progress over the last {w} steps (distance to the target down "
+                    f"by {(f0 - f1) / f0:.2g} of itself), max |rho - target| = "
+                    f"{dmax:.3g} rad, fraction {self.fraction(rho):.4f}"))
         self.record(rho, res, {"step": step, "h": float(alpha * tmax),
                                "alpha": float(alpha), "limited_by": why, "newton": it,
                                "factorisations": nfac})
@@ -758,10 +985,19 @@ class _Integrator:
         return None
 
 
+def _fold_fraction(rho: FloatArray, full: FloatArray, free: BoolArray) -> float:
+    """``1 - |rho - full| / |full|`` over ``free`` (0 flat, 1 the full target; 1 when the
+    full target is flat)."""
+    n = float(np.linalg.norm(full[free]))
+    if n == 0.0:
+        return 1.0
+    return float(1.0 - np.linalg.norm((rho - full)[free]) / n)
+
+
 def _default_target(pattern: Pattern, o: FoldOptions, free: BoolArray) -> FloatArray:
     """The 100 % state: the pattern's own form when it is folded, else (a flat crease
     pattern) every M/V crease at the fold limit."""
-    measured = pattern.fold_angles
+    measured = assigned_fold_angles(pattern.fold_angles, pattern.edges_assignment)
     if float(np.abs(measured[free]).max(initial=0.0)) > o.snap_angle:
         return np.where(free, measured, 0.0)
     a = pattern.edges_assignment
@@ -841,7 +1077,7 @@ def fold_path(pattern: Pattern, *, to: float | ArrayLike = 0.0,
     held0 = _held_mask(pattern, o.held)
     inner = pattern.edges_faces[:, 1] >= 0
     free = inner & ~held0
-    measured = np.array(pattern.fold_angles)
+    measured = assigned_fold_angles(pattern.fold_angles, pattern.edges_assignment)
     if start is None:
         rho0 = measured
     elif isinstance(start, str):
@@ -861,13 +1097,25 @@ def fold_path(pattern: Pattern, *, to: float | ArrayLike = 0.0,
         full = _default_target(pattern, o, free)
     else:
         full = np.where(free, _angles(pattern, target, "target"), 0.0)
+    stop_at = None
+    full = np.where(free, full, 0.0)
     if np.ndim(to) == 0:
         frac = float(to)
-        if not np.isfinite(frac):
-            raise InputError(f"to must be a finite fraction or fold angles, got {to}")
-        goal = frac * full
+        if not (np.isfinite(frac) and 0.0 <= frac <= 1.0):
+            raise InputError(f"to must be a fold fraction in [0, 1] or fold angles, got "
+                             f"{to}")
+        # progress along the motion: towards the full target when asked for more than
+        # the start has, towards flat when less; stop where the fold fraction is `to`
+        p_start = _fold_fraction(rho0, full, free)
+        if frac >= 1.0 or frac > p_start:
+            goal = full
+        else:
+            goal = np.zeros_like(full)
+        if 0.0 < frac < 1.0:
+            stop_at = frac
     else:
         goal = np.where(free, _angles(pattern, to, "to"), 0.0)
+        full = goal
     goal = np.where(free, goal, rho0)
     over = np.flatnonzero(free & (np.abs(goal) > o.fold_limit + 1e-12))
     if over.size:
@@ -883,6 +1131,10 @@ def fold_path(pattern: Pattern, *, to: float | ArrayLike = 0.0,
                          f"({against.size} such edges)")
 
     integ = _Integrator(pattern, o, rho0, goal, progress)
+    integ.full = full
+    if stop_at is not None:
+        integ.stop_at = stop_at
+        integ.stop_dir = 1.0 if np.any(goal[free]) else -1.0
     L = integ.L
     if L.n_constraints:
         Q, _ = L.loop_matrices(rho0)
@@ -903,6 +1155,12 @@ def fold_path(pattern: Pattern, *, to: float | ArrayLike = 0.0,
                                  f"loop closures (residual {res:.3g} after the corrector)")
             integ.rho = rho1
             integ.start = rho1.copy()
+    if o.record_coords:
+        # a start state solved to finite precision (a design's loops close to ~1e-11) is
+        # rebuilt no better than that: the isometry allowed is the tolerance or a few
+        # times the start state's own rebuild error, whichever is larger
+        _, start_iso = integ.check(integ.rho)
+        integ.isometry_allowed = max(o.isometry_tol, 4.0 * start_iso)
     with np.errstate(over="ignore"), single_threaded_numpy_blas():
         try:
             status, message = integ.run()
@@ -929,4 +1187,6 @@ def fold_path(pattern: Pattern, *, to: float | ArrayLike = 0.0,
                     isometry_error=np.array(integ.isos), target=goal, status=status,
                     message=message, nit=len(integ.frames) - 1, rejected=integ.rejected,
                     events=tuple(integ.events), held=~integ.L.free & inner, dof=dof,
-                    log=tuple(integ.log))
+                    log=tuple(integ.log), full=np.array(full),
+                    fold_fractions=np.array(integ.folds),
+                    requested=float(to) if np.ndim(to) == 0 else None)
