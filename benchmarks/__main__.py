@@ -5,7 +5,7 @@ from __future__ import annotations
 import importlib
 import sys
 
-BENCHES = ["bench_tessellate", "bench_intersect", "bench_linalg", "bench_solve", "bench_svg", "bench_develop", "bench_kinematics", "bench_stream", "bench_sim"]
+BENCHES = ["bench_tessellate", "bench_intersect", "bench_linalg", "bench_solve", "bench_svg", "bench_develop", "bench_kinematics", "bench_stream", "bench_sim", "bench_sweep"]
 
 
 def main(argv: list[str]) -> int:

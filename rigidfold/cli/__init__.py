@@ -3,9 +3,9 @@
 This module builds the parser and runs :func:`main`; each group of commands lives in its
 own module (:mod:`.design`: examples, tessellate, design, info, develop; :mod:`.files`:
 import, export; :mod:`.folding`: fold; :mod:`.fabrication`: gcode, machines, stream;
-:mod:`.simulation`: simulate; :mod:`.pipeline`: pipeline, report) and what they share
-in :mod:`._common`. No module outside
-this package imports it or argparse.
+:mod:`.simulation`: simulate; :mod:`.pipeline`: pipeline, report; :mod:`.sweep`:
+sweep) and what they share in :mod:`._common`. No module outside this package imports
+it or argparse.
 
 Exit codes (DESIGN.md): 0 done; 2 bad input or usage — one line on stderr naming the
 file and the problem, no traceback, no output file; 3 the run finished but the result is
@@ -37,6 +37,7 @@ cmd_stream = _lazy("rigidfold.cli.fabrication", "cmd_stream")
 cmd_simulate = _lazy("rigidfold.cli.simulation", "cmd_simulate")
 cmd_pipeline = _lazy("rigidfold.cli.pipeline", "cmd_pipeline")
 cmd_report = _lazy("rigidfold.cli.pipeline", "cmd_report")
+cmd_sweep = _lazy("rigidfold.cli.sweep", "cmd_sweep")
 
 
 # ---------------------------------------------------------------------- parser
@@ -313,6 +314,28 @@ def build_parser() -> argparse.ArgumentParser:
                        """))
     add_report_arguments(p)
     p.set_defaults(run=cmd_report)
+
+    from .sweep import add_sweep_arguments
+
+    p = sub.add_parser("sweep", formatter_class=fmt,
+                       help="a design-space sweep on a Dask cluster (extra `sweep`)",
+                       description="Run `rigidfold pipeline` for every combination (or "
+                                   "every row) of a sweep file's inputs and parameters, as "
+                                   "tasks on an embedded Dask LocalCluster, an existing "
+                                   "scheduler, or serially (--workers 1). Writes "
+                                   "DIR/results.parquet and .csv (one row per run), "
+                                   "DIR/summary.html and DIR/runs/<input>-<key>/. A re-run "
+                                   "skips finished runs. Exit 0 every run has a row, 3 some "
+                                   "run ended in an error, 130 interrupted (rows kept).",
+                       epilog=_examples("""
+                           rigidfold sweep sweep.toml -o build/sweep
+                           rigidfold sweep sweep.toml -o build/sweep --scheduler tcp://head:8786
+                           rigidfold sweep sweep.toml -o build/sweep --workers 1
+                           rigidfold sweep --example -o build/sweep
+                           rigidfold sweep --print-example > sweep.toml
+                       """))
+    add_sweep_arguments(p)
+    p.set_defaults(run=cmd_sweep)
     return top
 
 
