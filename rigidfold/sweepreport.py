@@ -56,7 +56,7 @@ def _plot_png(sweep: Sweep, rows: Sequence[Mapping[str, Any]], source: str) -> b
 
     axes_fields = [f for f in sweep.varying][:2]
     mine = [r for r in rows if r.get("input") == source]
-    fig, ax = plt.subplots(figsize=(5.2, 4.0), dpi=100)
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=100)
 
     def coord(r: Mapping[str, Any], f: str | None, cats: list) -> float:
         if f is None:
@@ -100,11 +100,15 @@ def _plot_png(sweep: Sweep, rows: Sequence[Mapping[str, Any]], source: str) -> b
         setter(_LABELS.get(f, f))
         if f in cats:
             ticks(range(len(cats[f])), cats[f])
+        else:                                       # a few values: tick exactly those
+            values = sorted({coord(r, f, []) for r in mine})
+            if len(values) <= 8:
+                ticks(values, [f"{v:.4g}" for v in values])
     if fy is None:
         ax.set_yticks([])
     ax.grid(True, alpha=0.3, zorder=0)
     ax.set_title(source, fontsize=11)
-    ax.legend(fontsize=8, loc="best", framealpha=0.85)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     ax.margins(0.12)
     fig.tight_layout()
     buf = io.BytesIO()

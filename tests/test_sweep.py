@@ -289,6 +289,33 @@ def test_a_failing_run_is_a_row_not_the_end_of_the_sweep(tmp_path):
     assert "(2 finished before, 0 run now)" in r.stdout
 
 
+def test_files_travel_to_the_cluster_workers_as_bytes(tmp_path):
+    """A crease pattern from another tool and a machine profile given as a file reach the
+    workers of a 2-process cluster with the tasks (no shared path is read there)."""
+    svg = ROOT / "tests" / "data" / "corpus" / "origamisimulator" / "simpleVertex.svg"
+    (tmp_path / "in").mkdir()
+    (tmp_path / "in" / "vertex.svg").write_bytes(svg.read_bytes())
+    profile = (ROOT / "rig" / "machines" / "laser-grbl.toml").read_text()
+    assert "bed_mm = [400.0, 400.0]" in profile     # this drawing is 543 mm wide: a big bed
+    (tmp_path / "in" / "my-laser.toml").write_text(
+        profile.replace("bed_mm = [400.0, 400.0]", "bed_mm = [1000.0, 1000.0]"))
+    f = tmp_path / "in" / "sweep.toml"
+    f.write_text('[sweep]\ncrease_patterns = ["vertex.svg"]\nstages = ["fold", "gcode"]\n'
+                 '[parameters]\nmachine = "my-laser.toml"\nfold_limit = [150, 170]\n')
+    out = tmp_path / "out"
+    r = rigidfold("sweep", str(f), "-o", str(out), "--workers", "2")
+    assert r.returncode == 0, r.stderr
+    rows = table(out / "results.parquet")
+    assert len(rows) == 2 and all(row["status"] == "done" for row in rows), rows
+    for row in rows:
+        assert row["input_kind"] == "crease pattern" and row["fold_status"] is not None
+        report = json.loads((out / "runs" / row["folder"] / "report.json").read_text())
+        assert report["input"]["kind"] == "crease pattern"
+        assert report["stages"]["gcode"]["figures"]["machine"] == "my-laser"
+        assert row["worker"].startswith("tcp://")
+        assert (out / "runs" / row["folder"] / "job.gcode").is_file()
+
+
 def test_an_exception_in_a_run_becomes_an_error_row(tmp_path):
     s = tmp_path / "s.toml"
     s.write_text('[sweep]\nsurfaces = ["tri-tiling:n=1"]\nstages = ["design"]\n')
