@@ -23,6 +23,7 @@ Resuming at path *k* means sending the header, then the lines from
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from typing import Any, Iterable
 
@@ -36,11 +37,17 @@ from .toolpath import Job, ToolPath
 __all__ = ["Program", "gcode_program", "gcode_lines", "parse_gcode", "estimate_time",
            "line_times", "MAX_LINE"]
 
+MAX_DASHES = 200_000
+"""Dashes of one path at most (each is two G-code lines)."""
+
 MAX_LINE = 79
 """Longest line emitted (grbl accepts 80 characters after stripping)."""
 
 
 def _num(v: float) -> str:
+    if not math.isfinite(v):   # the writer's promise: never a NaN or an infinity on the wire
+        raise InputError(f"refusing to write the non-finite number {v!r} into G-code (a "
+                         "profile value or option is not finite)")
     s = f"{v:.3f}".rstrip("0").rstrip(".")
     return "0" if s in ("-0", "") else s
 
@@ -87,6 +94,11 @@ def _dash_pieces(P: np.ndarray, dash: tuple[float, float] | None) -> list[tuple[
         return [(q, True) for q in P[1:]]
     on, off = dash
     period = on + off
+    total = float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum())
+    if total / period > MAX_DASHES:
+        raise InputError(f"a {total:.1f} mm path with dashes of {on:g} + {off:g} mm would "
+                         f"need {total / period:,.0f} dashes, more than the limit of "
+                         f"{MAX_DASHES:,} (use longer dashes)")
     out: list[tuple[np.ndarray, bool]] = []
     s = 0.0                                         # arc length at the current point
     for a, b in zip(P[:-1], P[1:]):
@@ -160,7 +172,25 @@ def gcode_program(job: Job, profile: Profile) -> Program:
     for i, ln in enumerate(lines):          # a bug guard: the emitter's own promise
         if len(ln) > MAX_LINE or not ln.isascii():
             raise InputError(f"G-code line {i + 1} is {len(ln)} characters or not ASCII: {ln!r}")
+    _check_on_bed(lines, profile)
     return Program(tuple(lines), tuple(ranges), header, job.paths)
+
+
+_WORDS = re.compile(r"([A-Za-z])\s*([-+]?(?:\d+\.?\d*|\.\d+))")
+_XY_WORD = re.compile(r"\b([XY])(-?[\d.]+)")
+
+
+def _check_on_bed(lines: list[str], profile: Profile) -> None:
+    """:class:`InputError` if any X or Y the program moves to lies off the bed
+    ``[0, bed_mm]`` (0.001 mm of rounding allowed): the writer's last check, after every
+    path, registration mark and relief hole."""
+    for i, ln in enumerate(lines):
+        for axis, value in _XY_WORD.findall(ln):
+            v = float(value)
+            size = profile.bed_mm[0 if axis == "X" else 1]
+            if not -1e-3 <= v <= size + 1e-3:
+                raise InputError(f"G-code line {i + 1} ({ln}) moves to {axis} = {v:g} mm, "
+                                 f"off the bed of machine {profile.name} (0 to {size:g} mm)")
 
 
 def gcode_lines(job: Job, profile: Profile) -> list[str]:
@@ -192,11 +222,12 @@ def _moves(lines: Iterable[str]) -> list[Move]:
     mode, s, f = 0, 0.0, 0.0
     out = []
     for i, ln in enumerate(lines):
-        words = ln.split()
+        # words as grbl reads them: a letter and a number, spaces optional ("G1X1Y2")
+        words = _WORDS.findall(ln.split(";")[0])
         target = list(pos)
         moved = False
-        for w in words:
-            c, v = w[0].upper(), w[1:]
+        for c, v in words:
+            c = c.upper()
             if c == "G" and v in ("0", "1", "00", "01"):
                 mode = int(v)
             elif c in "XYZ":

@@ -18,6 +18,8 @@ given by path (anything ending in ``.toml`` or containing a path separator).
 
 from __future__ import annotations
 
+import math
+
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -69,6 +71,14 @@ class Profile:
     plunge_feed_mm_min: float | None = None
 
 
+MAX_FEED_MM_MIN = 100_000.0
+"""Largest feed a profile may give (mm/min; the fastest hobby gantries reach ~50,000)."""
+MAX_PASSES = 100
+MIN_DASH_MM = 0.05
+"""Shortest dash or gap of a perforated crease: below a laser spot, and a 0.001 mm dash
+turns one 400 mm crease into 400,000 G-code lines."""
+
+
 def shipped_profiles() -> list[str]:
     """Names of the profiles shipped in ``rig/machines/`` (sorted)."""
     return sorted(p.stem for p in MACHINES_DIR.glob("*.toml"))
@@ -84,6 +94,24 @@ def _get(table: Mapping[str, Any], key: str, where: str, kinds: tuple[type, ...]
     if not isinstance(v, kinds):
         names = " or ".join(k.__name__ for k in kinds)
         raise InputError(f"{where}.{key} must be {names}, got {v!r}", source)
+    _finite_values(v, f"{where}.{key}", source)
+    return v
+
+
+def _finite_values(v: Any, where: str, source: str) -> None:
+    """Every number in ``v`` (a number or a list of them) finite and below 1e9 in size:
+    no profile value of a real machine is larger, and a NaN or an infinity would reach
+    the G-code as ``Xnan`` or ``Finf``."""
+    for x in (v if isinstance(v, list) else [v]):
+        if isinstance(x, (int, float)) and not isinstance(x, bool) and \
+                not (math.isfinite(x) and abs(x) < 1e9):
+            raise InputError(f"{where} must be a finite number below 1e9 in size, got {v!r}",
+                             source)
+
+
+def _at_most(v: float, hi: float, where: str, source: str, unit: str) -> float:
+    if not v <= hi:
+        raise InputError(f"{where} must be at most {hi:g} {unit}, got {v!r}", source)
     return v
 
 
@@ -99,12 +127,15 @@ def _operation(letter: str, t: Mapping[str, Any], laser: bool, source: str) -> O
         raise InputError(f"{w} must be a table, got {t!r}", source)
     num = (int, float)
     feed = _positive(_get(t, "feed_mm_min", w, num, source), f"{w}.feed_mm_min", source)
+    _at_most(feed, MAX_FEED_MM_MIN, f"{w}.feed_mm_min", source, "mm/min")
     passes = _get(t, "passes", w, (int,), source)
-    if passes < 1:
-        raise InputError(f"{w}.passes must be >= 1, got {passes}", source)
+    if not 1 <= passes <= MAX_PASSES:
+        raise InputError(f"{w}.passes must be between 1 and {MAX_PASSES}, got {passes}",
+                         source)
     clear = float(_get(t, "vertex_clearance_mm", w, num, source))
-    if clear < 0:
-        raise InputError(f"{w}.vertex_clearance_mm must be >= 0, got {clear}", source)
+    if not 0 <= clear <= 100:
+        raise InputError(f"{w}.vertex_clearance_mm must be between 0 and 100 mm, got "
+                         f"{clear}", source)
     side = _get(t, "side", w, (str,), source)
     if side not in ("front", "back"):
         raise InputError(f"{w}.side must be 'front' or 'back', got {side!r}", source)
@@ -118,9 +149,10 @@ def _operation(letter: str, t: Mapping[str, Any], laser: bool, source: str) -> O
     else:
         if (len(dash_raw) != 2 or not all(isinstance(x, num) and not isinstance(x, bool)
                                           for x in dash_raw)
-                or not (dash_raw[0] > 0 and dash_raw[1] > 0)):
-            raise InputError(f"{w}.dash must be [on_mm, off_mm] with both > 0, "
-                             f"got {dash_raw!r}", source)
+                or not (MIN_DASH_MM <= dash_raw[0] <= 1e4 and
+                        MIN_DASH_MM <= dash_raw[1] <= 1e4)):
+            raise InputError(f"{w}.dash must be [on_mm, off_mm], each between "
+                             f"{MIN_DASH_MM:g} and 10000 mm, got {dash_raw!r}", source)
         dash = (float(dash_raw[0]), float(dash_raw[1]))
     if laser:
         power = float(_get(t, "power", w, num, source))
@@ -165,10 +197,15 @@ def load_profile(name_or_path: str | Path) -> Profile:
     if not isinstance(m, Mapping):
         raise InputError("missing the table [machine]", source)
     laser = _get(m, "laser", "machine", (bool,), source)
+    for key in ("max_feed", "plunge_feed_mm_min"):
+        if isinstance(m.get(key), (int, float)) and not isinstance(m.get(key), bool):
+            _at_most(_get(m, key, "machine", (int, float), source), MAX_FEED_MM_MIN,
+                     f"machine.{key}", source, "mm/min")
     bed = _get(m, "bed_mm", "machine", (list,), source)
     if len(bed) != 2 or not all(isinstance(b, (int, float)) and not isinstance(b, bool)
-                                and b > 0 for b in bed):
-        raise InputError(f"machine.bed_mm must be [x_mm, y_mm] > 0, got {bed!r}", source)
+                                and 0 < b <= 1e5 for b in bed):
+        raise InputError(f"machine.bed_mm must be [x_mm, y_mm], each > 0 and at most "
+                         f"100000 mm, got {bed!r}", source)
     num = (int, float)
     kw: dict[str, Any] = {}
     if not laser:

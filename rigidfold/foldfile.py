@@ -57,6 +57,7 @@ from __future__ import annotations
 import copy
 import json
 import logging
+import math
 import os
 from dataclasses import dataclass, field
 from itertools import chain
@@ -529,6 +530,9 @@ def read_fold(stream_or_path: PathOrStream) -> FoldDocument:
 
 
 def _parse(data: str | bytes, source: str | None) -> FoldDocument:
+    from .limits import check_json_depth, check_limit
+
+    check_limit("RIGIDFOLD_MAX_BYTES", len(data), "bytes in the file")
     if isinstance(data, bytes):
         try:
             data = data.decode("utf-8-sig")
@@ -545,6 +549,7 @@ def _parse(data: str | bytes, source: str | None) -> FoldDocument:
             from None
     except RecursionError:
         raise InputError("not JSON: nested too deeply") from None
+    check_json_depth(top, "the JSON")
     if not isinstance(top, dict):
         raise InputError(f"the top level is {_jtype(top)}, expected a JSON object "
                          "(a FOLD file is a dictionary of fields)")
@@ -556,15 +561,45 @@ def _parse(data: str | bytes, source: str | None) -> FoldDocument:
     for i, fr in enumerate(extra):
         if not isinstance(fr, dict):
             raise InputError(f"file_frames[{i}] is {_jtype(fr)}, expected an object")
+    from .limits import check_limit
+
+    for i, fr in enumerate([top] + extra):
+        where = "" if i == 0 else f"file_frames[{i - 1}]."
+        for key, name in (("vertices_coords", "RIGIDFOLD_MAX_VERTICES"),
+                          ("faces_vertices", "RIGIDFOLD_MAX_FACES")):
+            if isinstance(fr.get(key), list):
+                check_limit(name, len(fr[key]), f"{where}{key} entries")
     key_frame = {k: v for k, v in top.items() if not k.startswith("file_")}
     raw = [_convert_frame(key_frame, "")]
     raw += [_convert_frame(fr, f"file_frames[{i}].") for i, fr in enumerate(extra)]
     frames = _resolve(raw)
     for k, fr in enumerate(frames):
         _check_frame(fr, "" if k == 0 else f"file_frames[{k - 1}].")
+    _check_other_numbers(top)
     metadata = {k: v for k, v in top.items() if k.startswith("file_") and k != "file_frames"}
     return FoldDocument(tuple(MappingProxyType(fr) for fr in frames),
                         MappingProxyType(metadata), source)
+
+
+def _check_other_numbers(top: Mapping[str, Any]) -> None:
+    """NaN or infinity anywhere outside the standard arrays (metadata, ``rigidfold:meta``,
+    other tools' fields) is an error naming its key path: JSON has no such numbers, and
+    they would reach every file written from this one. The standard arrays have their own
+    checks, which name the field and the index."""
+    stack: list[tuple[str, Any]] = []
+    for i, fr in enumerate([top] + list(top.get("file_frames", []))):
+        where = "" if i == 0 else f"file_frames[{i - 1}]."
+        stack += [(where + k, v) for k, v in fr.items()
+                  if k not in _FIELDS and k != "file_frames"]
+    while stack:
+        path, value = stack.pop()
+        if isinstance(value, float) and not math.isfinite(value):
+            raise InputError(f"{path} is {value}, not a finite number (JSON has no NaN or "
+                             "infinity; write null for a missing value)")
+        if isinstance(value, dict):
+            stack += [(f"{path}.{k}", v) for k, v in value.items()]
+        elif isinstance(value, list):
+            stack += [(f"{path}[{j}]", v) for j, v in enumerate(value)]
 
 
 # ---------------------------------------------------------------------------- to Pattern

@@ -424,6 +424,9 @@ def load_surface(
         raise InputError("no such file", src)
     if p.stat().st_size == 0:
         raise InputError("the file is empty", src)
+    from .limits import check_limit
+
+    check_limit("RIGIDFOLD_MAX_BYTES", p.stat().st_size, "bytes in the mesh file", src)
     meta: dict[str, Any] = {"unit": unit, "source": src, "format": ext,
                             "reader": "trimesh"}
     records = _read_polygon_records(p, ext, src) if ext in ("obj", "off", "ply") else None
@@ -756,6 +759,10 @@ def _ply_records(text: str, src: str) -> _Records | None:
 def _validated(X: FloatArray, P: IntArray, meta: dict[str, Any], cut: CutLike,
                src: str | None, tol: SurfaceTolerances) -> Surface:
     """All checks of the module docstring; returns the (cut, compacted) surface."""
+    from .limits import check_limit
+
+    check_limit("RIGIDFOLD_MAX_VERTICES", X.shape[0] if X.ndim else 0, "vertices", src)
+    check_limit("RIGIDFOLD_MAX_FACES", P.shape[0] if P.ndim else 0, "faces", src)
     if X.ndim != 2 or X.shape[1] != 3:
         raise InputError(f"vertices must be an (N, 3) array, got shape {X.shape}", src)
     N = X.shape[0]

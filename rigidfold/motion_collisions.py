@@ -447,11 +447,10 @@ def write_fold_outputs(report: FoldReport, out_dir: str | Path, *,
     pattern's target angles); ``file_frames`` holds every keyframe (3D coordinates and
     ``edges_foldAngle``). Returns the paths written by name.
     """
-    from .atomic import write_text_atomic
+    from .atomic import make_output_dir, write_text_atomic
     from .foldfile import write_fold
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_output_dir(out_dir)
     path = report.path
     frames = [(path.coords[k], ("foldedForm",),
                f"keyframe {k}: {100 * path.fraction[k]:.2f} %")

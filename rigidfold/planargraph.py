@@ -243,10 +243,37 @@ def _ranges(start: IntArray, size: IntArray) -> IntArray:
     return np.repeat(start, size) + (np.arange(int(size.sum())) - off)
 
 
+def _drop_exact_duplicates(seg: FloatArray, rec: IntArray, letters: NDArray,
+                           angles: FloatArray) -> tuple[FloatArray, IntArray, int]:
+    """Segments drawn twice or more at exactly the same place (either direction) with the
+    same assignment and fold angle, kept once (the first in file order).
+
+    Done before any pairwise work: 10,000 copies of one line would otherwise make 5e7
+    candidate pairs. Copies with another assignment are kept, so that the duplicate check
+    of :func:`_planar_graph` names the conflict."""
+    if seg.shape[0] < 2:
+        return seg, rec, 0
+    P, Q = seg[:, :2], seg[:, 2:]
+    swap = (P[:, 0] > Q[:, 0]) | ((P[:, 0] == Q[:, 0]) & (P[:, 1] > Q[:, 1]))
+    lo = np.where(swap[:, None], Q, P)
+    hi = np.where(swap[:, None], P, Q)
+    code = np.array([ord(c) for c in letters], dtype=np.float64)[rec]
+    rows = np.column_stack([lo, hi, code, np.asarray(angles, dtype=np.float64)[rec]])
+    _, first = np.unique(rows, axis=0, return_index=True)
+    if first.size == seg.shape[0]:
+        return seg, rec, 0
+    keep = np.sort(first)
+    return seg[keep], rec[keep], int(seg.shape[0] - keep.size)
+
+
 def _planar_graph(seg: FloatArray, rec: IntArray, letters: NDArray, angles: FloatArray,
                   elements: Sequence[str], tol_: SvgTolerances) -> _Graph:
     """Snap, split at crossings and T-junctions, merge duplicates (vectorised)."""
     warnings: list[str] = []
+    seg, rec, n_exact = _drop_exact_duplicates(seg, rec, letters, angles)
+    if n_exact:
+        warnings.append(f"merged {n_exact} stroke piece(s) drawn more than once at exactly "
+                        "the same place with the same assignment")
     P, Q = seg[:, :2], seg[:, 2:]
     pts = np.concatenate([P, Q])
     diag = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
@@ -332,6 +359,15 @@ def _planar_graph(seg: FloatArray, rec: IntArray, letters: NDArray, angles: Floa
     lab2 = _cluster(allpts, tol, np.concatenate([rank] + new_rank)) if new_pts \
         else np.arange(allpts.shape[0])
     a2, b2 = lab2[a], lab2[b]
+    # what snapping did to the drawing: line ends moved by more than the drawing's rounding
+    # (1e-5 of the diagonal; the corpus drawings round to 0.001 px, 2e-6 of theirs)
+    moved = np.linalg.norm(allpts[lab2[lab]] - pts, axis=1)
+    big = moved > 1e-5 * diag
+    if big.any():
+        ends = np.unique(np.round(pts[big] / (1e-7 * diag)).astype(np.int64), axis=0)
+        warnings.append(f"snapped {ends.shape[0]} line end(s) by {moved[big].min():.3g} to "
+                        f"{moved[big].max():.3g} mm onto the line or point they stop short "
+                        f"of or overshoot (snapping distance {tol:.3g} mm)")
     seg_ids = np.concatenate([np.arange(S), np.arange(S)] + ev_seg)
     ts = np.concatenate([np.zeros(S), np.ones(S)] + ev_t)
     vs = np.concatenate([a2, b2] + [lab2[v] for v in ev_vert])
@@ -342,6 +378,49 @@ def _planar_graph(seg: FloatArray, rec: IntArray, letters: NDArray, angles: Floa
     erec = rec[seg_ids[:-1][same]]
     ok = u != v
     u, v, erec = u[ok], v[ok], erec[ok]
+    # ------------------------------------------------------------- micro-edges
+    # Two distinct lines that meet within the snapping distance of each other can share a
+    # piece shorter than about the snapping distance between two nearby snapped points:
+    # not a line drawn twice (a real duplicate overlaps along its length), so such a
+    # shared piece with a conflicting assignment is collapsed to a point.
+    n_micro = 0
+    for _ in range(4):
+        lo_, hi_ = np.minimum(u, v), np.maximum(u, v)
+        k_ = lo_ * allpts.shape[0] + hi_
+        o_ = np.lexsort((erec, k_))
+        same_key = k_[o_][1:] == k_[o_][:-1]
+        clash = same_key & ((letters[erec[o_][1:]] != letters[erec[o_][:-1]]) |
+                            ~np.isclose(angles[erec[o_][1:]], angles[erec[o_][:-1]],
+                                        rtol=0, atol=1e-9))
+        idx = o_[1:][clash]
+        if idx.size == 0:
+            break
+        length = np.linalg.norm(allpts[u[idx]] - allpts[v[idx]], axis=1)
+        short = idx[length <= 3.0 * tol]
+        if short.size == 0:
+            break
+        # merge each short piece's end into its start (representatives of a union)
+        parent = np.arange(allpts.shape[0])
+        for x, y in zip(lo_[short], hi_[short]):
+            rx, ry = parent[x], parent[y]
+            while parent[rx] != rx:
+                rx = parent[rx]
+            while parent[ry] != ry:
+                ry = parent[ry]
+            parent[max(rx, ry)] = min(rx, ry)
+        for _r in range(64):
+            nxt = parent[parent]
+            if np.array_equal(nxt, parent):
+                break
+            parent = nxt
+        n_micro += int(np.unique(k_[short]).size)
+        u, v = parent[u], parent[v]
+        ok = u != v
+        u, v, erec = u[ok], v[ok], erec[ok]
+    if n_micro:
+        warnings.append(f"collapsed {n_micro} piece(s) shorter than {3 * tol:.3g} mm that two "
+                        "different lines shared after snapping (lines meeting within the "
+                        "snapping distance, not lines drawn twice)")
     # ------------------------------------------------------------- merge duplicates
     lo_, hi_ = np.minimum(u, v), np.maximum(u, v)
     used, inv = _unique_inverse(np.concatenate([lo_, hi_]))
@@ -370,9 +449,133 @@ def _planar_graph(seg: FloatArray, rec: IntArray, letters: NDArray, angles: Floa
     keys_u = key_s[first]
     edges = np.stack([keys_u // n_used, keys_u % n_used], axis=1)
     coords = allpts[used]
-    counts = {"segments": int(seg.shape[0]), "crossings": n_cross, "t_junctions": n_t,
-              "merged": n_merged}
+    counts = {"segments": int(seg.shape[0]) + n_exact, "crossings": n_cross,
+              "t_junctions": n_t, "merged": n_merged + n_exact}
     return _Graph(coords, edges, rec_s[first], tol, counts, warnings)
+
+
+# ============================================================================ gaps
+class _DanglingLine(InputError):
+    """A crease ends inside the sheet without meeting another line."""
+
+
+GAP_FEATURE_RATIO = 20.0
+"""A line end is joined to the line it stops short of when the gap is at most the
+drawing's smallest feature (its shortest line piece between two junctions) divided by
+this: "far below the feature size"."""
+
+SLIVER_REL = 1e-4
+"""A face whose inradius is below this times the drawing's diagonal is reported as a
+sliver (Origami Simulator's corpus: the thinnest face is 1.9e-4 of the diagonal, in
+huffmanWaterbomb.svg)."""
+
+
+def _free_end_gaps(g: _Graph) -> tuple[IntArray, FloatArray, IntArray, float]:
+    """Free line ends (degree-1 vertices) of the planar graph, the distance from each to
+    the nearest line not its own, that line's edge, and the feature size (the shortest
+    edge between two vertices that are not free ends)."""
+    X, Ev = g.coords, g.edges
+    n = X.shape[0]
+    deg = np.bincount(Ev.ravel(), minlength=n)
+    free = np.flatnonzero(deg == 1)
+    L = np.linalg.norm(X[Ev[:, 1]] - X[Ev[:, 0]], axis=1)
+    inner = ~(deg[Ev] == 1).any(axis=1)
+    feature = float(L[inner].min()) if inner.any() else float(L.max(initial=0.0))
+    if free.size == 0 or free.size > 1000:
+        return free, np.zeros(0), np.zeros(0, dtype=np.int64), feature
+    A, B = X[Ev[:, 0]], X[Ev[:, 1]]
+    d = B - A
+    L2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-300)
+    gaps = np.empty(free.size)
+    near = np.empty(free.size, dtype=np.int64)
+    for k, v in enumerate(free):          # few free ends; each is vectorised over edges
+        t = np.clip(np.einsum("ij,ij->i", X[v] - A, d) / L2, 0.0, 1.0)
+        dist = np.linalg.norm(A + t[:, None] * d - X[v], axis=1)
+        dist[(Ev == v).any(axis=1)] = np.inf
+        near[k] = int(np.argmin(dist))
+        gaps[k] = dist[near[k]]
+        # an end aimed at a junction (the nearest line passes through a vertex close by)
+        # joins that vertex: the gap is the distance to it, so that snapping does not
+        # leave a micro-edge between the end's projection and the vertex
+        to_vertex = np.linalg.norm(X - X[v], axis=1)
+        to_vertex[v] = np.inf
+        to_vertex[Ev[(Ev == v).any(axis=1)].ravel()] = np.inf
+        if to_vertex.min() <= 3.0 * gaps[k]:
+            gaps[k] = float(to_vertex.min())
+    return free, gaps, near, feature
+
+
+def build_sheet(seg: FloatArray, rec: IntArray, letters: NDArray, angles: FloatArray,
+                elements: Sequence[str], tol: SvgTolerances, *, join_gaps: bool = True
+                ) -> tuple[_Graph, "_Sheet", list[str]]:
+    """The planar graph and the triangulated sheet of a drawing, and notes.
+
+    With ``join_gaps`` (a drawn file, snapping chosen by the file): when a line ends
+    inside the sheet short of another line by a gap far below the drawing's feature size
+    (:data:`GAP_FEATURE_RATIO`), the snapping distance is raised to just above the largest
+    such gap and the drawing read again; the note names the ends joined, the gaps and the
+    feature size. Otherwise the error stands. Sheets in several pieces and sliver faces
+    are reported in the notes (:func:`sheet_notes`).
+    """
+    try:
+        g = _planar_graph(seg, rec, letters, angles, elements, tol)
+        return g, _faces_and_pattern(g, letters, angles, elements, tol), []
+    except _DanglingLine as err:
+        if not join_gaps:
+            raise
+        first = err
+        g0 = _planar_graph(seg, rec, letters, angles, elements, tol)
+    free, gaps, near, feature = _free_end_gaps(g0)
+    ok = np.isfinite(gaps) & (gaps > 0)
+    if not ok.any() or gaps[ok].max() > feature / GAP_FEATURE_RATIO:
+        raise first
+    diag = g0.snap / tol.snap_rel
+    snap = 1.5 * float(gaps[ok].max())
+    try:
+        tol2 = dataclasses.replace(tol, snap_rel=snap / diag)
+        g = _planar_graph(seg, rec, letters, angles, elements, tol2)
+        sheet = _faces_and_pattern(g, letters, angles, elements, tol2)
+    except InputError:
+        raise first from None
+    ends = sorted({elements[r] for r in g0.edge_record[
+        np.flatnonzero(np.isin(g0.edges, free[ok]).any(axis=1))]})
+    note = (f"joined {int(ok.sum())} line end(s) that stopped {gaps[ok].min():.3g} to "
+            f"{gaps[ok].max():.3g} mm short of another line ({', '.join(ends[:4])}"
+            + (" ..." if len(ends) > 4 else "") + f"): far below the drawing's smallest "
+            f"feature, {feature:.3g} mm; snapping distance {g0.snap:.3g} -> {g.snap:.3g} mm")
+    return g, sheet, [note]
+
+
+def sheet_notes(pattern: Pattern) -> list[str]:
+    """Notes on a triangulated sheet: separate pieces, sliver faces."""
+    notes = []
+    ef = pattern.edges_faces
+    inner = ef[:, 1] >= 0
+    nf = pattern.n_faces
+    if nf:
+        adj = sp.coo_matrix((np.ones(int(inner.sum())), (ef[inner, 0], ef[inner, 1])),
+                            shape=(nf, nf))
+        k, lab = connected_components(adj, directed=False)
+        if k > 1:
+            sizes = np.bincount(lab)
+            notes.append(f"the sheet is in {k} separate pieces (of {sizes.min()} to "
+                         f"{sizes.max()} triangles), not connected by any crease; each "
+                         "folds on its own")
+    X = pattern.vertices_coords
+    T = X[pattern.faces_vertices]
+    if nf:
+        per = (np.linalg.norm(T[:, 1] - T[:, 0], axis=1) + np.linalg.norm(
+            T[:, 2] - T[:, 1], axis=1) + np.linalg.norm(T[:, 0] - T[:, 2], axis=1))
+        inr = 2.0 * pattern.face_areas / np.maximum(per, 1e-300)
+        diag = float(np.linalg.norm(X.max(axis=0) - X.min(axis=0)))
+        thin = np.flatnonzero(inr < SLIVER_REL * diag)
+        if thin.size:
+            c = T[thin[0]].mean(axis=0)
+            notes.append(f"{thin.size} sliver face(s) with an inradius below "
+                         f"{SLIVER_REL * diag:.3g} mm (the thinnest {inr[thin].min():.3g} mm, "
+                         f"near ({c[0]:.6g}, {c[1]:.6g}) mm): thin panels fold badly and "
+                         "have almost no mass in a simulation")
+    return notes
 
 
 # ============================================================================ faces
@@ -506,10 +709,10 @@ def _faces_and_pattern(g: _Graph, letters: NDArray, angles: FloatArray,
         e = int(free[0]) if free.size else int(np.flatnonzero(dangling)[0])
         u, w = Ev[e]
         where = X[u] if deg_all[u] == 1 else X[w] if deg_all[w] == 1 else 0.5 * (X[u] + X[w])
-        raise InputError(f"the {_LETTER_NAMES[L[e]]} line of {elements[Er[e]]} ends inside the "
-                         f"sheet at ({where[0]:.6g}, {where[1]:.6g}) mm without meeting another "
-                         "line; extend it to a crease or the border, or raise the snapping "
-                         f"tolerance (now {g.snap:.3g} mm)")
+        raise _DanglingLine(f"the {_LETTER_NAMES[L[e]]} line of {elements[Er[e]]} ends inside "
+                            f"the sheet at ({where[0]:.6g}, {where[1]:.6g}) mm without "
+                            "meeting another line; extend it to a crease or the border, or "
+                            f"raise the snapping tolerance (now {g.snap:.3g} mm)")
     # ---------------------------------------------------------------- faces
     keep_f = np.flatnonzero(inside)
     if keep_f.size == 0:

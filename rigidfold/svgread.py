@@ -200,11 +200,19 @@ def _parse_xml(data: bytes | str) -> _Node:
         data = data.encode("utf-8")
     if not data.strip():
         raise InputError("empty file (expected an SVG document)")
+    from .limits import check_limit, limit
+
+    check_limit("RIGIDFOLD_MAX_BYTES", len(data), "bytes in the file")
+    max_depth = limit("RIGIDFOLD_MAX_DEPTH")
     parser = xml.parsers.expat.ParserCreate(namespace_separator=" ")
     root: list[_Node] = []
     stack: list[_Node | None] = []
 
     def start(name: str, attrs: dict[str, str]) -> None:
+        if len(stack) >= max_depth:
+            check_limit("RIGIDFOLD_MAX_DEPTH", len(stack) + 1,
+                        f"elements nested deeper than the limit at line "
+                        f"{parser.CurrentLineNumber}; depth")
         ns, _, local = name.rpartition(" ")
         parent = stack[-1] if stack else None
         if (ns not in ("", _SVG_NS)) or (stack and parent is None):
@@ -239,6 +247,10 @@ def _parse_xml(data: bytes | str) -> _Node:
     except xml.parsers.expat.ExpatError as exc:
         raise InputError(f"malformed XML at line {exc.lineno}, column {exc.offset + 1}: "
                          f"{xml.parsers.expat.ErrorString(exc.code)}") from None
+    except InputError:
+        raise
+    except (LookupError, ValueError) as exc:   # unknown or multi-byte encoding declared
+        raise InputError(f"cannot read the XML: {exc} (write the file as UTF-8)") from None
     if not root:
         raise InputError("no SVG element: the root element is not in the SVG namespace")
     if root[0].tag != "svg":
@@ -755,9 +767,15 @@ def _collect(root: _Node, scale: tuple[float, float]) -> _Strokes:
         letters.append(letter)
         angles.append(angle + 0.0)  # no negative zero
         affines.append(_affine_mul(root_map, M))
+        if len(rows) + len(segs) > max_segments:
+            check_limit("RIGIDFOLD_MAX_SEGMENTS", len(rows) + len(segs),
+                        "straight stroke pieces in the drawing")
         rows.extend(segs)
         seg_rec.extend([k] * len(segs))
 
+    from .limits import check_limit, limit
+
+    max_segments = limit("RIGIDFOLD_MAX_SEGMENTS")
     if props_of(root, {}).get("display") != "none":
         walk(root, _IDENTITY, {}, 1.0, True)
     rec = np.array(seg_rec, dtype=np.int64)
@@ -771,6 +789,15 @@ def _collect(root: _Node, scale: tuple[float, float]) -> _Strokes:
     if bad.size:
         raise InputError(f"{elements[rec[bad[0]]].describe()}: coordinates are not finite "
                          "after the transforms")
+    from .limits import limit
+
+    far = np.flatnonzero(np.abs(mm).max(axis=1, initial=0.0) > limit("RIGIDFOLD_MAX_COORD_MM"))
+    if far.size:
+        raise InputError(f"{elements[rec[far[0]]].describe()}: a coordinate reaches "
+                         f"{np.abs(mm[far[0]]).max():.3g} mm, beyond the "
+                         f"{limit('RIGIDFOLD_MAX_COORD_MM'):.3g} mm limit of a drawing "
+                         "(check width, height and viewBox, or --unit-mm; raise it with "
+                         "RIGIDFOLD_MAX_COORD_MM)")
     return _Strokes(mm, rec, elements, letters, angles, unknown)
 
 
@@ -895,13 +922,18 @@ def _read(data: bytes | str, source: str | None, unit_mm: float | None,
         raise InputError("no border: no stroke has the border colour #000000 (black); the "
                          "outline of the sheet must be drawn in black")
     elements = [n.describe() for n in st.elements]
+    auto_snap = False
     if tol.snap_rel is None:
         lossless = all(_data_attributes(n)[0] is not None for n in st.elements)
+        auto_snap = not lossless
         tol = dataclasses.replace(tol, snap_rel=EXACT_SNAP_REL if lossless
                                   else DRAWN_SNAP_REL)
-    graph = _planar_graph(seg, rec, letters, np.array(st.angles), elements, tol)
+    from .planargraph import build_sheet, sheet_notes
+
+    graph, result, joined = build_sheet(seg, rec, letters, np.array(st.angles), elements,
+                                        tol, join_gaps=auto_snap)
     warnings.extend(graph.warnings)
-    result = _faces_and_pattern(graph, letters, np.array(st.angles), elements, tol)
+    warnings.extend(joined)
     warnings.extend(result.warnings)
     meta = {"unit": "mm", "svg": {"mm_per_user_unit": [scale[0], scale[1]],
                                   "snap_mm": graph.snap}}
@@ -910,6 +942,7 @@ def _read(data: bytes | str, source: str | None, unit_mm: float | None,
     # triangle sides that are no line of the drawing are the triangulation's J diagonals
     pattern = Pattern.from_faces(result.coords, result.faces, assignment=result.assignment,
                                  default_assignment="J", meta=meta)
+    warnings.extend(sheet_notes(pattern))
     angles = np.zeros(pattern.n_edges)
     idx = edge_index(pattern.edges_vertices, result.assignment[0], pattern.n_vertices)
     angles[idx] = result.angles

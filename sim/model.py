@@ -824,7 +824,13 @@ def build_model(pattern: Pattern, sheet: Sheet, *, rho_max: ArrayLike | None = N
         act.set_to_position(kp=float(kp_of[e]), dampratio=1.0)
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.forcerange = [-float(force_of[e]), float(force_of[e])]
-    model = spec.compile()
+    try:
+        model = spec.compile()
+    except ValueError as exc:   # e.g. "mass and inertia of moving bodies must be larger
+        # than mjMINVAL": panels too small to have a mass (sliver faces of a drawing)
+        raise InputError(f"MuJoCo cannot build the panels ({' '.join(str(exc).split())[:160]}); "
+                         "sliver panels, which the import notes, or a sheet far too thin "
+                         "for its size") from None
     # ids after compile
     panel_body = np.array([model.body(f"panel{p}").id for p in range(n_pan)], dtype=np.int64)
     for c in range(C):

@@ -383,5 +383,5 @@ def test_vertex_relief_cli(tmp_path, capsys):
     assert side["relief_holes"] == sum(p["kind"] == "relief" for p in side["paths"]) > 0
     assert main(["gcode", str(tmp_path / "cp.fold"), "--machine", "laser-grbl",
                  "--vertex-relief=-1", "-o", str(tmp_path / "x.gcode")]) == 2
-    assert "--vertex-relief must be >= 0" in capsys.readouterr().err
+    assert "--vertex-relief: must be a finite number with 0 <= x" in capsys.readouterr().err
     assert not (tmp_path / "x.gcode").exists()

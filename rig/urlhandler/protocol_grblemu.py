@@ -19,6 +19,7 @@ The handler registry is pyserial's own: a module named ``protocol_<scheme>`` wit
 
 from __future__ import annotations
 
+import math
 import time
 import urllib.parse
 
@@ -27,6 +28,8 @@ from serial.serialutil import PortNotOpenError, SerialBase, SerialException
 from rig.emulator import Emulator, Wire
 
 __all__ = ["Serial"]
+
+_AT_LEAST_ONE = ("rx", "blocks", "baud", "speedup")   # sizes and rates: 0 divides by zero
 
 _OPTIONS = ("latency_ms", "rx", "blocks", "baud", "block_ms", "laser", "soft_limits",
             "banner")
@@ -68,6 +71,10 @@ class Serial(SerialBase):
             except ValueError:
                 raise SerialException(f"grblemu: option {key} must be a number, "
                                       f"got {values[-1]!r}") from None
+            low = 1.0 if key in _AT_LEAST_ONE else 0.0
+            if not (math.isfinite(opts[key]) and low <= opts[key] <= 1e9):
+                raise SerialException(f"grblemu: option {key} must be a finite number "
+                                      f"from {low:g} to 1e9, got {values[-1]!r}")
         return opts
 
     def close(self) -> None:

@@ -19,8 +19,8 @@ import math
 import sys
 from typing import Sequence
 
-from ._common import (_Parser, _angle, _examples, _fraction, _lazy, _positive,
-                      _positive_scale, run_command)
+from ._common import (_Parser, _examples, _finite_angle, _fraction, _lazy, _positive,
+                      _positive_scale, bounded, run_command)
 
 # ---------------------------------------------------------------------- subcommands
 cmd_examples = _lazy("rigidfold.cli.design", "cmd_examples")
@@ -37,6 +37,7 @@ cmd_stream = _lazy("rigidfold.cli.fabrication", "cmd_stream")
 cmd_simulate = _lazy("rigidfold.cli.simulation", "cmd_simulate")
 cmd_pipeline = _lazy("rigidfold.cli.pipeline", "cmd_pipeline")
 cmd_report = _lazy("rigidfold.cli.pipeline", "cmd_report")
+cmd_check = _lazy("rigidfold.cli.check", "cmd_check")
 
 
 # ---------------------------------------------------------------------- parser
@@ -50,7 +51,7 @@ def _surface_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tuck", default="star", choices=["star"], help="tuck type (default star)")
     p.add_argument("--scale", type=_positive_scale, default=0.8,
                    help="shrink factor 0 < s <= 1 of the surface faces (default 0.8)")
-    p.add_argument("--depth-factor", type=_positive, default=1.0,
+    p.add_argument("--depth-factor", type=bounded(0, 100, lo_open=True), default=1.0,
                    help="multiplies the pivot depth l·cot(π/n) (default 1)")
     p.add_argument("--digons", action="store_true",
                    help="insert digons even where a two-colouring exists")
@@ -103,13 +104,14 @@ def build_parser() -> argparse.ArgumentParser:
                            rigidfold design --example quad-saddle --fit-weight 0.2 -o build/q
                        """))
     _surface_args(p)
-    p.add_argument("--fold-limit", type=_angle, default=math.pi, metavar="ANGLE",
+    p.add_argument("--fold-limit", type=_finite_angle, default=math.pi, metavar="ANGLE",
                    help="largest |fold angle|, e.g. 170deg for metal (default 180deg)")
     p.add_argument("--fit-weight", type=_fraction, default=0.5, metavar="W",
                    help="w in [0, 1]: 0 fits along the normal only, 1 in every direction")
     p.add_argument("--no-fit", action="store_true", help="skip the fitting phase")
-    p.add_argument("--max-iterations", type=int, default=300)
-    p.add_argument("--max-seconds", type=_positive, default=600.0)
+    p.add_argument("--max-iterations", type=bounded(1, 10**6, integer=True), default=300)
+    p.add_argument("--max-seconds", type=bounded(0, 7 * 86400, lo_open=True), default=600.0,
+                   help="wall-clock budget of the solve (default 600 s)")
     p.add_argument("-o", "--output", required=True, metavar="DIR")
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(run=cmd_design)
@@ -249,10 +251,10 @@ def build_parser() -> argparse.ArgumentParser:
                        """))
     p.add_argument("svg", metavar="IN.svg")
     p.add_argument("-o", "--output", required=True, metavar="OUT.fold")
-    p.add_argument("--unit-mm", type=_positive, default=None, metavar="MM",
+    p.add_argument("--unit-mm", type=bounded(1e-6, 1e4), default=None, metavar="MM",
                    help="millimetres per SVG user unit (default: width/height and viewBox; "
                         "1px = 25.4/96 mm)")
-    p.add_argument("--snap", type=_positive, default=None, metavar="REL",
+    p.add_argument("--snap", type=bounded(0, 0.01, lo_open=True), default=None, metavar="REL",
                    help="snapping distance / drawing diagonal (default 1e-4; 1e-9 for files "
                         "written by rigidfold)")
     p.add_argument("--ignore-unknown", action="store_true",
@@ -313,6 +315,23 @@ def build_parser() -> argparse.ArgumentParser:
                        """))
     add_report_arguments(p)
     p.set_defaults(run=cmd_report)
+
+    from .check import add_check_arguments
+
+    p = sub.add_parser("check", formatter_class=fmt,
+                       help="validity of a FOLD or SVG crease pattern (exit 0 valid, 3 not)",
+                       description="Check a FOLD file (every frame) or an SVG crease pattern: "
+                                   "developability, isometry between frames, M/V against fold "
+                                   "angles, Kawasaki and Maekawa where flat-foldability is "
+                                   "claimed, local and global face intersections, slivers "
+                                   "and gaps. Exit 0 valid, 3 not valid, 2 unreadable.",
+                       epilog=_examples("""
+                           rigidfold check build/dome/pattern.fold
+                           rigidfold check miura-ori.svg --json check.json
+                           rigidfold check other-tool.fold --angle-tol 1e-5
+                       """))
+    add_check_arguments(p)
+    p.set_defaults(run=cmd_check)
     return top
 
 

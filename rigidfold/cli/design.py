@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from ._common import EXIT_INVALID, EXIT_OK, _print, _write_text_atomic
+from ._common import EXIT_INVALID, EXIT_OK, _print, _write_text_atomic, check_outputs
 
 
 def _load_surface(args: argparse.Namespace):
@@ -30,6 +30,7 @@ def cmd_tessellate(args: argparse.Namespace) -> int:
     from ..foldfile import write_fold
     from ..tessellate import tessellate
 
+    check_outputs(args, "output")
     surface = _load_surface(args)
     pattern = tessellate(surface, tuck=args.tuck, scale=args.scale,
                          depth_factor=args.depth_factor, digons=True if args.digons else None)
@@ -57,13 +58,14 @@ def cmd_design(args: argparse.Namespace) -> int:
     options = SolveOptions(fold_limit=args.fold_limit, fit_weight=args.fit_weight,
                            max_iterations=args.max_iterations, max_seconds=args.max_seconds,
                            fit=not args.no_fit)
+    from ..atomic import make_output_dir
+
     surface = _load_surface(args)
+    out = make_output_dir(args.output)   # removed again if the run fails
     initial = tessellate(surface, tuck=args.tuck, scale=args.scale,
                          depth_factor=args.depth_factor, digons=True if args.digons else None)
     with TerminalProgress("design", enabled=not args.quiet) as bar:
         result = solve(initial, options, progress=bar)
-    out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
     solved = result.pattern.replace(meta={**result.pattern.meta,
                                           "solve": {"status": result.status.value,
                                                     "message": result.message}})
@@ -182,6 +184,7 @@ def pattern_summary(pattern) -> dict[str, Any]:
 def cmd_info(args: argparse.Namespace) -> int:
     from ..foldfile import read_pattern
 
+    check_outputs(args, "json", "plot")
     pattern = read_pattern(args.fold, frame=args.frame)
     info = pattern_summary(pattern)
     info["file"] = str(args.fold)
@@ -222,7 +225,10 @@ def add_develop_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--frame", default=None,
                    help="frame to develop: an index or class name (default the top level)")
     p.add_argument("--json", metavar="OUT.json", help="also write the development report")
-    p.add_argument("--angle-tol", type=float, default=1e-6, metavar="RAD",
+    from ._common import bounded
+
+    p.add_argument("--angle-tol", type=bounded(0, 1, lo_open=True), default=1e-6,
+                   metavar="RAD",
                    help="refuse vertices with |2π − Σθ| above this (default 1e-6 rad)")
     p.add_argument("-q", "--quiet", action="store_true")
 
@@ -242,6 +248,7 @@ def cmd_develop(args: argparse.Namespace) -> int:
     from ..export import write_design_fold
     from ..foldfile import read_fold, frame_to_pattern
 
+    check_outputs(args, "output", "json")
     doc = read_fold(args.fold)
     folded = frame_to_pattern(doc.frame(args.frame), source=doc.source)
     initial = None

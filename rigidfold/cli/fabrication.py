@@ -51,14 +51,16 @@ def add_gcode_arguments(p: argparse.ArgumentParser) -> None:
                         "(default: the profile's)")
     p.add_argument("--valley", choices=("front", "back"), default=None,
                    help="side of the sheet the valley creases are scored on")
-    p.add_argument("--vertex-relief", type=float, default=0.0, metavar="MM",
+    from rigidfold.cli._common import bounded
+
+    p.add_argument("--vertex-relief", type=bounded(0, 50), default=0.0, metavar="MM",
                    help="cut a relief hole of this radius at every vertex where panels "
                         "meet (with the C operation; `rigidfold simulate --vertex-relief` "
                         "tells the radius thick panels need)")
-    p.add_argument("--registration-mm", type=float, default=5.0, metavar="MM",
+    p.add_argument("--registration-mm", type=bounded(0, 1000), default=5.0, metavar="MM",
                    help="two-sided jobs: registration crosses this far outside the pattern")
-    p.add_argument("--scale-mm", type=float, default=None, metavar="MM",
-                   help="millimetres per pattern unit, for unitless FOLD files")
+    p.add_argument("--scale-mm", type=bounded(0, 1e6, lo_open=True), default=None,
+                   metavar="MM", help="millimetres per pattern unit, for unitless FOLD files")
     p.add_argument("-q", "--quiet", action="store_true")
 
 
@@ -80,6 +82,9 @@ def _sides(profile, args) -> dict[str, str]:
 def cmd_gcode(args: argparse.Namespace) -> int:
     """Write OUT.gcode and its sidecar OUT.json (line ranges -> creases); a two-sided job
     (some crease on the back) writes OUT.front.gcode and OUT.back.gcode instead."""
+    from rigidfold.atomic import check_output_path
+
+    check_output_path(args.output)
     profile = load_profile(args.machine)
     if args.registration_mm is not None and not args.registration_mm >= 0:
         raise InputError(f"--registration-mm must be >= 0, got {args.registration_mm}")
@@ -260,15 +265,20 @@ def add_stream_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--port", required=True, metavar="PORT",
                    help="serial device (/dev/ttyUSB0, COM3, a pseudo-terminal) or a pyserial "
                         "URL (socket://host:port, grblemu:// for the built-in emulator)")
-    p.add_argument("--baud", type=int, default=115200)
+    from rigidfold.cli._common import bounded
+
+    p.add_argument("--baud", type=bounded(1, 10**8, integer=True), default=115200)
     p.add_argument("--check", action="store_true",
                    help="dry run in GRBL's check mode ($C): parsed, not moved")
-    p.add_argument("--resume-from-path", type=int, default=None, metavar="N",
+    p.add_argument("--resume-from-path", type=bounded(1, 10**9, integer=True), default=None,
+                   metavar="N",
                    help="resume at path N (numbered as in OUT.json; the header is sent "
                         "first, and every path starts with its own travel, feed and power)")
-    p.add_argument("--connect-timeout", type=float, default=3.0, metavar="S",
+    p.add_argument("--connect-timeout", type=bounded(0, 3600, lo_open=True), default=3.0,
+                   metavar="S",
                    help="seconds to wait for the banner (again after a soft reset)")
-    p.add_argument("--poll-hz", type=float, default=5.0, metavar="HZ")
+    p.add_argument("--poll-hz", type=bounded(0.1, 100), default=5.0, metavar="HZ",
+                   help="status reports per second, 0.1 to 100 (default 5)")
     p.add_argument("--send-response", action="store_true",
                    help="one line at a time instead of character counting (slower)")
     p.add_argument("-q", "--quiet", action="store_true")
@@ -285,6 +295,9 @@ def cmd_stream(args: argparse.Namespace) -> int:
         raise InputError(f"--resume-from-path must be >= 1, got {args.resume_from_path}")
     if not args.poll_hz > 0 or not args.connect_timeout > 0:
         raise InputError("--poll-hz and --connect-timeout must be > 0")
+    from rig.job import validate_job
+
+    validate_job(args.input)       # the job and its sidecar, before any port is opened
     job = prepare_job(args.input, resume_from_path=args.resume_from_path)
     require_pyserial()
     link = open_port(args.port, args.baud)

@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 
 from ..errors import InputError
 from ..pattern import Pattern
-from ._common import _print
+from ._common import _print, check_outputs
 
 FloatArray = NDArray[np.float64]
 
@@ -41,6 +41,7 @@ def cmd_import(args: Any) -> int:
     from ..planargraph import SvgTolerances
     from ..svgread import read_svg
 
+    check_outputs(args, "output")
     tol = SvgTolerances() if getattr(args, "snap", None) is None else \
         SvgTolerances(snap_rel=float(args.snap))
     res = read_svg(args.svg, unit_mm=getattr(args, "unit_mm", None),
@@ -76,7 +77,10 @@ def add_export_arguments(p: argparse.ArgumentParser) -> None:
                    help="PDF: one page of the sheet's size (default) or tiles on a4/letter")
     p.add_argument("--facets", action="store_true",
                    help="DXF/PDF: also draw J (facet) edges (DXF: layer FACET, off)")
-    p.add_argument("--scale-mm", type=float, default=None, metavar="MM",
+    from ._common import bounded
+
+    p.add_argument("--scale-mm", type=bounded(0, 1e6, lo_open=True), default=None,
+                   metavar="MM",
                    help="millimetres per pattern unit (needed when the file's unit is "
                         "not a length)")
     p.add_argument("-q", "--quiet", action="store_true")
@@ -120,6 +124,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     if not outputs:
         raise InputError("nothing to export: give at least one of --dxf, --pdf, --svg, "
                          "--obj, --glb, --stl")
+    check_outputs(args, *outputs)
     source = str(args.fold)
     doc = read_fold(args.fold)
     folded = frame_to_pattern(doc.frame(args.frame), source=doc.source)

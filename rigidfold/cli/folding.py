@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 
 from ..errors import InputError
 from ..pattern import Pattern
-from ._common import _fraction
+from ._common import _fraction, bounded
 
 FloatArray = NDArray[np.float64]
 
@@ -25,7 +25,7 @@ def add_fold_arguments(p: argparse.ArgumentParser) -> None:
                         "folded form, 1 for a crease pattern)")
     p.add_argument("-o", "--output", required=True, metavar="DIR",
                    help="directory for path.fold, fold.json, unfold.gif (and unfold.mp4)")
-    p.add_argument("--thickness", type=float, default=0.0, metavar="T",
+    p.add_argument("--thickness", type=bounded(0, 1e3), default=0.0, metavar="T",
                    help="sheet thickness in the pattern's unit: panels closer than this "
                         "clash (default 0: penetration only)")
     p.add_argument("-q", "--quiet", action="store_true")
@@ -64,7 +64,10 @@ def cmd_fold(args: argparse.Namespace) -> int:
     from ..motion import FoldStatus
     from ..motion_collisions import fold_with_collisions, write_fold_outputs
 
+    from ..atomic import make_output_dir
+
     pattern, target, drawn = _load(args.input)
+    make_output_dir(args.output)        # before the work; removed again if the run fails
     # drawn patterns miss rigid-foldability by rounding: stiff panels instead of held
     options = motion.FoldOptions(held="", stiff="J", max_steps=2000) if drawn else None
     if target is None:

@@ -54,7 +54,15 @@ def parse_length(text: str | float, option: str = "--thickness", *,
     t = value * _UNITS_MM[unit]
     if not (math.isfinite(t) and (t >= 0.0 if zero else t > 0.0)):
         raise InputError(f"{option} must be {'>=' if zero else '>'} 0, got {text!r}")
+    if not (t == 0.0 or _MIN_LENGTH_MM <= t <= _MAX_LENGTH_MM):
+        raise InputError(f"{option} must lie between {_MIN_LENGTH_MM:g} mm and "
+                         f"{_MAX_LENGTH_MM:g} mm, got {text!r}")
     return t
+
+
+_MIN_LENGTH_MM, _MAX_LENGTH_MM = 1e-3, 100.0
+"""Sheet thicknesses and relief radii outside this range are typing errors (1 µm foil to
+10 cm plate): MuJoCo's panel masses and inertias vanish or overflow beyond them."""
 
 
 def parse_thickness(text: str | float) -> float:
@@ -94,7 +102,10 @@ def add_simulate_arguments(p: argparse.ArgumentParser) -> None:
                         "servos, gravity, plastic creases")
     p.add_argument("--fold-limit", type=_angle, default=math.pi, metavar="ANGLE",
                    help="largest fold angle of a crease (default 180deg)")
-    p.add_argument("--duration", type=float, default=2.0, metavar="S",
+    from ._common import bounded
+
+    p.add_argument("--duration", type=bounded(0, 3600, lo_open=True), default=2.0,
+                   metavar="S",
                    help="dynamic: seconds to traverse the path (default 2)")
     p.add_argument("--drive", choices=("all", "dof"), default="all",
                    help="dynamic: a servo on every tree crease (default) or one per "
@@ -178,7 +189,9 @@ def _simulate_command(args: argparse.Namespace) -> int:
                       dynamic=DynamicOptions(duration=args.duration, drive=args.drive))
     result, sm, run = simulate(pattern, sheet, target=target, path=path, options=opts)
     out = Path(args.output) if args.output else Path(src).resolve().parent
-    out.mkdir(parents=True, exist_ok=True)
+    from rigidfold.atomic import make_output_dir
+
+    make_output_dir(out)
     write_text_atomic(out / "sim.json", json.dumps(result.to_json(), indent=1,
                                                    allow_nan=False) + "\n")
     write_text_atomic(out / "model.xml", sm.to_xml())

@@ -1,0 +1,216 @@
+"""Drawings as they are drawn (issue 13): the corpus imports with the default settings
+and unchanged counts; drawings with sub-millimetre gaps, lines drawn twice, split lines
+and 1e-5 rad angle noise import, the gaps with a note naming what was joined.
+
+The perturbed drawings are made HERE from real corpus drawings (Origami Simulator's
+miura-ori, waterbomb and single square twist): each is imported, its creases re-drawn as
+one plain ``<line>`` per crease piece (no ``data-assignment``: a drawn file), then
+perturbed with a seeded generator.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+
+import numpy as np
+import pytest
+
+from rigidfold.svgread import read_svg
+
+# measured on main before this change (commit 7ba3640) with the default settings:
+# (vertices, edges, triangles, edges by assignment)
+CORPUS_COUNTS = {
+    "huffmanWaterbomb.svg": (448, 1253, 806),
+    "miura-ori.svg": (182, 493, 312),
+    "simpleVertex.svg": (9, 16, 8),
+    "singlesquaretwist.svg": (16, 33, 18),
+    "squareBase.svg": (9, 16, 8),
+    "waterbomb.svg": (195, 524, 330),
+    "waterbombBase.svg": (9, 16, 8),
+}
+
+_COLOUR = {"M": "#ff0000", "V": "#0000ff", "B": "#000000", "C": "#00ff00"}
+
+
+def test_corpus_counts_unchanged(corpus):
+    for name, (nv, ne, nf) in CORPUS_COUNTS.items():
+        r = read_svg(corpus / "origamisimulator" / name)
+        assert (r.pattern.n_vertices, r.pattern.n_edges, r.pattern.n_faces) == (nv, ne, nf), \
+            name
+        assert not any("joined" in w for w in r.warnings), name
+
+
+def _lines_of(path):
+    """The drawn creases of a corpus file as (x1, y1, x2, y2, letter, opacity), mm, y up."""
+    r = read_svg(path)
+    p = r.pattern
+    X = p.vertices_coords[:, :2]
+    out = []
+    for e, (u, w) in enumerate(p.edges_vertices):
+        a = p.edges_assignment[e]
+        if a in _COLOUR:
+            out.append((*X[u], *X[w], a, abs(r.fold_angles_deg[e]) / 180.0))
+    return r, out
+
+
+def _svg(lines) -> str:
+    xs = [v for ln in lines for v in (ln[0], ln[2])]
+    ys = [v for ln in lines for v in (ln[1], ln[3])]
+    x0, y0 = min(xs) - 5, min(ys) - 5
+    w, h = max(xs) - x0 + 5, max(ys) - y0 + 5
+    body = "".join(
+        f'<line x1="{a - x0:.6f}" y1="{h - (b - y0):.6f}" x2="{c - x0:.6f}" '
+        f'y2="{h - (d - y0):.6f}" stroke="{_COLOUR[k]}" opacity="{op:.4f}" '
+        'stroke-width="0.2"/>\n' for a, b, c, d, k, op in lines)
+    return (f'<svg xmlns="http://www.w3.org/2000/svg" width="{w:.6f}mm" '
+            f'height="{h:.6f}mm" viewBox="0 0 {w:.6f} {h:.6f}">\n{body}</svg>\n')
+
+
+def _counts(r):
+    return r.pattern.n_vertices, r.pattern.n_edges, r.pattern.n_faces
+
+
+def _interior_end(lines, r):
+    """Indices of crease lines with an end at an interior vertex met by >= 3 others."""
+    ends = {}
+    for i, ln in enumerate(lines):
+        for pt in ((round(ln[0], 6), round(ln[1], 6)), (round(ln[2], 6), round(ln[3], 6))):
+            ends.setdefault(pt, []).append(i)
+    return [(i, pt) for pt, ids in ends.items() if len(ids) >= 4
+            for i in ids if lines[i][4] in "MV"]
+
+
+@pytest.mark.parametrize("name", ["miura-ori.svg", "waterbomb.svg", "singlesquaretwist.svg"])
+def test_perturbed_corpus_drawings_import(corpus, tmp_path, name):
+    r0, lines = _lines_of(corpus / "origamisimulator" / name)
+    redrawn = tmp_path / "redrawn.svg"
+    redrawn.write_text(_svg(lines))
+    base = read_svg(redrawn)
+    assert _counts(base) == _counts(r0)
+    rnd = random.Random(13)
+    cands = _interior_end(lines, r0)
+    assert cands
+    # --- gaps of 0.03 to 0.8 mm: lines ending short of the vertex they were meant to reach
+    for gap in (0.03, 0.2, 0.8):
+        i, pt = rnd.choice(cands)
+        x1, y1, x2, y2, k, op = lines[i]
+        L = math.hypot(x2 - x1, y2 - y1)
+        ux, uy = (x2 - x1) / L, (y2 - y1) / L
+        if (round(x2, 6), round(y2, 6)) == pt:
+            x2, y2 = x2 - gap * ux, y2 - gap * uy
+        else:
+            x1, y1 = x1 + gap * ux, y1 + gap * uy
+        pert = list(lines)
+        pert[i] = (x1, y1, x2, y2, k, op)
+        f = tmp_path / f"gap-{gap}.svg"
+        f.write_text(_svg(pert))
+        r = read_svg(f)
+        assert _counts(r) == _counts(r0), gap
+        # within the default snapping distance the end is snapped, beyond it joined;
+        # either way the note names the gap
+        note = [w for w in r.warnings if w.startswith(("joined 1 line end",
+                                                       "snapped 1 line end"))]
+        assert note, r.warnings
+        measured = [float(w.split(" by " if "snapped" in w else " stopped ")[1].split()[0])
+                    for w in note]
+        assert any(m == pytest.approx(gap, rel=1e-3) for m in measured), note
+    # --- lines drawn twice (a copy with 1e-5 rad of angle noise) and 1e-5 rad noise
+    # everywhere: the same sheet
+    twice = list(lines)
+    for i in rnd.sample(range(len(lines)), min(10, len(lines))):
+        x1, y1, x2, y2, k, op = lines[i]
+        twice.append(_rotate(lines[i], 1e-5))
+    f = tmp_path / "twice.svg"
+    f.write_text(_svg(twice))
+    assert _counts(read_svg(f)) == _counts(r0)
+    noisy = [_rotate(ln, rnd.choice((-1, 1)) * 1e-5) for ln in lines]
+    f = tmp_path / "noisy.svg"
+    f.write_text(_svg(noisy))
+    assert _counts(read_svg(f)) == _counts(r0)
+    # --- split lines: each of 5 creases drawn as two collinear pieces; the sheet gains one
+    # vertex per split on a straight crease (two collinear edges) and nothing else
+    split = list(lines)
+    picked = [i for i in rnd.sample(range(len(lines)), len(lines)) if lines[i][4] in "MV"][:5]
+    for i in picked:
+        x1, y1, x2, y2, k, op = lines[i]
+        mx, my = 0.5 * (x1 + x2), 0.5 * (y1 + y2)
+        split[i] = (x1, y1, mx, my, k, op)
+        split.append((mx, my, x2, y2, k, op))
+    f = tmp_path / "split.svg"
+    f.write_text(_svg(split))
+    r = read_svg(f)
+    nv, ne, nf = _counts(r0)
+    assert r.pattern.n_vertices == nv + 5
+    assert r.pattern.counts()["edges_assignment"]["M"] + \
+        r.pattern.counts()["edges_assignment"]["V"] == \
+        r0.pattern.counts()["edges_assignment"]["M"] + \
+        r0.pattern.counts()["edges_assignment"]["V"] + 5
+
+
+def _rotate(line, angle):
+    x1, y1, x2, y2, k, op = line
+    mx, my = 0.5 * (x1 + x2), 0.5 * (y1 + y2)
+    c, s = math.cos(angle), math.sin(angle)
+
+    def r(x, y):
+        return mx + c * (x - mx) - s * (y - my), my + s * (x - mx) + c * (y - my)
+    return (*r(x1, y1), *r(x2, y2), k, op)
+
+
+def test_gap_near_feature_size_is_not_joined(corpus, tmp_path):
+    """A gap that is not far below the smallest feature stays an error naming the line."""
+    r0, lines = _lines_of(corpus / "origamisimulator" / "miura-ori.svg")
+    i, pt = _interior_end(lines, r0)[0]
+    x1, y1, x2, y2, k, op = lines[i]
+    L = math.hypot(x2 - x1, y2 - y1)
+    gap = 0.3 * L
+    if (round(x2, 6), round(y2, 6)) == pt:
+        x2, y2 = x2 - gap * (x2 - x1) / L, y2 - gap * (y2 - y1) / L
+    else:
+        x1, y1 = x1 + gap * (x2 - x1) / L, y1 + gap * (y2 - y1) / L
+    pert = list(lines)
+    pert[i] = (x1, y1, x2, y2, k, op)
+    f = tmp_path / "far.svg"
+    f.write_text(_svg(pert))
+    from rigidfold.errors import InputError
+
+    with pytest.raises(InputError, match="ends inside the sheet"):
+        read_svg(f)
+
+
+def test_separate_pieces_and_slivers_reported(corpus, tmp_path):
+    r0, lines = _lines_of(corpus / "origamisimulator" / "singlesquaretwist.svg")
+    xs = [v for ln in lines for v in (ln[0], ln[2])]
+    dx = max(xs) - min(xs) + 20.0
+    two = lines + [(a + dx, b, c + dx, d, k, op) for a, b, c, d, k, op in lines]
+    f = tmp_path / "two.svg"
+    f.write_text(_svg(two))
+    r = read_svg(f)
+    assert r.pattern.n_faces == 2 * r0.pattern.n_faces
+    assert any("2 separate pieces" in w for w in r.warnings), r.warnings
+    assert not any("separate pieces" in w for w in r0.warnings)
+
+
+def test_lines_meeting_within_snapping_are_not_duplicates(tmp_path):
+    """A mountain and a valley crossing at a small angle, cut by a third line within the
+    snapping distance of their crossing: snapping makes both share a piece 0.02 mm long
+    (shorter than 3 snapping distances, 0.042 mm). Not a line drawn twice: the piece is
+    collapsed and the note says so (before, 'both draw the line' was raised)."""
+    a = 0.01                                   # radians between the two lines
+    dx, dy = 50 * math.cos(a), 50 * math.sin(a)
+    s = 0.02                                   # where the third line cuts, from the crossing
+    svg = ('<svg xmlns="http://www.w3.org/2000/svg" width="100mm" height="100mm" '
+           'viewBox="0 0 100 100">'
+           '<polygon points="0,0 100,0 100,100 0,100" stroke="#000000" fill="none"/>'
+           '<line x1="0" y1="50" x2="100" y2="50" stroke="#ff0000"/>'
+           f'<line x1="{50 - dx}" y1="{50 - dy}" x2="{50 + dx}" y2="{50 + dy}" '
+           'stroke="#0000ff"/>'
+           f'<line x1="{50 + s}" y1="0" x2="{50 + s}" y2="100" stroke="#ff0000"/></svg>')
+    f = tmp_path / "micro.svg"
+    f.write_text(svg)
+    r = read_svg(f)
+    assert any(w.startswith("collapsed 1 piece") for w in r.warnings), r.warnings
+    # the crossing and the cut are one vertex: 4 border corners, 6 line ends on the
+    # border, 1 interior vertex
+    assert r.pattern.n_vertices == 4 + 6 + 1
