@@ -204,8 +204,9 @@ def run_pipeline(source: Any, params: PipelineParams, out_dir: str | os.PathLike
     Raises
     ------
     InputError
-        The source cannot be read (missing, malformed, not a disk...): nothing is
-        written.
+        The source cannot be read (missing, malformed, not a disk...), or the material
+        or machine is unknown: nothing is written. (A stage that refuses what an earlier
+        stage produced is a failed stage, with the error as its message.)
 
     Examples
     --------
@@ -218,6 +219,7 @@ def run_pipeline(source: Any, params: PipelineParams, out_dir: str | os.PathLike
     from . import __version__
 
     t_run = time.perf_counter()
+    started = time.time()
     emit = progress or (lambda record: None)
     kind = input_kind(source)
     name = _source_name(source)
@@ -229,6 +231,7 @@ def run_pipeline(source: Any, params: PipelineParams, out_dir: str | os.PathLike
         surface = source if isinstance(source, Surface) else load_surface(source)
     else:
         sheet = _read_sheet(source, kind)
+    _check_options(params)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     reports: dict[str, StageReport] = {}
@@ -253,7 +256,10 @@ def run_pipeline(source: Any, params: PipelineParams, out_dir: str | os.PathLike
                 return
         emit({"stage": stage, "event": "start"})
         t0 = time.perf_counter()
-        rep = body()
+        try:
+            rep = body()
+        except RigidfoldError as err:       # the stage refused its input: a failed stage
+            rep = StageReport(stage, FAILED, f"error: {err}")
         rep = StageReport(rep.name, rep.status, rep.message, rep.figures, rep.result,
                           rep.files, time.perf_counter() - t0)
         reports[stage] = rep
@@ -278,6 +284,7 @@ def run_pipeline(source: Any, params: PipelineParams, out_dir: str | os.PathLike
     else:
         run("gcode", lambda: _gcode(sheet, params, out, ctx), needs=("design", "develop"))
     stages = tuple(reports[s] for s in STAGES)
+    _remove_stale(out, stages, started, source)
     verdict, reasons = verdict_of(stages)
     files = {f"{s.name}.{role}": path for s in stages for role, path in s.files.items()}
     files.update({"report.json": "report.json", "report.html": "report.html"})
@@ -293,6 +300,44 @@ def run_pipeline(source: Any, params: PipelineParams, out_dir: str | os.PathLike
     emit({"stage": "report", "event": "done", "status": verdict, "message": reasons[0]
           if reasons else "", "seconds": 0.0})
     return result
+
+
+#: The files each stage writes (``rigidfold report`` reads them back).
+STAGE_FILES = {"design": ("solve.json", "folded.obj"),
+               "develop": ("pattern.fold", "crease_pattern.svg", "crease_pattern.dxf",
+                           "crease_pattern.pdf"),
+               "fold": ("path.fold", "fold.json", "unfold.gif", "unfold.mp4", "path.glb"),
+               "simulate": ("sim.json", "model.xml", "sim.gif"),
+               "gcode": ("job.gcode", "job.json")}
+
+
+def _remove_stale(out: Path, stages: tuple[StageReport, ...], started: float,
+                  source: Any) -> None:
+    """Remove what an earlier run into ``out`` left of the stages that did not run now
+    (files older than this run, never the source), so that ``rigidfold report`` never
+    reads another run's stage as this run's."""
+    src = Path(str(source)).resolve() if not hasattr(source, "vertices") else None
+    for s in stages:
+        if s.status != NOT_RUN:
+            continue
+        for name in STAGE_FILES[s.name]:
+            p = out / name
+            if p.is_file() and p.stat().st_mtime < started and p.resolve() != src:
+                p.unlink()
+
+
+def _check_options(params: PipelineParams) -> None:
+    """Unknown material or machine: bad input, found before anything is written."""
+    if "simulate" in params.stages and params.thickness_mm is not None:
+        try:
+            from sim.materials import material
+        except ImportError:
+            return                       # no sim extra: the stage says so ("not run")
+        material(params.material)
+    if "gcode" in params.stages and params.machine is not None:
+        from rig.profiles import load_profile
+
+        load_profile(params.machine)
 
 
 def _rel(out: Path, path: Path) -> str:

@@ -316,6 +316,21 @@ def test_infeasible_simulation_is_reported_with_its_reason(tmp_path):
     assert doc["stages"]["simulate"]["figures"]["first_clash_faces"]
 
 
+def test_a_rerun_leaves_no_stale_stage_file_for_report_to_read(tmp_path):
+    src = tmp_path / "strip.fold"
+    _colliding_strip(src)
+    out = tmp_path / "o"
+    run_pipeline(src, PipelineParams(animation=False), out)
+    assert (out / "job.gcode").is_file() and (out / "fold.json").is_file()
+    r = run_pipeline(src, PipelineParams(animation=False, stages=("fold",)), out)
+    assert r.stage("gcode").status == "not run"
+    assert not (out / "job.gcode").exists() and not (out / "job.json").exists()
+    from rigidfold.report import load_run
+
+    again, _ = load_run(out)
+    assert again.stage("gcode").status == "not run" and again.verdict == r.verdict
+
+
 def test_stage_without_thickness_is_not_run_and_the_verdict_incomplete(tmp_path):
     src = tmp_path / "strip.fold"
     _colliding_strip(src)
@@ -343,6 +358,10 @@ def test_cli_pipeline_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path):
     assert not (tmp_path / "out").exists()
     r = _rigidfold("pipeline", "--example", DOME, "--thickness", "-1mm", "-o", tmp_path / "o")
     assert r.returncode == 2 and "--thickness" in r.stderr and not (tmp_path / "o").exists()
+    for option in (["--machine", "no-such-laser"], ["--thickness", "1mm", "--material", "cheese"]):
+        r = _rigidfold("pipeline", "--example", DOME, *option, "-o", tmp_path / "o")
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert option[-1] in r.stderr and not (tmp_path / "o").exists()
 
 
 def test_cli_pipeline_exit_3_when_infeasible_and_report_rebuilds_the_same(tmp_path):
@@ -394,3 +413,16 @@ def test_gallery_readme_lists_each_report_with_its_verdict(dome, tmp_path):
     text = gallery_readme(tmp_path, ["dome"])
     assert "| [dome](dome.html) ([json](dome.json)) |" in text
     assert "**feasible**" in text and "0.5 mm steel" in text
+
+
+@pytest.mark.slow
+def test_the_demo_run_is_feasible_and_its_page_under_5_mb(tmp_path):
+    """`make demo`'s pipeline run (the bundled dome, 0.5 mm steel, laser G-code)."""
+    pytest.importorskip("mujoco")
+    r = _rigidfold("pipeline", "--example", "dome:n=6", "--scale", "0.8", "--fold-limit",
+                   "170deg", "--thickness", "0.5mm", "--material", "steel",
+                   "--vertex-relief", "0.5", "--machine", "laser-grbl", "-o", tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == f"report: {tmp_path}/report.html"
+    assert (tmp_path / "report.html").stat().st_size < 5_000_000
+    assert _doc(tmp_path)["verdict"] == "feasible"

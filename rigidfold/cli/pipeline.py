@@ -88,10 +88,6 @@ def cmd_pipeline(args: argparse.Namespace) -> int:
         vertex_relief_mm=parse_length(args.vertex_relief, "--vertex-relief", zero=True),
         sim_mode=args.sim_mode, machine=args.machine,
         stages=args.stages or STAGES, animation=not args.no_animation)
-    if params.thickness_mm is not None:
-        from sim.materials import material
-
-        material(params.material)                  # an unknown material is bad input
     with PipelineProgress(len(params.stages), enabled=not args.quiet) as bar:
         result = run_pipeline(source, params, args.output, progress=bar)
     if not args.quiet:
