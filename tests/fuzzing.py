@@ -881,7 +881,7 @@ def run_cases(cases: list[Case], work: Path, *, batch: int = 60,
             try:
                 proc = subprocess.run([sys.executable, str(Path(__file__).resolve()),
                                        "worker", str(cfile), str(rfile), str(work)],
-                                      env=env, preexec_fn=_limit_memory,
+                                      env=env, preexec_fn=_limit_memory, cwd=work,
                                       capture_output=True, text=True,
                                       timeout=batch_timeout_s)
                 died = proc.returncode != 0
