@@ -566,10 +566,12 @@ def crease_pattern_of(doc: Any, folded: Pattern, source: str) -> tuple[Pattern, 
 
 
 def flat_noise_zeroed(angles_deg: NDArray, letters: NDArray) -> FloatArray:
-    """Fold angles with rounding noise around flat removed: a crease folded by less than
-    1e-6° against its M/V assignment gets 0 (the SVG writer refuses sign mismatches)."""
-    angles = np.asarray(angles_deg, dtype=np.float64)
-    a = np.asarray(letters)
-    tiny = np.abs(angles) < 1e-6
-    return np.where(tiny & (((a == "M") & (angles > 0)) | ((a == "V") & (angles < 0))),
-                    0.0, angles)
+    """Fold angles (degrees) read in the range of their assignment
+    (:func:`rigidfold.assignment.assigned_fold_angles`): a crease folded by less than
+    1e-6° against its M/V assignment gets 0 (rounding around flat; the SVG writer
+    refuses sign mismatches) and one measured through 180° (a mountain at +180°) gets
+    the assignment's ±180°."""
+    from .assignment import assigned_fold_angles
+
+    rho = np.radians(np.asarray(angles_deg, dtype=np.float64))
+    return np.degrees(assigned_fold_angles(rho, letters, zero_tol=np.radians(1e-6)))

@@ -68,6 +68,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import geometry, topology
+from .assignment import assigned_fold_angles
 from .atomic import write_text
 from .errors import InputError
 from .pattern import ASSIGNMENTS, ROLES, Pattern, edge_index
@@ -904,7 +905,8 @@ def _fold_dict(pattern: Pattern, *, frames: Sequence[tuple[Any, Any, str | None]
     """The FOLD dictionary :func:`write_fold` writes (JSON-native values only)."""
     classes = _classes(frame_classes, "frame_classes")
     if fold_angles_deg is None:
-        angles = np.degrees(pattern.fold_angles)
+        angles = np.degrees(assigned_fold_angles(pattern.fold_angles,
+                                                 pattern.edges_assignment))
     else:
         angles = np.asarray(fold_angles_deg, dtype=np.float64)
         if angles.shape != (pattern.n_edges,):
@@ -914,6 +916,8 @@ def _fold_dict(pattern: Pattern, *, frames: Sequence[tuple[Any, Any, str | None]
         if bad.size:
             raise InputError(f"fold_angles_deg[{bad[0]}] is {angles[bad[0]]}: a fold angle "
                              "is a finite number of degrees in [-180, 180]")
+        angles = np.degrees(assigned_fold_angles(np.radians(angles),
+                                                 pattern.edges_assignment))
     X = np.asarray(pattern.vertices_coords, dtype=np.float64)
     _check_finite_coords(X, "vertices_coords")
     doc: dict[str, Any] = {"file_spec": FILE_SPEC, "file_creator": str(creator),
@@ -961,7 +965,8 @@ def _fold_dict(pattern: Pattern, *, frames: Sequence[tuple[Any, Any, str | None]
         if state_title is not None:
             entry["frame_title"] = str(state_title)
         entry["vertices_coords"] = _coords_out(Xs, cls)
-        entry["edges_foldAngle"] = np.degrees(rho).tolist()
+        entry["edges_foldAngle"] = np.degrees(
+            assigned_fold_angles(rho, pattern.edges_assignment)).tolist()
         extra.append(entry)
     if extra:
         doc["file_frames"] = extra

@@ -19,7 +19,16 @@ Decisions
 - Sign rule along the path: a mountain (valley) crease that has the right sign may not
   cross zero. Steps are cut short before a crease would reach zero; one that arrives at
   zero while the pattern is still folded elsewhere is *held flat* from then on (it is a
-  legitimate rigid motion, and the only way to continue without flipping it).
+  legitimate rigid motion, and the only way to continue without flipping it). A crease
+  that is flat already (a solved design can leave one at exactly 0) and that a step
+  would fold against its assignment is held flat the same way.
+- Angles by assignment: the start state's measured angles are read in their
+  assignment's range (:func:`rigidfold.assignment.assigned_fold_angles`): a mountain
+  folded flat is −180°, never the +180° ``atan2`` may return.
+- Fold limit as an inequality: a crease that reaches the fold limit while the drive
+  pushes it further is held there and the rest goes on; when the rest cannot go on, the
+  creases held at the limit that the drive (with them free) would turn back inside are
+  released, once per stretch of accepted steps; if none, the path ends at FOLD_LIMIT.
 
 >>> import numpy as np
 >>> from rigidfold.pattern import Pattern
@@ -44,11 +53,13 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
+from .assignment import assigned_fold_angles
 from .errors import InputError
 from .linalg import (LeastNorm, LeastNormTolerances, least_norm,
                      single_threaded_numpy_blas)
-from .linkage import (DegreesOfFreedom, _angles, _check_foldable, _dof_from, _face_tree,
-                      _held_mask, _isometry_error, _place, fold_coords, linkage)
+from .linkage import (DegreesOfFreedom, Linkage, _angles, _check_foldable, _dof_from,
+                      _face_tree, _held_mask, _isometry_error, _place, fold_coords,
+                      linkage)
 from .pattern import Pattern
 
 __all__ = [
@@ -76,7 +87,9 @@ class FoldStatus(enum.Enum):
     #: The target is not a rigid state: the path stopped where the projected drive
     #: vanishes, the reachable state closest to the target (locally).
     CLOSEST = "closest"
-    #: A crease reached the fold limit and the drive pushes it further.
+    #: Creases reached the fold limit with the drive pushing them further; they were
+    #: held there (an inequality) and the rest of the sheet could not go on (or no
+    #: crease was left to move).
     FOLD_LIMIT = "fold limit"
     #: Going on would flip a crease against its assignment (or no branch out of the flat
     #: state matches the assignment).
@@ -152,7 +165,9 @@ class FoldOptions:
     loop_tol : float
         Largest loop residual ``max |Q - I|`` accepted at a step.
     isometry_tol : float
-        Largest relative edge-length error accepted at a step (the rebuilt coordinates).
+        Largest relative edge-length error accepted at a step (the rebuilt coordinates),
+        or four times the start state's own rebuild error when that is larger (a design
+        solved to finite precision is rebuilt no better than that).
     newton_tol : float
         The corrector stops early below this loop residual.
     max_newton : int
@@ -210,7 +225,7 @@ class FoldOptions:
     target_tol: float = 1e-9
     stationary_tol: float = 1e-7
     loop_tol: float = 1e-10
-    isometry_tol: float = 1e-10
+    isometry_tol: float = 1e-9
     newton_tol: float = 1e-13
     max_newton: int = 10
     step: float = 0.05
@@ -409,7 +424,11 @@ class _Integrator:
         self.checked: tuple[FloatArray, FloatArray, float] | None = None
         self.held_at: int = -1
         self.t0 = time.perf_counter()
+        self.free0 = self.L.free.copy()
+        self.at_limit = np.zeros(pattern.n_edges, dtype=bool)
+        self._release: tuple[bytes, Linkage] | None = None
         self.dist0 = self._distance(rho_start)
+        self.isometry_allowed = o.isometry_tol
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -417,8 +436,8 @@ class _Integrator:
         return self.rho[self.L.free_edges]
 
     def _distance(self, rho: FloatArray) -> float:
-        free = self.L.free
-        return float(np.linalg.norm((rho - self.target)[free]))
+        # over the creases free at the start: holding creases does not move the measure
+        return float(np.linalg.norm((rho - self.target)[self.free0]))
 
     def fraction(self, rho: FloatArray) -> float:
         if self.dist0 == 0.0:
@@ -457,11 +476,48 @@ class _Integrator:
     def project(self, d: FloatArray) -> FloatArray:
         return self.scale * self.ln.project(d / self.scale)
 
-    def hold(self, edges: IntArray) -> None:
-        """Hold ``edges`` flat from now on (new variables, same loop rows)."""
+    def hold(self, edges: IntArray, *, flat: bool = True) -> None:
+        """Hold ``edges`` from now on (new variables, same loop rows): flat (their angle
+        set to 0), or where they are (``flat=False``: at the fold limit)."""
         held = ~self.L.free & (self.pattern.edges_faces[:, 1] >= 0)
         held[edges] = True
-        self.rho[edges] = 0.0
+        if flat:
+            self.rho[edges] = 0.0
+        self._relink(held)
+
+    def release(self, edges: IntArray) -> None:
+        """Make creases held at the fold limit variables again."""
+        held = ~self.L.free & (self.pattern.edges_faces[:, 1] >= 0)
+        held[edges] = False
+        self.at_limit[edges] = False
+        self._relink(held)
+
+    def released_inward(self) -> IntArray:
+        """Creases held at the fold limit that the drive, with them free again, would
+        turn back inside their range (the active set's release test)."""
+        if not self.at_limit.any():
+            return np.zeros(0, dtype=np.int64)
+        held = ~self.L.free & (self.pattern.edges_faces[:, 1] >= 0) & ~self.at_limit
+        key = held.tobytes()
+        if self._release is None or self._release[0] != key:
+            self._release = (key, linkage(self.pattern, held=held))
+        L = self._release[1]
+        _, C, _ = L.evaluate(self.rho)
+        if self.stiff.any():
+            scale = np.where(self.stiff[L.free_edges], 1.0 / self.o.stiffness, 1.0)
+            C = C.copy()
+            C.data *= scale[C.indices]
+        else:
+            scale = np.ones(L.n_variables)
+        ln = least_norm(C, tolerances=_STEP_TOLERANCES)
+        d = (self.target - self.rho)[L.free_edges]
+        t = scale * ln.project(d / scale)
+        cols = L.columns[np.flatnonzero(self.at_limit)]
+        x = self.rho[np.flatnonzero(self.at_limit)]
+        inward = np.sign(t[cols]) == -np.sign(x)
+        return np.flatnonzero(self.at_limit)[inward]
+
+    def _relink(self, held: BoolArray) -> None:
         self.L = linkage(self.pattern, held=held)
         self.scale = self._scale()
         self.held_at = len(self.objectives)
@@ -532,7 +588,7 @@ class _Integrator:
         X, _ = _place(self.pattern, self.tree, rho - self.reference)
         err = _isometry_error(self.pattern, X)
         self.checked = (rho.copy(), X, err)
-        return err <= self.o.isometry_tol, err
+        return err <= self.isometry_allowed, err
 
     # ------------------------------------------------------------------ flat start
     def leave_flat(self) -> None:
@@ -598,9 +654,30 @@ class _Integrator:
             self.event("flat", "the start state is flat (singular: the Jacobian loses "
                        "its normal-rotation rank there)")
             self.leave_flat()
+        released_at = -1
         for step in range(len(self.frames), o.max_steps + 1):
             status = self.advance(step)
+            if status is not None and status[0] in (FoldStatus.CLOSEST,
+                                                    FoldStatus.STALLED) \
+                    and self.at_limit.any() and len(self.frames) > released_at:
+                # stuck with creases held at the limit: free those the drive turns back
+                # (once per stretch of accepted steps, so holding cannot chatter)
+                back = self.released_inward()
+                if back.size:
+                    released_at = len(self.frames)
+                    self.release(back)
+                    self.event("limit", f"{back.size} crease(s) held at the fold limit "
+                               "turn back inside it and are free again: "
+                               f"{_edge_names(self.pattern, back)}", back)
+                    continue
             if status is not None:
+                if status[0] in (FoldStatus.CLOSEST, FoldStatus.STALLED) \
+                        and self.at_limit.any():
+                    edges = np.flatnonzero(self.at_limit)
+                    return FoldStatus.FOLD_LIMIT, (
+                        f"{edges.size} crease(s) held at the fold limit "
+                        f"{np.degrees(o.fold_limit):.6g}° ({_edge_names(self.pattern, edges)})"
+                        f" and the rest cannot go on: {status[1]}")
                 return status
         return FoldStatus.STEP_LIMIT, f"stopped after {o.max_steps} steps (max_steps)"
 
@@ -675,6 +752,15 @@ class _Integrator:
                 gap = o.fold_limit - np.abs(x)
                 if (outward & (gap <= o.limit_tol)).any():
                     edges = free[outward & (gap <= o.limit_tol)]
+                    if edges.size < free.size:
+                        # an inequality: hold them at the limit and go on with the rest
+                        # (released when the drive turns them back, released_inward)
+                        self.hold(edges, flat=False)
+                        self.at_limit[edges] = True
+                        self.event("limit", f"{edges.size} crease(s) reached the fold "
+                                   f"limit {np.degrees(o.fold_limit):.6g}° and are held "
+                                   f"there: {_edge_names(pattern, edges)}", edges)
+                        return None
                     self.event("limit", f"{edges.size} crease(s) at the fold limit "
                                f"{np.degrees(o.fold_limit):.6g}°", edges)
                     return FoldStatus.FOLD_LIMIT, (
@@ -699,6 +785,20 @@ class _Integrator:
                                               and not len(over)) else (False, np.nan)
             if ok and iso_ok:
                 break
+            if ok and wrong.size:
+                # creases that are flat now (e.g. left at exactly 0 by the solver) and
+                # would leave on the wrong side stay flat: hold them, step again
+                flat_now = wrong[np.abs(self.rho[wrong]) <= max(o.hold_rtol * xmax,
+                                                                 o.sign_tol)]
+                if flat_now.size == wrong.size:
+                    self.hold(flat_now)
+                    rho2, ok2, *_ = self.correct(self.rho)
+                    if ok2:
+                        self.rho = rho2
+                    self.event("held", f"{flat_now.size} flat crease(s) would fold "
+                               "against their assignment and are held flat from here "
+                               f"on: {_edge_names(pattern, flat_now)}", flat_now)
+                    return None
             last_reason = ("sign" if wrong.size else "limit" if len(over) else
                            "overshoot" if ok and not descent else
                            "isometry" if ok else "corrector")
@@ -708,6 +808,8 @@ class _Integrator:
                     f"state (locally; no step brings it nearer), max |rho - target| = "
                     f"{dmax:.3g} rad, fraction {self.fraction(self.rho):.4f}")
             self.rejected += 1
+            log.debug("step %d rejected (%s): step %.3g rad, loop residual %.3g, "
+                      "isometry %.3g", step, last_reason, alpha * tmax, res, iso)
             self.h = max(min(self.h, alpha * tmax) * o.shrink, 0.0)
             alpha *= o.shrink
             if alpha * tmax < o.min_step:
@@ -761,7 +863,7 @@ class _Integrator:
 def _default_target(pattern: Pattern, o: FoldOptions, free: BoolArray) -> FloatArray:
     """The 100 % state: the pattern's own form when it is folded, else (a flat crease
     pattern) every M/V crease at the fold limit."""
-    measured = pattern.fold_angles
+    measured = assigned_fold_angles(pattern.fold_angles, pattern.edges_assignment)
     if float(np.abs(measured[free]).max(initial=0.0)) > o.snap_angle:
         return np.where(free, measured, 0.0)
     a = pattern.edges_assignment
@@ -841,7 +943,7 @@ def fold_path(pattern: Pattern, *, to: float | ArrayLike = 0.0,
     held0 = _held_mask(pattern, o.held)
     inner = pattern.edges_faces[:, 1] >= 0
     free = inner & ~held0
-    measured = np.array(pattern.fold_angles)
+    measured = assigned_fold_angles(pattern.fold_angles, pattern.edges_assignment)
     if start is None:
         rho0 = measured
     elif isinstance(start, str):
@@ -903,6 +1005,12 @@ def fold_path(pattern: Pattern, *, to: float | ArrayLike = 0.0,
                                  f"loop closures (residual {res:.3g} after the corrector)")
             integ.rho = rho1
             integ.start = rho1.copy()
+    if o.record_coords:
+        # a start state solved to finite precision (a design's loops close to ~1e-11) is
+        # rebuilt no better than that: the isometry allowed is the tolerance or a few
+        # times the start state's own rebuild error, whichever is larger
+        _, start_iso = integ.check(integ.rho)
+        integ.isometry_allowed = max(o.isometry_tol, 4.0 * start_iso)
     with np.errstate(over="ignore"), single_threaded_numpy_blas():
         try:
             status, message = integ.run()

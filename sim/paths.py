@@ -8,8 +8,14 @@ more than ``max_step`` between samples: intermediate states are linear in the fo
 and pulled back onto the loop closures by least-norm Newton steps (the same correction as
 the path's corrector in rigidfold.motion), so every sample is a rigid state to rounding.
 
-Fraction: ``1 - |rho_k - rho_end| / |rho_0 - rho_end|`` (2-norm over the creases), the
-motion module's own progress measure with the path's last state as target.
+Fraction: ``1 - |rho_k - target| / |rho_0 - target|`` (2-norm over the creases), the
+motion module's own progress measure, towards the *requested* target fold angles (so
+a path that stopped early ends below 1 and says so); a path file without a known target
+is measured against its own last state.
+
+Isometry: every sample's coordinates are rebuilt from its fold angles
+(:func:`rigidfold.linkage.fold_coords`) and its largest relative edge-length error is
+kept (``SimPath.isometry_error``); a path file's own keyframe coordinates are measured too.
 """
 
 from __future__ import annotations
@@ -21,11 +27,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rigidfold import linkage, motion
+from rigidfold.assignment import assigned_fold_angles
 from rigidfold.errors import InputError
 from rigidfold.linalg import least_norm
 from rigidfold.pattern import Pattern
 
-__all__ = ["SimPath", "rigid_path", "path_from_fold", "densify"]
+__all__ = ["SimPath", "rigid_path", "path_from_fold", "densify", "sample_isometry"]
 
 FloatArray = NDArray[np.float64]
 
@@ -46,6 +53,12 @@ class SimPath:
         ``"kinematics"`` or the path file.
     status, message : str
         How the kinematic path ended (``fold_path``'s status), or ``"file"``.
+    isometry_error : (K,) float
+        Largest relative edge-length error of each sample's rebuilt coordinates (for a
+        path file, the larger of that and its keyframe coordinates' own error).
+    target : (E,) float or None
+        The requested fold angles the fraction is measured against (None: the path's
+        own end).
     """
 
     fold_angles: FloatArray
@@ -54,21 +67,58 @@ class SimPath:
     source: str
     status: str
     message: str
+    isometry_error: FloatArray | None = None
+    target: FloatArray | None = None
 
     def __post_init__(self) -> None:
-        for name in ("fold_angles", "fraction", "loop_residual"):
-            getattr(self, name).setflags(write=False)
+        if self.isometry_error is None:
+            object.__setattr__(self, "isometry_error",
+                               np.full(self.fold_angles.shape[0], np.nan))
+        for name in ("fold_angles", "fraction", "loop_residual", "isometry_error",
+                     "target"):
+            a = getattr(self, name)
+            if a is not None:
+                a.setflags(write=False)
 
     @property
     def n_samples(self) -> int:
         return int(self.fold_angles.shape[0])
 
+    @property
+    def final_fraction(self) -> float:
+        return float(self.fraction[-1])
 
-def _fractions(rho: FloatArray) -> FloatArray:
-    total = np.linalg.norm(rho[0] - rho[-1])
+    @property
+    def max_fold_angle(self) -> float:
+        """Largest |fold angle| reached along the path (radians)."""
+        return float(np.abs(self.fold_angles).max(initial=0.0))
+
+    @property
+    def max_isometry_error(self) -> float:
+        e = self.isometry_error
+        return float(np.nanmax(e)) if np.isfinite(e).any() else float("nan")
+
+
+def _fractions(rho: FloatArray, target: FloatArray | None = None) -> FloatArray:
+    end = rho[-1] if target is None else target
+    total = np.linalg.norm(rho[0] - end)
     if total == 0.0:
         return np.linspace(0.0, 1.0, rho.shape[0]) if rho.shape[0] > 1 else np.zeros(1)
-    return 1.0 - np.linalg.norm(rho - rho[-1], axis=1) / total
+    return 1.0 - np.linalg.norm(rho - end, axis=1) / total
+
+
+def sample_isometry(pattern: Pattern, fold_angles: ArrayLike) -> FloatArray:
+    """(K,) largest relative edge-length error of each state's coordinates rebuilt from
+    its fold angles (:func:`rigidfold.linkage.fold_coords`), against ``pattern``."""
+    rho = np.asarray(fold_angles, dtype=np.float64)
+    return np.array([_edge_error(pattern, linkage.fold_coords(pattern, r)) for r in rho])
+
+
+def _edge_error(pattern: Pattern, X: FloatArray) -> float:
+    ev = pattern.edges_vertices
+    L = np.linalg.norm(X[ev[:, 1]] - X[ev[:, 0]], axis=1)
+    L0 = pattern.edge_lengths
+    return float(np.max(np.abs(L - L0) / L0)) if L0.size else 0.0
 
 
 def densify(pattern: Pattern, fold_angles: ArrayLike, *, max_step: float = math.radians(1.0),
@@ -126,25 +176,31 @@ def rigid_path(pattern: Pattern, target: ArrayLike, *, fold_limit: float = math.
     ``stiff_panels`` (for drawn patterns that miss rigid-foldability by rounding) makes
     the panels' rigid edges stiff variables instead of held (see ``FoldOptions.stiff``).
     """
+    # coordinates are rebuilt at every step so that the path's isometry check runs
     if stiff_panels:
         opts = motion.FoldOptions(held="", stiff=rigid, fold_limit=fold_limit, max_steps=4000,
-                             compute_dof=False, record_coords=False,
-                             monitor_rank=False)
+                             compute_dof=False, record_coords=True, monitor_rank=False)
     else:
         opts = motion.FoldOptions(held=rigid, fold_limit=fold_limit, compute_dof=False,
-                                  record_coords=False, monitor_rank=False)
+                             record_coords=True, monitor_rank=False)
     tgt = np.clip(np.asarray(target, dtype=np.float64), -fold_limit, fold_limit)
+    tgt = np.where(pattern.edges_faces[:, 1] >= 0, tgt, 0.0)
     path = motion.fold_path(pattern, to=1.0, target=tgt, start="flat", options=opts)
     rho, res = densify(pattern, path.fold_angles, max_step=max_step,
                        rigid="" if stiff_panels else rigid)
-    return SimPath(rho, _fractions(rho), res, "kinematics", path.status.value, path.message)
+    iso = sample_isometry(pattern, rho)
+    goal = np.asarray(path.target, dtype=np.float64)
+    return SimPath(rho, _fractions(rho, goal), res, "kinematics", path.status.value,
+                   path.message, iso, goal)
 
 
 def path_from_fold(pattern: Pattern, path_file: str, *, rigid: str = "JF",
-                   max_step: float = math.radians(1.0)) -> SimPath:
+                   max_step: float = math.radians(1.0),
+                   target: ArrayLike | None = None) -> SimPath:
     """The keyframes of a FOLD path file (``rigidfold fold``'s ``path.fold``): every frame
     with 3D coordinates and the pattern's topology, in file order (the top level first if
-    it is one), densified.
+    it is one), densified. ``target`` (E,) radians: the requested fold the fraction is
+    measured against (default the file's last keyframe).
 
     Raises
     ------
@@ -155,6 +211,7 @@ def path_from_fold(pattern: Pattern, path_file: str, *, rigid: str = "JF",
 
     doc = read_fold(path_file)
     states = []
+    file_iso = []
     for i in range(doc.n_frames):
         try:
             fp = frame_to_pattern(doc.frame(i), source=path_file)
@@ -165,11 +222,17 @@ def path_from_fold(pattern: Pattern, path_file: str, *, rigid: str = "JF",
             continue
         if float(np.abs(fp.vertices_coords[:, 2]).max(initial=0.0)) == 0.0 and i == 0:
             states.append(np.zeros(pattern.n_edges))     # a flat top level: the flat state
+            file_iso.append(0.0)
             continue
-        states.append(np.where(pattern.edges_faces[:, 1] >= 0, fp.fold_angles, 0.0))
+        rho_i = assigned_fold_angles(fp.fold_angles, pattern.edges_assignment)
+        states.append(np.where(pattern.edges_faces[:, 1] >= 0, rho_i, 0.0))
+        file_iso.append(_edge_error(pattern, fp.vertices_coords))
     if len(states) < 2:
         raise InputError(f"expected at least two keyframes with the pattern's "
                          f"{pattern.n_edges} edges, found {len(states)}", path_file)
     rho, res = densify(pattern, np.array(states), max_step=max_step, rigid=rigid)
-    return SimPath(rho, _fractions(rho), res, str(path_file), "file",
-                   f"{len(states)} keyframes from {path_file}")
+    iso = np.maximum(sample_isometry(pattern, rho), max(file_iso))
+    goal = None if target is None else np.where(pattern.edges_faces[:, 1] >= 0,
+                                                np.asarray(target, dtype=np.float64), 0.0)
+    return SimPath(rho, _fractions(rho, goal), res, str(path_file), "file",
+                   f"{len(states)} keyframes from {path_file}", iso, goal)

@@ -19,6 +19,10 @@ class Verdict(enum.Enum):
     FEASIBLE = "feasible"
     #: At least one check failed; the reasons say which, where and by how much.
     INFEASIBLE = "infeasible"
+    #: Nothing clashed, but the sheet did not reach the fold asked for: the path ended
+    #: early (blocked at flat, stalled, stopped short); the reasons say how far it got,
+    #: in degrees and as a fraction of the requested fold.
+    INCOMPLETE = "incomplete"
 
 
 def _clean(x: Any) -> Any:

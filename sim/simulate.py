@@ -13,8 +13,16 @@ with a verdict and the reasons, each with its measured value:
 - **loops** — the largest connect-anchor gap must stay below ``loop_tol`` × the smallest
   panel's size (1e-4): a larger gap means the model does not follow a rigid motion (a
   path that is no rigid state, or, dynamically, constraints overpowered by the loads);
-- **path** — the rigid folding path must have ended at its target (reached, closest
-  rigid state, or the fold limit); blocked or stalled is infeasible;
+- **reached** — the sheet must reach the fold asked for: the path reached its target,
+  or ended with a crease at the sheet's fold limit (folded as far as the sheet allows),
+  or its final fraction of the requested target (``1 - |rho - target| / |target|``) is at
+  least ``1 - reach_tol``.
+  A path that ended early (blocked at flat, stalled, stopped at a non-rigid target's
+  closest state short of it) gives the verdict **incomplete** (not feasible) with the
+  fraction and the largest fold angle reached; a clash or a failed check still gives
+  **infeasible**;
+- **isometry** — every path sample's coordinates, rebuilt from its fold angles, keep
+  every edge length within ``isometry_tol`` (relative);
 - **relief** (when ``vertex_relief_mm > 0``): the radius, the corners chamfered and those
   capped;
 - dynamic only: **tracking** at the end of the hold within ``tracking_tol_deg`` (0.1°) of
@@ -44,7 +52,6 @@ from .result import SimResult, Verdict
 
 __all__ = ["SimOptions", "simulate"]
 
-_GOOD_PATH = ("reached", "closest", "fold limit", "file")
 
 
 @dataclass(frozen=True)
@@ -61,6 +68,10 @@ class SimOptions:
         Default 1 % of the thickness.
     max_step : float
         Largest crease rotation between path samples (radians).
+    reach_tol : float
+        The path must end within this fraction of the requested fold (default 1e-3).
+    isometry_tol : float
+        Largest relative edge-length error of a path sample.
     stiff_panels : bool
         The path's panels are stiff rather than held (drawn patterns, see
         :func:`sim.paths.rigid_path`).
@@ -73,6 +84,8 @@ class SimOptions:
     tracking_tol_deg: float = 0.1
     clash_tol_mm: float | None = None
     max_step: float = math.radians(1.0)
+    reach_tol: float = 1e-3
+    isometry_tol: float = 1e-6
     stiff_panels: bool = False
     model: ModelOptions = field(default_factory=ModelOptions)
     dynamic: DynamicOptions = field(default_factory=DynamicOptions)
@@ -182,19 +195,37 @@ def simulate(pattern: Pattern, sheet: Sheet, *, target: ArrayLike | None = None,
     if path.fold_angles.shape[1] != pattern.n_edges:
         raise InputError(f"the path has {path.fold_angles.shape[1]} edges per sample, the "
                          f"pattern {pattern.n_edges}")
+    max_deg = math.degrees(path.max_fold_angle)
+    want_deg = (math.degrees(float(np.abs(path.target).max(initial=0.0)))
+                if path.target is not None else max_deg)
+    final = path.final_fraction
+    iso = path.max_isometry_error
     path_json = {"source": path.source, "status": path.status, "message": path.message,
-                 "samples": path.n_samples,
-                 "max_fold_angle_deg": float(np.degrees(np.abs(path.fold_angles).max()))}
+                 "samples": path.n_samples, "max_fold_angle_deg": max_deg,
+                 "target_max_fold_angle_deg": want_deg, "final_fraction": final,
+                 "max_isometry_error": iso}
     failed: list[str] = []
     passed: list[str] = []
+    short: list[str] = []
     checks: dict[str, bool] = {}
-    if path.status not in _GOOD_PATH:
-        failed.append(f"path: the rigid folding path stopped ({path.status}): {path.message}")
-        checks["path"] = False
+    # the fold asked for: the target (to reach_tol), or as far as the sheet folds (a
+    # crease at the fold limit ends the motion)
+    reached = final >= 1.0 - o.reach_tol or path.status in ("reached", "fold limit")
+    checks["reached"] = bool(reached)
+    how_far = (f"{_pct(final)} of the requested fold, largest fold angle {max_deg:.3g}° "
+               f"of {want_deg:.3g}°")
+    if reached:
+        passed.append(f"reached: the path ({path.status}) ends at {how_far}, after "
+                      f"{path.n_samples} samples")
     else:
-        checks["path"] = True
-        passed.append(f"path: {path.status} after {path.n_samples} samples, up to "
-                      f"{path_json['max_fold_angle_deg']:.1f}°")
+        short.append(f"reached: no, the path ended at {how_far} ({path.status}: "
+                     f"{path.message})")
+    ok_iso = bool(np.isfinite(iso) and iso <= o.isometry_tol)
+    checks["isometry"] = ok_iso
+    (passed if ok_iso else failed).append(
+        f"isometry: largest relative edge-length error along the path {iso:.3g} "
+        f"(tolerance {o.isometry_tol:g}; coordinates rebuilt from every sample's fold "
+        "angles)")
     t = sheet.thickness_mm
     if o.mode == "kinematic":
         sm = build_model(pattern, sheet, rho_max=np.abs(path.fold_angles).max(axis=0),
@@ -305,10 +336,11 @@ def simulate(pattern: Pattern, sheet: Sheet, *, target: ArrayLike | None = None,
         passed.append(f"insets: {sm.capped_creases.size} of {sm.creases.size} creases "
                       "need a relief wider than the cap (inset_cap × inradius); panels "
                       "there clash where real thick panels would")
-    verdict = Verdict.INFEASIBLE if failed else Verdict.FEASIBLE
-    reasons = tuple(failed + passed)
-    if failed:
-        message = f"{verdict.value}: {failed[0]}"
+    verdict = (Verdict.INFEASIBLE if failed else Verdict.INCOMPLETE if short
+               else Verdict.FEASIBLE)
+    reasons = tuple(failed + short + passed)
+    if failed or short:
+        message = f"{verdict.value}: {(failed + short)[0]}"
     else:
         message = (f"{verdict.value}: the {t:g} mm {sheet.material.name} sheet folds along "
                    f"the whole path ({o.mode}) without a clash, loops within "

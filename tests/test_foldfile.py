@@ -20,6 +20,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rigidfold.assignment import assigned_fold_angles
 from rigidfold import foldfile, geometry
 from rigidfold.errors import InputError
 from rigidfold.pattern import ROLES, Pattern
@@ -257,14 +258,17 @@ def test_round_trip_is_exact_with_frames(seed, m, n, n_frames, unit, meta, title
     assert doc.n_frames == 1 + n_frames
     assert doc.metadata.get("file_title") == title
     _assert_same_pattern(foldfile.frame_to_pattern(doc.frames[0]), p)
-    # edges_foldAngle is the pattern's fold angle in degrees, valley positive
-    assert raw["edges_foldAngle"] == np.degrees(p.fold_angles).tolist()
+    # edges_foldAngle is the pattern's fold angle in degrees, valley positive, read in
+    # the range of its assignment (a mountain measured at +180° is written −180°)
+    assert raw["edges_foldAngle"] == np.degrees(
+        assigned_fold_angles(p.fold_angles, p.edges_assignment)).tolist()
     for k, (state, classes, ftitle) in enumerate(states, start=1):
         Y = state.vertices_coords if isinstance(state, Pattern) else state
         q = foldfile.frame_to_pattern(doc.frames[k])
         _assert_same_pattern(q, p.with_coords(Y))
         assert np.array_equal(foldfile.frame_fold_angles_deg(doc.frames[k], q),
-                              np.degrees(q.fold_angles))
+                              np.degrees(assigned_fold_angles(q.fold_angles,
+                                                              q.edges_assignment)))
         entry = raw["file_frames"][k - 1]
         per_state = {"frame_parent", "frame_inherit", "frame_classes", "frame_attributes",
                      "vertices_coords", "edges_foldAngle"} | ({"frame_title"} if ftitle else set())

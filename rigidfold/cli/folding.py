@@ -8,6 +8,7 @@ import argparse
 import numpy as np
 from numpy.typing import NDArray
 
+from ..assignment import assigned_fold_angles
 from ..errors import InputError
 from ..pattern import Pattern
 from ._common import _fraction, bounded
@@ -38,7 +39,8 @@ def _load(path: str) -> tuple[Pattern, FloatArray | None, bool]:
         from ..svgread import read_svg
 
         imp = read_svg(path)
-        return imp.pattern, np.radians(imp.fold_angles_deg), True
+        return imp.pattern, assigned_fold_angles(np.radians(imp.fold_angles_deg),
+                                                 imp.pattern.edges_assignment), True
     from ..foldfile import frame_fold_angles_deg, frame_to_pattern, read_fold
 
     doc = read_fold(path)
@@ -54,7 +56,8 @@ def _load(path: str) -> tuple[Pattern, FloatArray | None, bool]:
     if deg is None:
         raise InputError("a flat crease pattern needs edges_foldAngle (its target fold "
                          "angles) to be folded", path)
-    return pattern, np.radians(np.nan_to_num(deg, nan=0.0)), False
+    return pattern, assigned_fold_angles(np.radians(np.nan_to_num(deg, nan=0.0)),
+                                         pattern.edges_assignment), False
 
 
 def cmd_fold(args: argparse.Namespace) -> int:

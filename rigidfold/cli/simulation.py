@@ -119,6 +119,7 @@ def load_input(path: str):
     """The flat crease pattern, its target fold angles (radians) and whether it was drawn
     (SVG: panels stiff rather than exactly rigid)."""
     from rigidfold.foldfile import frame_fold_angles_deg, frame_to_pattern, read_fold
+    from rigidfold.assignment import assigned_fold_angles
 
     if str(path).lower().endswith(".svg"):
         from rigidfold.svgread import read_svg
@@ -126,7 +127,8 @@ def load_input(path: str):
         imp = read_svg(path)
         if imp.pattern.n_faces == 0:
             raise InputError("the drawing has no faces", path)
-        return imp.pattern, np.radians(np.nan_to_num(imp.fold_angles_deg, nan=0.0)), True
+        return imp.pattern, assigned_fold_angles(np.radians(np.nan_to_num(
+            imp.fold_angles_deg, nan=0.0)), imp.pattern.edges_assignment), True
     doc = read_fold(path)
     top = frame_to_pattern(doc.frame(None), source=doc.source)
     if top.n_faces == 0:
@@ -136,7 +138,8 @@ def load_input(path: str):
         float(np.ptp(X, axis=0).max(initial=0.0)), 1e-300)
     if flat:
         deg = frame_fold_angles_deg(doc.frame(None), top)
-        target = None if deg is None else np.radians(np.nan_to_num(deg, nan=0.0))
+        target = None if deg is None else assigned_fold_angles(
+            np.radians(np.nan_to_num(deg, nan=0.0)), top.edges_assignment)
         return top, target, False
     cp_index = next((i for i in range(doc.n_frames)
                      if "creasePattern" in doc.frame_classes(i)), None)
@@ -149,7 +152,8 @@ def load_input(path: str):
         raise InputError("the creasePattern frame has another topology than the folded "
                          "form", path)
     cp = cp.replace(edges_assignment=top.edges_assignment)
-    return cp, np.where(top.edges_faces[:, 1] >= 0, top.fold_angles, 0.0), False
+    target = assigned_fold_angles(top.fold_angles, top.edges_assignment)
+    return cp, np.where(top.edges_faces[:, 1] >= 0, target, 0.0), False
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -180,7 +184,7 @@ def _simulate_command(args: argparse.Namespace) -> int:
     sheet = Sheet(thickness_mm=thickness, material=mat, fold_limit=args.fold_limit)
     path = None
     if args.path is not None:
-        path = path_from_fold(pattern, args.path)
+        path = path_from_fold(pattern, args.path, target=target)
     elif target is None:
         raise InputError("a flat crease pattern needs edges_foldAngle (its target) or "
                          "--path", src)

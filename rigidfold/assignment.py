@@ -1,0 +1,80 @@
+"""Fold angles read in the range their M/V assignment allows.
+
+A fold angle measured from coordinates (:func:`rigidfold.geometry.fold_angles`) lies in
+``(-pi, pi]``: ``atan2`` cannot tell a mountain folded flat (−180°) from a valley folded
+flat (+180°), and which of the two it returns at exactly 180° depends on the signs of
+rounding zeros. The assignment can: a mountain folds in ``[-pi, 0]``, a valley in
+``[0, pi]`` (STYLE.md: valley > 0). :func:`assigned_fold_angles` maps a measured angle
+into its crease's *cropped range*; every path that reads fold angles of a state to write
+or follow them (FOLD and SVG writers, the start of a fold, a simulation's target) goes
+through it, so a mountain is never written positive, a valley never negative.
+
+Rules, per crease with assignment M (V symmetric, others unchanged):
+
+- ``rho <= 0``: kept.
+- ``rho > 0`` beyond a right angle (``rho > pi / 2``): the crease is folded through 180°
+  by rounding (a measured +180° mountain is −180°, one folded to 180.001° reads as
+  −179.999° for a valley): cropped to ``-pi``.
+- ``0 < rho <= zero_tol``: rounding around flat: 0.
+- otherwise (a mountain clearly folded as a valley) kept: that is a real disagreement
+  with the assignment, which the callers report instead of hiding.
+
+>>> import numpy as np
+>>> rho = np.array([np.pi, -np.pi, np.pi, 1e-15, -0.5, 0.3])
+>>> assigned_fold_angles(rho, np.array(["M", "V", "V", "M", "M", "M"])).tolist()
+[-3.141592653589793, 3.141592653589793, 3.141592653589793, 0.0, -0.5, 0.3]
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["assigned_fold_angles", "assignment_signs", "against_assignment"]
+
+FloatArray = NDArray[np.float64]
+
+ZERO_TOL = 1e-9
+"""Radians: a crease closer than this to flat on the wrong side is flat (rounding)."""
+
+
+def assignment_signs(assignment: ArrayLike) -> FloatArray:
+    """(E,) +1 for valley, −1 for mountain, 0 for every other letter."""
+    a = np.asarray(assignment)
+    return np.where(a == "V", 1.0, np.where(a == "M", -1.0, 0.0))
+
+
+def assigned_fold_angles(fold_angles: ArrayLike, assignment: ArrayLike, *,
+                         zero_tol: float = ZERO_TOL) -> FloatArray:
+    """Fold angles mapped into the range of their assignment (module rules).
+
+    Parameters
+    ----------
+    fold_angles : (E,) float
+        Radians, valley > 0, as measured (in ``(-pi, pi]``) or given.
+    assignment : (E,) str
+        FOLD letters; only M and V are changed.
+    zero_tol : float
+        Radians of wrong-signed rounding around flat that read as 0.
+
+    Returns
+    -------
+    (E,) float
+        Mountains in ``[-pi, 0]``, valleys in ``[0, pi]`` unless clearly folded the other
+        way (between ``zero_tol`` and ``pi / 2`` on the wrong side: kept as they are).
+    """
+    rho = np.array(fold_angles, dtype=np.float64, copy=True)
+    s = assignment_signs(assignment)
+    wrong = s * rho                      # > 0: on the assignment's side
+    through = (s != 0) & (wrong < -0.5 * np.pi)
+    rounding = (s != 0) & (wrong < 0) & (wrong >= -zero_tol)
+    rho[through] = s[through] * np.pi
+    rho[rounding] = 0.0
+    return rho
+
+
+def against_assignment(fold_angles: ArrayLike, assignment: ArrayLike, *,
+                       tol: float = 0.0) -> NDArray[np.int64]:
+    """Indices of M/V creases whose angle has the other sign (by more than ``tol``)."""
+    s = assignment_signs(assignment)
+    return np.flatnonzero((s != 0) & (s * np.asarray(fold_angles, dtype=np.float64) < -tol))
