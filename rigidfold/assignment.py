@@ -30,7 +30,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["assigned_fold_angles", "assignment_signs", "against_assignment"]
+__all__ = ["assigned_fold_angles", "assigned_fold_angles_deg", "assignment_signs",
+           "against_assignment"]
 
 FloatArray = NDArray[np.float64]
 
@@ -71,6 +72,21 @@ def assigned_fold_angles(fold_angles: ArrayLike, assignment: ArrayLike, *,
     rho[through] = s[through] * np.pi
     rho[rounding] = 0.0
     return rho
+
+
+def assigned_fold_angles_deg(fold_angles_deg: ArrayLike, assignment: ArrayLike, *,
+                             zero_tol_deg: float = float(np.degrees(ZERO_TOL))
+                             ) -> FloatArray:
+    """:func:`assigned_fold_angles` in degrees; entries it leaves alone are returned
+    bit for bit (no round trip through radians)."""
+    deg = np.array(fold_angles_deg, dtype=np.float64, copy=True)
+    s = assignment_signs(assignment)
+    wrong = s * deg
+    through = (s != 0) & (wrong < -90.0)
+    rounding = (s != 0) & (wrong < 0) & (wrong >= -zero_tol_deg)
+    deg[through] = s[through] * 180.0
+    deg[rounding] = 0.0
+    return deg
 
 
 def against_assignment(fold_angles: ArrayLike, assignment: ArrayLike, *,

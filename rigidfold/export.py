@@ -571,7 +571,6 @@ def flat_noise_zeroed(angles_deg: NDArray, letters: NDArray) -> FloatArray:
     1e-6° against its M/V assignment gets 0 (rounding around flat; the SVG writer
     refuses sign mismatches) and one measured through 180° (a mountain at +180°) gets
     the assignment's ±180°."""
-    from .assignment import assigned_fold_angles
+    from .assignment import assigned_fold_angles_deg
 
-    rho = np.radians(np.asarray(angles_deg, dtype=np.float64))
-    return np.degrees(assigned_fold_angles(rho, letters, zero_tol=np.radians(1e-6)))
+    return assigned_fold_angles_deg(angles_deg, letters, zero_tol_deg=1e-6)

@@ -68,7 +68,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import geometry, topology
-from .assignment import assigned_fold_angles
+from .assignment import assigned_fold_angles, assigned_fold_angles_deg
 from .atomic import write_text
 from .errors import InputError
 from .pattern import ASSIGNMENTS, ROLES, Pattern, edge_index
@@ -916,8 +916,7 @@ def _fold_dict(pattern: Pattern, *, frames: Sequence[tuple[Any, Any, str | None]
         if bad.size:
             raise InputError(f"fold_angles_deg[{bad[0]}] is {angles[bad[0]]}: a fold angle "
                              "is a finite number of degrees in [-180, 180]")
-        angles = np.degrees(assigned_fold_angles(np.radians(angles),
-                                                 pattern.edges_assignment))
+        angles = assigned_fold_angles_deg(angles, pattern.edges_assignment)
     X = np.asarray(pattern.vertices_coords, dtype=np.float64)
     _check_finite_coords(X, "vertices_coords")
     doc: dict[str, Any] = {"file_spec": FILE_SPEC, "file_creator": str(creator),

@@ -677,10 +677,28 @@ def _message(status: Status, violations, intersections, pattern: Pattern, X) -> 
                      f"({c[0]:.4g}, {c[1]:.4g}, {c[2]:.4g})")
     hint = ""
     if status is not Status.CONVERGED:
-        hint = ("; try a larger --scale, a smaller surface curvature, or cut the surface "
-                "where it fails")
+        hint = "; " + _scale_hint(pattern.meta.get("generator", {}).get("scale")) + \
+            ", a smaller surface curvature, or cut the surface where it fails"
     return f"{status.value}: " + ("; ".join(where) if where else "residual did not reach "
                                   "the tolerance") + hint
+
+
+def _scale_hint(scale: Any) -> str:
+    """Which way to move ``--scale`` after a failure, as measured on the bundled surfaces
+    (default parameters unless given): at scale 1, dome and quad-saddle fail and 0.95
+    converges (saddle, bell, wavy and the tilings converge from 0.6 to 1); bell:c=2
+    fails at 0.15, 0.2 and 0.3 and converges at 0.5. Near 1 the tucks have no room left
+    (smaller helps); at small scales a strongly curved surface asks too much of each
+    small tuck (larger helps)."""
+    try:
+        s = float(scale)
+    except (TypeError, ValueError):
+        return "try another --scale (smaller near 1, larger below about 0.4)"
+    if s >= 0.6:
+        return f"try a smaller --scale than {s:g} (e.g. {max(0.05, round(s - 0.1, 2)):g})"
+    if s <= 0.4:
+        return f"try a larger --scale than {s:g} (e.g. {min(1.0, round(s + 0.3, 2)):g})"
+    return f"try another --scale than {s:g} (smaller near 1, larger below about 0.4)"
 
 
 def _item_vertices(pattern: Pattern, family: str, items: NDArray) -> NDArray:

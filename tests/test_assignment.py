@@ -91,3 +91,17 @@ def test_design_at_180_unfolds_past_fraction_0(square_tiling_design):
     assert path.fraction[-1] > 0.1                      # measured 0.0000 before the fix
     assert np.all(s * path.fold_angles >= -1e-12)       # every sign kept on the way
     assert path.max_isometry_error <= 1e-9
+
+
+def test_degrees_version_agrees_and_leaves_other_entries_bit_for_bit():
+    rng = np.random.default_rng(3)
+    deg = rng.uniform(-180, 180, 400)
+    deg[:4] = [180.0, -180.0, 1e-12, -1e-12]
+    a = rng.choice(list("MVJFB"), 400)
+    from rigidfold.assignment import assigned_fold_angles_deg
+
+    out = assigned_fold_angles_deg(deg, a)
+    ref = np.degrees(assigned_fold_angles(np.radians(deg), a))
+    assert np.allclose(out, ref, rtol=0, atol=1e-12)
+    same = out == deg
+    assert np.array_equal(out[same], deg[same]) and same.sum() > 300

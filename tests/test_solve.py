@@ -152,3 +152,30 @@ def test_a_global_penetration_is_separated():
     # the squares stay planar panels (edge lengths are free in this method: only
     # developability, limits and intersections constrain the shape)
     assert np.abs(result.pattern.fold_angles[bent.edges_assignment == "J"]).max() < 1e-9
+
+
+# ---------------------------------------------------------------------- failure hint
+def _hinted_scale(message: str) -> float:
+    import re
+
+    m = re.search(r"try a (smaller|larger) --scale than [\d.]+ \(e\.g\. ([\d.]+)\)", message)
+    assert m, message
+    return float(m.group(2))
+
+
+def test_failure_hint_names_the_scale_direction_that_converges():
+    """Measured (issue 11): the dome fails at scale 1 and the hint said 'larger' (there
+    is none: scale <= 1). The hint now says smaller, and the scale it suggests converges."""
+    res = solve(tessellate(example("dome"), scale=1.0))
+    assert res.status is not Status.CONVERGED
+    assert "smaller --scale than 1" in res.message
+    s = _hinted_scale(res.message)
+    assert s < 1.0 and solve(tessellate(example("dome"), scale=s)).status is Status.CONVERGED
+
+
+@pytest.mark.slow
+def test_failure_hint_at_a_small_scale_says_larger_and_that_converges():
+    res = solve(tessellate(example("bell:c=2"), scale=0.2))
+    assert res.status is not Status.CONVERGED and "larger --scale than 0.2" in res.message
+    s = _hinted_scale(res.message)
+    assert solve(tessellate(example("bell:c=2"), scale=s)).status is Status.CONVERGED

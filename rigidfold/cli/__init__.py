@@ -228,8 +228,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "with elasto-plastic creases and reports tracking, loop "
                                    "closure and torques against each crease's plastic "
                                    "moment. Writes DIR/sim.json (verdict, reasons), "
-                                   "DIR/sim.gif and DIR/model.xml. Exit 0 feasible, 3 "
-                                   "infeasible.",
+                                   "DIR/sim.gif and DIR/model.xml. Exit 0 feasible (the "
+                                   "requested fold reached without a clash), 3 "
+                                   "incomplete (the path ended early) or infeasible.",
                        epilog=_examples("""
                            rigidfold simulate build/dome/pattern.fold --thickness 0.5mm --material steel -o build/dome
                            rigidfold simulate cp.fold --thickness 1mm --path build/miura/path.fold --mode dynamic

@@ -8,7 +8,7 @@
 
 writes ``DIR/sim.json`` (``verdict``, ``reasons``, ``max_loop_error_mm``,
 ``first_clash_fraction`` and the per-step log), ``DIR/sim.gif`` and ``DIR/model.xml``
-(the MJCF, for MuJoCo's own viewer), each atomically. Exit 0 feasible, 3 infeasible;
+(the MJCF, for MuJoCo's own viewer), each atomically. Exit 0 feasible, 3 incomplete or infeasible;
 bad input raises :class:`InputError` (the CLI's main prints it as one line naming the
 file and exits 2).
 
@@ -157,7 +157,7 @@ def load_input(path: str):
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    """``rigidfold simulate``: 0 feasible, 3 infeasible; bad input raises
+    """``rigidfold simulate``: 0 feasible, 3 incomplete or infeasible; bad input raises
     :class:`InputError` attributed to the input file (the CLI prints it, exit 2)."""
     try:
         return _simulate_command(args)
