@@ -24,9 +24,7 @@ from sim.result import Verdict  # noqa: E402
 
 from test_kinematics import degree4_vertex, miura  # noqa: E402
 
-HERE = Path(__file__).resolve().parent
-CORPUS = next((c for c in (HERE / "data" / "corpus", HERE.parent.parent / "shared" / "corpus",
-                           Path("/work/shared/corpus")) if c.is_dir()), None)
+CORPUS = Path(__file__).resolve().parent / "data" / "corpus"
 
 
 def _mv(p: Pattern, deg: float) -> np.ndarray:
@@ -58,7 +56,6 @@ def test_a_pattern_that_cannot_leave_flat_is_incomplete_exit_3(tmp_path):
     assert "flat" in res["message"]          # the path's own reason (blocked at flat)
 
 
-@pytest.mark.skipif(CORPUS is None, reason="the corpus (shared/corpus) is not available")
 def test_a_path_that_stops_short_is_incomplete_with_degrees_and_fraction(tmp_path):
     """Origami Simulator's square twist with its ±180° targets: the path stops at once
     (the twist is no rigid mechanism as drawn) — "closest" at fraction 2e-6, 0.0006°,
