@@ -141,7 +141,9 @@ class FoldOptions:
     Attributes
     ----------
     held : str
-        Assignments held at their start angle (default ``"J"``: rigid panels).
+        Assignments held at their start angle (default ``"JF"``: the joins of rigid
+        panels, and creases assigned flat — FOLD's F, "unfolded in this state" — which
+        a motion that keeps every assignment leaves flat).
     stiff : str
         Assignments that are variables but *stiff*: the least-norm metric weights their
         angles by ``stiffness`` (columns of the Jacobian scaled by ``1 / stiffness``), so
@@ -159,9 +161,16 @@ class FoldOptions:
         limit.
     target_tol : float
         ``max |rho - target|`` that counts as reached.
+    to_tol : float
+        How close to a requested fold fraction (``to`` between 0 and 1) counts as
+        reached.
     stationary_tol : float
         The path stops (CLOSEST) when the projected drive is below this fraction of the
         drive.
+    closest_tol : float
+        A path that stops making progress (steps collapsing, or no progress over
+        ``progress_window`` steps) ends CLOSEST only if the projected drive is at most
+        this fraction of the drive (a local minimum), else STALLED.
     loop_tol : float
         Largest loop residual ``max |Q - I|`` accepted at a step.
     isometry_tol : float
@@ -217,13 +226,15 @@ class FoldOptions:
         Face that stays in place (default: a central face).
     """
 
-    held: str = "J"
+    held: str = "JF"
     stiff: str = ""
     stiffness: float = 1e3
     fold_limit: float = np.pi
     limit_tol: float = 1e-3
     target_tol: float = 1e-9
+    to_tol: float = 1e-6
     stationary_tol: float = 1e-7
+    closest_tol: float = 1e-2
     loop_tol: float = 1e-10
     isometry_tol: float = 1e-9
     newton_tol: float = 1e-13
@@ -303,6 +314,12 @@ class FoldPath:
     log : tuple of dict
         Per accepted step: step length, what limited it, corrector iterations and
         factorisations, residuals, fraction, time.
+    full : (E,) float or None
+        The 100 % state the fold fraction is measured against (the full target).
+    requested : float or None
+        The fold fraction asked for (``to`` as a number), None for absolute angles.
+    fold_fractions : (K,) float or None
+        :attr:`fold_fraction` of every keyframe.
     """
 
     pattern: Pattern
@@ -320,10 +337,13 @@ class FoldPath:
     held: BoolArray
     dof: DegreesOfFreedom | None
     log: tuple[dict[str, Any], ...]
+    full: FloatArray | None = None
+    requested: float | None = None
+    fold_fractions: FloatArray | None = None
 
     def __post_init__(self) -> None:
         for name in ("fold_angles", "coords", "fraction", "loop_residual",
-                     "isometry_error", "target", "held"):
+                     "isometry_error", "target", "held", "full", "fold_fractions"):
             a = getattr(self, name)
             if a is not None:
                 a.setflags(write=False)
@@ -345,6 +365,20 @@ class FoldPath:
     def max_isometry_error(self) -> float:
         return float(np.nanmax(self.isometry_error)) if self.coords is not None else np.nan
 
+    @property
+    def fold_fraction(self) -> FloatArray:
+        """(K,) how folded each keyframe is: ``1 - |rho - full| / |full|`` over the
+        creases free at the start (0 flat, 1 the full target) — the measure of ``to``.
+        Without ``fold_fractions`` (a path built by hand), the path's own fraction."""
+        return self.fraction if self.fold_fractions is None else self.fold_fractions
+
+    @property
+    def max_fold_angle(self) -> float:
+        """Largest |fold angle| of any crease on the path (radians)."""
+        a = self.pattern.edges_assignment
+        crease = np.isin(a, ["M", "V", "F", "U"]) & (self.pattern.edges_faces[:, 1] >= 0)
+        return float(np.abs(self.fold_angles[:, crease]).max(initial=0.0))
+
     def frame(self, k: int) -> Pattern:
         """Keyframe ``k`` as a pattern (same topology, its coordinates)."""
         if self.coords is None:
@@ -358,6 +392,9 @@ class FoldPath:
         return {"status": self.status.value, "success": self.success,
                 "message": self.message, "steps": self.nit, "rejected": self.rejected,
                 "keyframes": self.n_keyframes, "final_fraction": float(self.fraction[-1]),
+                "fold_fraction": float(self.fold_fraction[-1]),
+                "requested_fraction": self.requested,
+                "max_fold_angle_deg": float(np.degrees(self.max_fold_angle)),
                 "max_loop_residual": self.max_loop_residual,
                 "max_isometry_error": (None if self.coords is None
                                        else self.max_isometry_error),
@@ -415,6 +452,7 @@ class _Integrator:
         self.loops: list[float] = []
         self.isos: list[float] = []
         self.fracs: list[float] = []
+        self.folds: list[float] = []
         self.events: list[FoldEvent] = []
         self.log: list[dict[str, Any]] = []
         self.last_rank: int | None = None
@@ -425,6 +463,9 @@ class _Integrator:
         self.held_at: int = -1
         self.t0 = time.perf_counter()
         self.free0 = self.L.free.copy()
+        self.full = target.copy()
+        self.stop_at: float | None = None
+        self.stop_dir = 1.0
         self.at_limit = np.zeros(pattern.n_edges, dtype=bool)
         self._release: tuple[bytes, Linkage] | None = None
         self.dist0 = self._distance(rho_start)
@@ -443,6 +484,11 @@ class _Integrator:
         if self.dist0 == 0.0:
             return 1.0
         return float(np.clip(1.0 - self._distance(rho) / self.dist0, 0.0, 1.0))
+
+    def fold_fraction(self, rho: FloatArray) -> float:
+        """How folded ``rho`` is: ``1 - |rho - full| / |full|`` over the creases free at
+        the start (0 flat, 1 the full target; the measure of ``to``)."""
+        return _fold_fraction(rho, self.full, self.free0)
 
     def event(self, kind: str, message: str, edges: Sequence[int] = ()) -> None:
         k = max(len(self.frames) - 1, 0)
@@ -531,6 +577,23 @@ class _Integrator:
         bad = (self.sign * rho < -self.o.sign_tol) & ok_before & self.L.free
         return np.flatnonzero(bad)
 
+    def closest_or_stalled(self, t: FloatArray, d: FloatArray, how: str
+                           ) -> tuple[FoldStatus, str]:
+        """The end of a path that stopped making progress: CLOSEST only at a real
+        local minimum of the distance to the target along the motion (the drive has
+        almost no rigid component left, ``|t| <= closest_tol |d|`` in the step metric),
+        else STALLED (the steps collapsed while the motion still leads nearer)."""
+        ratio = float(np.linalg.norm(t / self.scale) / max(np.linalg.norm(d / self.scale),
+                                                            1e-300))
+        if ratio <= self.o.closest_tol:
+            return FoldStatus.CLOSEST, (
+                f"the target is not a rigid state: stopped at the closest reachable state "
+                f"(a local minimum along the motion: the drive's rigid component is "
+                f"{ratio:.2g} of it); {how}")
+        return FoldStatus.STALLED, (
+            f"stalled: {how}, although the motion still leads nearer the target (the "
+            f"drive's rigid component is {ratio:.2g} of it): a singular or locked state")
+
     # ------------------------------------------------------------------ corrector
     def correct(self, rho: FloatArray) -> tuple[FloatArray, bool, int, int, float]:
         """Least-norm Newton onto the loop closures from ``rho``; a chord iteration
@@ -573,6 +636,7 @@ class _Integrator:
         self.frames.append(rho.copy())
         self.loops.append(res)
         self.fracs.append(self.fraction(rho))
+        self.folds.append(self.fold_fraction(rho))
         if info:
             info.update(fraction=self.fracs[-1], loop_residual=res,
                         isometry_error=self.isos[-1], max_angle=float(np.abs(self.x).max(
@@ -592,54 +656,98 @@ class _Integrator:
 
     # ------------------------------------------------------------------ flat start
     def leave_flat(self) -> None:
-        """First step out of the flat state onto the branch the assignment asks for."""
+        """First step out of the flat state onto a branch the assignment allows.
+
+        The flat state is a bifurcation: the first-order motions form a linear space,
+        the rigid motions out of it only a cone in it (second-order conditions). Each
+        candidate direction of that space is tried by a Newton solve from a state
+        folded by ``eps`` along it (``start_angle``, then smaller): the target drive
+        projected on the first-order motions, the assignment's signs projected, and
+        the projection alternated with clipping into the assignment's sign orthant.
+        A landing counts when the corrector converges, the rebuilt coordinates are
+        isometric, every crease keeps its sign, and it keeps the step's size (a
+        direction off the cone is pulled back towards flat). Of the landings, the one
+        whose motion points most towards the target is taken."""
         o, L = self.o, self.L
-        d = (self.target - self.rho)[L.free_edges]
+        free = L.free_edges
+        d = (self.target - self.rho)[free]
         _, C0, _ = L.evaluate(self.rho)
         self.factor(C0)
-        t = self.project(d)
-        tn = float(np.abs(t).max(initial=0.0))
-        if tn <= o.stationary_tol * float(np.abs(d).max()):
-            raise _Stop(FoldStatus.BLOCKED, "the target drive has no first-order rigid "
-                        "motion out of the flat state (its projection on the flat "
-                        "state's motion space vanishes)")
-        # sign the direction by the assignment: a crease with a target keeps its sign
-        s = self.sign[L.free_edges]
+        s = self.sign[free]
         want = np.where(s != 0, s, np.sign(d))
-        eps = o.start_angle
-        tried = []
-        for attempt in range(6):
-            trial = self.rho.copy()
-            trial[L.free_edges] += eps * t / tn
-            rho, ok, it, nfac, res = self.correct(trial)
-            # a crease clearly against its sign (relative to the step's scale)
-            wrong = np.flatnonzero((want * rho[L.free_edges] < -1e-6 * eps) & (want != 0))
-            iso_ok, iso = self.check(rho) if ok else (False, np.nan)
-            if ok and iso_ok and not wrong.size:
-                self.rho = rho
-                self.record(rho, res, {"step": 1, "h": eps, "alpha": eps / tn,
-                                       "limited_by": "start", "newton": it,
-                                       "factorisations": nfac})
-                folded = L.free_edges[np.abs(rho[L.free_edges]) > 1e-3 * eps]
-                self.event("branch", f"left the flat state (singular) with max |rho| = "
-                           f"{eps:.3g} rad along the target drive projected on the "
-                           f"first-order motions; {folded.size} creases fold, all with "
-                           "their assigned sign", folded)
-                self.h = min(max(o.step, eps), o.max_step)
-                return
-            tried.append((eps, ok, wrong))
-            self.rejected += 1
-            eps *= 0.25
-        eps, ok, wrong = tried[0]
-        edges = L.free_edges[wrong]
-        if not ok:
-            raise _Stop(FoldStatus.STALLED, "could not leave the flat state: the "
-                        "corrector did not converge from the first step at any size "
-                        f"down to {eps * 0.25 ** 5:.2g} rad")
-        raise _Stop(FoldStatus.BLOCKED, "no branch out of the flat state matches the "
-                    f"assignment: the nearest rigid motion folds {len(edges)} crease(s) "
-                    f"against their assignment, e.g. {_edge_names(self.pattern, edges)}",
-                    edges)
+        dmax = float(np.abs(d).max(initial=0.0))
+        t_drive = self.project(d)
+        u = t_drive.copy()
+        for _ in range(30):                      # alternate: sign orthant, motions
+            u = self.project(np.where(want * u < 0.0, 0.0, u))
+        candidates = [("the target drive", t_drive),
+                      ("the assignment's signs", self.project(want * dmax)),
+                      ("the target drive kept in the assignment's signs", u)]
+        landings = []
+        failures: dict[str, list[tuple[float, str]]] = {}
+        worst_vertices: list[int] = []
+        wrong_edges: list[int] = []
+        for name, t in candidates:
+            tn = float(np.abs(t).max(initial=0.0))
+            if tn <= o.stationary_tol * max(dmax, 1e-300):
+                failures.setdefault(name, []).append((0.0, "no first-order motion"))
+                continue
+            eps = o.start_angle
+            for attempt in range(6):
+                trial = self.rho.copy()
+                trial[free] += eps * t / tn
+                rho, ok, it, nfac, res = self.correct(trial)
+                wrong = np.flatnonzero((want * rho[free] < -1e-6 * eps) & (want != 0))
+                kept = float(np.abs(rho[free]).max(initial=0.0)) >= 0.5 * eps
+                iso_ok, iso = self.check(rho) if ok else (False, np.nan)
+                if ok and iso_ok and not wrong.size and kept:
+                    step = (rho - self.rho)[free]
+                    score = float(step @ d) / max(float(np.linalg.norm(step) *
+                                                        np.linalg.norm(d)), 1e-300)
+                    landings.append((score, name, rho, eps, it, nfac, res))
+                    break
+                why = ("the corrector did not converge" if not ok else
+                       f"isometry {iso:.2g}" if not iso_ok else
+                       f"{wrong.size} crease(s) against their assignment" if wrong.size
+                       else "pulled back towards flat (no branch along it)")
+                failures.setdefault(name, []).append((eps, why))
+                if name == "the target drive" and attempt == 0:
+                    # where the second-order conditions fail most along this direction
+                    Q, _ = L.loop_matrices(trial)
+                    per = np.abs(Q - np.eye(3)).max(axis=(1, 2))
+                    top = np.argsort(-per)[:5]
+                    worst_vertices = [int(L.vertices[k]) for k in top if per[k] > 0]
+                    wrong_edges = [int(e) for e in free[wrong]]
+                self.rejected += 1
+                eps *= 0.25
+        if landings:
+            score, name, rho, eps, it, nfac, res = max(landings, key=lambda r: r[0])
+            self.rho = rho
+            self.record(rho, res, {"step": 1, "h": eps, "alpha": 1.0,
+                                   "limited_by": "start", "newton": it,
+                                   "factorisations": nfac})
+            folded = free[np.abs(rho[free]) > 1e-3 * eps]
+            self.event("branch", f"left the flat state (singular) with max |rho| = "
+                       f"{eps:.3g} rad along {name} ({len(landings)} of "
+                       f"{len(candidates)} candidate directions land on a branch; this one "
+                       f"points most towards the target, cosine {score:.3f}); "
+                       f"{folded.size} creases fold, all with their assigned sign", folded)
+            self.h = min(max(o.step, eps), o.max_step)
+            return
+        def summary(v: list[tuple[float, str]]) -> str:
+            whys = list(dict.fromkeys(w for _, w in v))
+            sizes = [e for e, _ in v if e > 0]
+            at = (f" (from {max(sizes):.2g} down to {min(sizes):.2g} rad)" if len(sizes) > 1
+                  else f" ({sizes[0]:.2g} rad)" if sizes else "")
+            return " / ".join(whys) + at
+        tried = "; ".join(f"{name}: {summary(v)}" for name, v in failures.items())
+        where = (f"; the loops fail most at vertices {worst_vertices}" if worst_vertices
+                 else "")
+        if wrong_edges:
+            where += f"; creases folded against their assignment e.g. " \
+                     f"{_edge_names(self.pattern, wrong_edges)}"
+        raise _Stop(FoldStatus.BLOCKED, "no branch out of the flat state keeps every "
+                    f"crease's assigned sign: tried {tried}{where}", wrong_edges)
 
     # ------------------------------------------------------------------ main loop
     def run(self) -> tuple[FoldStatus, str]:
@@ -689,8 +797,16 @@ class _Integrator:
         x = self.rho[free]
         d = self.target[free] - x
         dmax = float(np.abs(d).max(initial=0.0))
-        if dmax <= o.target_tol:
+        # reached means every crease free at the start, held ones included
+        if float(np.abs((self.target - self.rho)[self.free0]).max(initial=0.0)) \
+                <= o.target_tol:
             return FoldStatus.REACHED, "reached the target fold angles"
+        if self.stop_at is not None:
+            p = self.fold_fraction(self.rho)
+            if (p - self.stop_at) * self.stop_dir >= -o.to_tol:
+                return FoldStatus.REACHED, (
+                    f"reached fold fraction {p:.6f} (asked {self.stop_at:g}: "
+                    "1 - |rho - target| / |target| over the creases)")
         xmax = float(np.abs(x).max(initial=0.0))
         target_flat = not np.any(self.target[free])
         if target_flat and xmax <= o.snap_angle:
@@ -752,7 +868,8 @@ class _Integrator:
                 gap = o.fold_limit - np.abs(x)
                 if (outward & (gap <= o.limit_tol)).any():
                     edges = free[outward & (gap <= o.limit_tol)]
-                    if edges.size < free.size:
+                    rest = np.setdiff1d(free, edges)
+                    if (~self.stiff[rest]).any():
                         # an inequality: hold them at the limit and go on with the rest
                         # (released when the drive turns them back, released_inward)
                         self.hold(edges, flat=False)
@@ -774,6 +891,7 @@ class _Integrator:
         alpha = limits[why]
         last_reason = "corrector"
         f_old = self.objective(self.rho)
+        secant = 0
         while True:
             trial = self.rho.copy()
             trial[free] += alpha * t
@@ -784,6 +902,14 @@ class _Integrator:
             iso_ok, iso = self.check(rho) if (ok and descent and not wrong.size
                                               and not len(over)) else (False, np.nan)
             if ok and iso_ok:
+                if self.stop_at is not None and secant < 30:
+                    # land on the requested fold fraction, not past it (secant on alpha)
+                    gap1 = (self.fold_fraction(rho) - self.stop_at) * self.stop_dir
+                    if gap1 > o.to_tol:
+                        gap0 = (self.fold_fraction(self.rho) - self.stop_at) * self.stop_dir
+                        alpha *= max(min(gap0 / (gap0 - gap1), 0.999), 1e-3)
+                        secant += 1
+                        continue
                 break
             if ok and wrong.size:
                 # creases that are flat now (e.g. left at exactly 0 by the solver) and
@@ -803,10 +929,10 @@ class _Integrator:
                            "overshoot" if ok and not descent else
                            "isometry" if ok else "corrector")
             if last_reason == "overshoot" and alpha * tmax < 1e3 * o.min_step:
-                return FoldStatus.CLOSEST, (
-                    f"the target is not a rigid state: stopped at the closest reachable "
-                    f"state (locally; no step brings it nearer), max |rho - target| = "
-                    f"{dmax:.3g} rad, fraction {self.fraction(self.rho):.4f}")
+                return self.closest_or_stalled(t, d, (
+                    f"no step brings it nearer (down to {alpha * tmax:.2g} rad), max "
+                    f"|rho - target| = {dmax:.3g} rad, fraction "
+                    f"{self.fraction(self.rho):.4f}"))
             self.rejected += 1
             log.debug("step %d rejected (%s): step %.3g rad, loop residual %.3g, "
                       "isometry %.3g", step, last_reason, alpha * tmax, res, iso)
@@ -833,11 +959,10 @@ class _Integrator:
                 self.record(rho, res, {"step": step, "h": float(alpha * tmax),
                                        "alpha": float(alpha), "limited_by": why,
                                        "newton": it, "factorisations": nfac})
-                return FoldStatus.CLOSEST, (
-                    f"the target is not a rigid state: no progress over the last {w} "
-                    f"steps (distance to the target down by {(f0 - f1) / f0:.2g} of "
-                    f"itself), stopped at the closest reachable state, max |rho - "
-                    f"target| = {dmax:.3g} rad, fraction {self.fraction(rho):.4f}")
+                return self.closest_or_stalled(t, d, (
+                    f"no progress over the last {w} steps (distance to the target down "
+                    f"by {(f0 - f1) / f0:.2g} of itself), max |rho - target| = "
+                    f"{dmax:.3g} rad, fraction {self.fraction(rho):.4f}"))
         self.record(rho, res, {"step": step, "h": float(alpha * tmax),
                                "alpha": float(alpha), "limited_by": why, "newton": it,
                                "factorisations": nfac})
@@ -858,6 +983,15 @@ class _Integrator:
                 self.event("held", f"{edges.size} crease(s) became flat and are held flat "
                            f"from here on: {_edge_names(pattern, edges)}", edges)
         return None
+
+
+def _fold_fraction(rho: FloatArray, full: FloatArray, free: BoolArray) -> float:
+    """``1 - |rho - full| / |full|`` over ``free`` (0 flat, 1 the full target; 1 when the
+    full target is flat)."""
+    n = float(np.linalg.norm(full[free]))
+    if n == 0.0:
+        return 1.0
+    return float(1.0 - np.linalg.norm((rho - full)[free]) / n)
 
 
 def _default_target(pattern: Pattern, o: FoldOptions, free: BoolArray) -> FloatArray:
@@ -963,13 +1097,25 @@ def fold_path(pattern: Pattern, *, to: float | ArrayLike = 0.0,
         full = _default_target(pattern, o, free)
     else:
         full = np.where(free, _angles(pattern, target, "target"), 0.0)
+    stop_at = None
+    full = np.where(free, full, 0.0)
     if np.ndim(to) == 0:
         frac = float(to)
-        if not np.isfinite(frac):
-            raise InputError(f"to must be a finite fraction or fold angles, got {to}")
-        goal = frac * full
+        if not (np.isfinite(frac) and 0.0 <= frac <= 1.0):
+            raise InputError(f"to must be a fold fraction in [0, 1] or fold angles, got "
+                             f"{to}")
+        # progress along the motion: towards the full target when asked for more than
+        # the start has, towards flat when less; stop where the fold fraction is `to`
+        p_start = _fold_fraction(rho0, full, free)
+        if frac >= 1.0 or frac > p_start:
+            goal = full
+        else:
+            goal = np.zeros_like(full)
+        if 0.0 < frac < 1.0:
+            stop_at = frac
     else:
         goal = np.where(free, _angles(pattern, to, "to"), 0.0)
+        full = goal
     goal = np.where(free, goal, rho0)
     over = np.flatnonzero(free & (np.abs(goal) > o.fold_limit + 1e-12))
     if over.size:
@@ -985,6 +1131,10 @@ def fold_path(pattern: Pattern, *, to: float | ArrayLike = 0.0,
                          f"({against.size} such edges)")
 
     integ = _Integrator(pattern, o, rho0, goal, progress)
+    integ.full = full
+    if stop_at is not None:
+        integ.stop_at = stop_at
+        integ.stop_dir = 1.0 if np.any(goal[free]) else -1.0
     L = integ.L
     if L.n_constraints:
         Q, _ = L.loop_matrices(rho0)
@@ -1037,4 +1187,6 @@ def fold_path(pattern: Pattern, *, to: float | ArrayLike = 0.0,
                     isometry_error=np.array(integ.isos), target=goal, status=status,
                     message=message, nit=len(integ.frames) - 1, rejected=integ.rejected,
                     events=tuple(integ.events), held=~integ.L.free & inner, dof=dof,
-                    log=tuple(integ.log))
+                    log=tuple(integ.log), full=np.array(full),
+                    fold_fractions=np.array(integ.folds),
+                    requested=float(to) if np.ndim(to) == 0 else None)

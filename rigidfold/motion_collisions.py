@@ -215,14 +215,20 @@ class _Interpolator:
         rho = (1.0 - t) * self.a + t * self.b
         res = 0.0
         if self.L is not None and self.L.n_constraints:
+            # least-norm Newton; a step that does not lower the residual is refused (a
+            # diverging polish near a singular state once produced a "fold-through" at
+            # -1212°, a collision that no state of the path has)
+            g, C, res = self.L.evaluate(rho)
             for _ in range(self.o.polish_iterations):
-                g, C, res = self.L.evaluate(rho)
                 if res <= self.o.polish_tol or not np.isfinite(res):
                     break
                 dx = spla.lsqr(C, g, atol=1e-15, btol=1e-15, iter_lim=10 * C.shape[1])[0]
-                rho[self.L.free_edges] -= dx
-            else:
-                res = self.L.evaluate(rho)[2]
+                trial = rho.copy()
+                trial[self.L.free_edges] -= dx
+                g2, C2, res2 = self.L.evaluate(trial)
+                if not res2 < res:
+                    break
+                rho, g, C, res = trial, g2, C2, res2
         X = linkage.fold_coords(self.pattern, rho)
         return rho, X, float(res), _isometry(self.pattern, X)
 
@@ -384,15 +390,22 @@ def _cut(path: motion.FoldPath, n_keep: int, extra: tuple | None) -> motion.Fold
     rho, X = path.fold_angles[:n_keep], path.coords[:n_keep]
     fr, lr, iso = path.fraction[:n_keep], path.loop_residual[:n_keep], \
         path.isometry_error[:n_keep]
+    ff = path.fold_fraction[:n_keep]
     if extra is not None:
         r, x, f, res, e = extra
         rho, X = np.vstack([rho, r[None]]), np.concatenate([X, x[None]])
+        # its fold fraction: interpolated like its path fraction, between its keyframes
+        k = min(n_keep, path.n_keyframes - 1)
+        f0, f1 = path.fraction[k - 1], path.fraction[k]
+        w = 0.0 if f1 == f0 else (f - f0) / (f1 - f0)
+        g = path.fold_fraction[k - 1] + w * (path.fold_fraction[k] - path.fold_fraction[k - 1])
         fr, lr, iso = np.append(fr, f), np.append(lr, res), np.append(iso, e)
+        ff = np.append(ff, g)
     events = tuple(e for e in path.events if e.keyframe < n_keep)
     return dataclasses.replace(
         path, fold_angles=np.array(rho), coords=np.array(X), fraction=np.array(fr),
         loop_residual=np.array(lr), isometry_error=np.array(iso), nit=rho.shape[0] - 1,
-        events=events, log=path.log[:max(n_keep - 1, 0)])
+        events=events, log=path.log[:max(n_keep - 1, 0)], fold_fractions=np.array(ff))
 
 
 def _dof(cut: motion.FoldPath, full: motion.FoldPath,

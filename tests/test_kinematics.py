@@ -292,19 +292,27 @@ def test_miura_folds_from_flat_on_the_assigned_branch():
     assert path.dof is not None and path.dof.dof == 1
 
 
-def test_miura_partial_target_stops_at_the_closest_state():
-    """60 % of ±180° everywhere is no Miura state (majors and minors differ): the path
-    stops where the projected drive vanishes, every crease folded on its side."""
+def test_miura_to_is_progress_along_the_motion():
+    """``to=0.6`` is progress along the motion towards the full target (±180° by the
+    assignment), not 60 % of every angle (no Miura state: majors and minors differ): the
+    path stops where 1 - |rho - target| / |target| = 0.6, every crease on its side."""
     p = miura(3, 3)
     path = motion.fold_path(p, to=0.6)
-    assert path.status is motion.FoldStatus.CLOSEST, path.message
-    assert path.success
+    assert path.status is motion.FoldStatus.REACHED, path.message
+    assert path.success and path.requested == 0.6
     assert_rigid_path(path)
     s = crease_signs(p)
     creases = s != 0
-    ratio = s[creases] * path.fold_angles[-1][creases] / (0.6 * np.pi)
-    assert ratio.min() < 1.0 < ratio.max()          # straddles the target
-    assert 0.5 < np.median(ratio) < 1.5
+    full = np.where(creases, s * np.pi, 0.0)
+    measured = 1.0 - np.linalg.norm(path.fold_angles[-1] - full) / np.linalg.norm(full)
+    assert measured == pytest.approx(0.6, abs=1e-6)
+    assert path.fold_fraction[-1] == pytest.approx(measured, abs=1e-12)
+    assert np.all(np.diff(path.fold_fraction) >= -1e-12)       # monotone
+    assert np.all(s[creases] * path.fold_angles[:, creases] >= 0)
+    summary = path.to_json()
+    assert summary["fold_fraction"] == pytest.approx(0.6, abs=1e-6)
+    assert summary["max_fold_angle_deg"] == pytest.approx(
+        np.degrees(np.abs(path.fold_angles[-1][creases]).max()))
 
 
 def test_design_unfolds_to_flat(design):
@@ -330,18 +338,22 @@ def test_design_folds_back_up_from_its_crease_pattern(design):
 
 
 def test_partial_unfold_and_json(design):
-    """Half of every fold angle is not a rigid state (loop closure is not linear): the
-    path ends at the closest one, near it."""
+    """``to=0.5`` from the folded form unfolds along the motion until the sheet is half
+    as folded: 1 - |rho - design| / |design| = 0.5 (half of every angle is no rigid
+    state: loop closure is not linear)."""
     path = motion.fold_path(design, to=0.5, options=motion.FoldOptions(record_coords=False,
                                                              compute_dof=False))
-    assert path.status is motion.FoldStatus.CLOSEST and path.success, path.message
-    half = 0.5 * design.fold_angles
-    assert np.linalg.norm(path.fold_angles[-1] - half) < 0.2 * np.linalg.norm(half)
-    assert path.fraction[-1] > 0.8
+    assert path.status is motion.FoldStatus.REACHED and path.success, path.message
+    full = np.where(design.edges_faces[:, 1] >= 0, design.fold_angles, 0.0)
+    free = design.edges_assignment != "J"
+    measured = 1.0 - np.linalg.norm((path.fold_angles[-1] - full)[free]) / \
+        np.linalg.norm(full[free])
+    assert measured == pytest.approx(0.5, abs=1e-6)
     assert path.coords is None and np.isnan(path.max_isometry_error)
     assert path.max_loop_residual <= LOOP
     summary = path.to_json()
-    assert summary["status"] == "closest" and summary["steps"] == path.nit
+    assert summary["status"] == "reached" and summary["steps"] == path.nit
+    assert summary["requested_fraction"] == 0.5
     with pytest.raises(InputError, match="record_coords"):
         path.frame(0)
     assert not path.fold_angles.flags.writeable
@@ -409,8 +421,10 @@ def test_bad_input_raises_input_error(design):
     p = degree4_vertex(np.radians(70), np.radians(50))
     with pytest.raises(InputError, match="against its assignment"):
         motion.fold_path(p, to=-np.where(p.edges_faces[:, 1] >= 0, 1.0, 0.0))
-    with pytest.raises(InputError, match="beyond the fold limit"):
+    with pytest.raises(InputError, match=r"fold fraction in \[0, 1\]"):
         motion.fold_path(p, to=2.0)
+    with pytest.raises(InputError, match="beyond the fold limit"):
+        motion.fold_path(p, to=np.where(p.edges_assignment == "V", 4.0, 0.0))
     with pytest.raises(InputError, match="fold_limit"):
         motion.FoldOptions(fold_limit=4.0)
     with pytest.raises(InputError, match="held"):

@@ -22,8 +22,9 @@ def add_fold_arguments(p: argparse.ArgumentParser) -> None:
                    help="a folded form (FOLD, 3D top level) or a crease pattern (FOLD "
                         "creasePattern with edges_foldAngle, or an Origami Simulator SVG)")
     p.add_argument("--to", type=_fraction, default=None, metavar="FRACTION",
-                   help="how far to fold, 0 = flat, 1 = the target form (default: 0 for a "
-                        "folded form, 1 for a crease pattern)")
+                   help="how far to fold, as progress along the motion: the fold fraction "
+                        "1 - |rho - target| / |target| over the creases, 0 = flat, 1 = the "
+                        "target form (default: 0 for a folded form, 1 for a crease pattern)")
     p.add_argument("-o", "--output", required=True, metavar="DIR",
                    help="directory for path.fold, fold.json, unfold.gif (and unfold.mp4)")
     p.add_argument("--thickness", type=bounded(0, 1e3), default=0.0, metavar="T",
@@ -61,8 +62,10 @@ def _load(path: str) -> tuple[Pattern, FloatArray | None, bool]:
 
 
 def cmd_fold(args: argparse.Namespace) -> int:
-    """``rigidfold fold``: 0 reached without collision, 3 collision or stuck, 2 bad
-    input (InputError, turned into one line by the CLI's main)."""
+    """``rigidfold fold``: 0 done without collision (the target, the fraction asked for,
+    the closest rigid state, or folding up as far as the fold limit), 3 collision,
+    blocked, stalled or stopped at the fold limit on the way to flat, 2 bad input
+    (InputError, turned into one line by the CLI's main)."""
     from .. import motion
     from ..motion import FoldStatus
     from ..motion_collisions import fold_with_collisions, write_fold_outputs
@@ -86,8 +89,16 @@ def cmd_fold(args: argparse.Namespace) -> int:
     write_fold_outputs(report, args.output, top_fold_angles_deg=top,
                        frame_classes=("creasePattern",) if target is not None
                        else ("foldedForm",))
+    path = report.path
+    folding_up = bool(np.any(path.target[path.pattern.edges_faces[:, 1] >= 0]))
     if not getattr(args, "quiet", False):
-        print(f"{report.status.value}: {report.message}")
-    reached = report.status in (FoldStatus.REACHED, FoldStatus.CLOSEST) and \
-        report.first_collision is None
-    return 0 if reached else 3
+        print(f"{report.status.value}: {report.message}; fold fraction "
+              f"{float(path.fold_fraction[-1]):.4f} (asked {to:g}), largest fold angle "
+              f"{np.degrees(path.max_fold_angle):.4g}°")
+    # done: the target or the fraction asked for, a real local minimum of the distance
+    # to a target that is no rigid state, or (folding up) as far as the fold limit
+    # allows; a stall, a block, a collision or a fold limit on the way to flat is not
+    done = report.first_collision is None and (
+        report.status in (FoldStatus.REACHED, FoldStatus.CLOSEST)
+        or (report.status is FoldStatus.FOLD_LIMIT and folding_up))
+    return 0 if done else 3
