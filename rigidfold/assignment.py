@@ -12,12 +12,12 @@ through it, so a mountain is never written positive, a valley never negative.
 Rules, per crease with assignment M (V symmetric, others unchanged):
 
 - ``rho <= 0``: kept.
-- ``rho > 0`` beyond a right angle (``rho > pi / 2``): the crease is folded through 180°
-  by rounding (a measured +180° mountain is −180°, one folded to 180.001° reads as
-  −179.999° for a valley): cropped to ``-pi``.
+- ``rho >= pi - through_tol``: folded flat, read on the wrong side of ±180° by rounding
+  (a measured +180° mountain is −180°): ``-pi``.
 - ``0 < rho <= zero_tol``: rounding around flat: 0.
-- otherwise (a mountain clearly folded as a valley) kept: that is a real disagreement
-  with the assignment, which the callers report instead of hiding.
+- otherwise (a mountain clearly folded as a valley, e.g. +100°) kept: that is a real
+  disagreement with the assignment (a state from another tool, a crease folded
+  through), which the callers report instead of hiding.
 
 >>> import numpy as np
 >>> rho = np.array([np.pi, -np.pi, np.pi, 1e-15, -0.5, 0.3])
@@ -38,6 +38,10 @@ FloatArray = NDArray[np.float64]
 ZERO_TOL = 1e-9
 """Radians: a crease closer than this to flat on the wrong side is flat (rounding)."""
 
+THROUGH_TOL = 1e-6
+"""Radians: a crease within this of ±180° on the wrong side is folded flat on its own
+side (rounding of atan2 at a flat fold; a solver's creases at the fold limit π)."""
+
 
 def assignment_signs(assignment: ArrayLike) -> FloatArray:
     """(E,) +1 for valley, −1 for mountain, 0 for every other letter."""
@@ -46,7 +50,8 @@ def assignment_signs(assignment: ArrayLike) -> FloatArray:
 
 
 def assigned_fold_angles(fold_angles: ArrayLike, assignment: ArrayLike, *,
-                         zero_tol: float = ZERO_TOL) -> FloatArray:
+                         zero_tol: float = ZERO_TOL,
+                         through_tol: float = THROUGH_TOL) -> FloatArray:
     """Fold angles mapped into the range of their assignment (module rules).
 
     Parameters
@@ -57,17 +62,21 @@ def assigned_fold_angles(fold_angles: ArrayLike, assignment: ArrayLike, *,
         FOLD letters; only M and V are changed.
     zero_tol : float
         Radians of wrong-signed rounding around flat that read as 0.
+    through_tol : float
+        Radians of wrong-signed rounding around ±180° that read as the assignment's
+        ±180°.
 
     Returns
     -------
     (E,) float
         Mountains in ``[-pi, 0]``, valleys in ``[0, pi]`` unless clearly folded the other
-        way (between ``zero_tol`` and ``pi / 2`` on the wrong side: kept as they are).
+        way (between ``zero_tol`` and ``pi - through_tol`` on the wrong side: kept as
+        they are).
     """
     rho = np.array(fold_angles, dtype=np.float64, copy=True)
     s = assignment_signs(assignment)
     wrong = s * rho                      # > 0: on the assignment's side
-    through = (s != 0) & (wrong < -0.5 * np.pi)
+    through = (s != 0) & (wrong <= -(np.pi - through_tol))
     rounding = (s != 0) & (wrong < 0) & (wrong >= -zero_tol)
     rho[through] = s[through] * np.pi
     rho[rounding] = 0.0
@@ -75,14 +84,15 @@ def assigned_fold_angles(fold_angles: ArrayLike, assignment: ArrayLike, *,
 
 
 def assigned_fold_angles_deg(fold_angles_deg: ArrayLike, assignment: ArrayLike, *,
-                             zero_tol_deg: float = float(np.degrees(ZERO_TOL))
+                             zero_tol_deg: float = float(np.degrees(ZERO_TOL)),
+                             through_tol_deg: float = float(np.degrees(THROUGH_TOL))
                              ) -> FloatArray:
     """:func:`assigned_fold_angles` in degrees; entries it leaves alone are returned
     bit for bit (no round trip through radians)."""
     deg = np.array(fold_angles_deg, dtype=np.float64, copy=True)
     s = assignment_signs(assignment)
     wrong = s * deg
-    through = (s != 0) & (wrong < -90.0)
+    through = (s != 0) & (wrong <= -(180.0 - through_tol_deg))
     rounding = (s != 0) & (wrong < 0) & (wrong >= -zero_tol_deg)
     deg[through] = s[through] * 180.0
     deg[rounding] = 0.0

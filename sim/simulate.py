@@ -32,6 +32,7 @@ with a verdict and the reasons, each with its measured value:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -195,6 +196,13 @@ def simulate(pattern: Pattern, sheet: Sheet, *, target: ArrayLike | None = None,
     if path.fold_angles.shape[1] != pattern.n_edges:
         raise InputError(f"the path has {path.fold_angles.shape[1]} edges per sample, the "
                          f"pattern {pattern.n_edges}")
+    if not np.isfinite(path.isometry_error).any():
+        # a path built without its isometry (by hand, by another stage): measure it here,
+        # every path is checked with coordinates rebuilt from its fold angles
+        from .paths import sample_isometry
+
+        path = dataclasses.replace(path, isometry_error=sample_isometry(pattern,
+                                                                        path.fold_angles))
     max_deg = math.degrees(path.max_fold_angle)
     want_deg = (math.degrees(float(np.abs(path.target).max(initial=0.0)))
                 if path.target is not None else max_deg)
@@ -210,7 +218,12 @@ def simulate(pattern: Pattern, sheet: Sheet, *, target: ArrayLike | None = None,
     checks: dict[str, bool] = {}
     # the fold asked for: the target (to reach_tol), or as far as the sheet folds (a
     # crease at the fold limit ends the motion)
-    reached = final >= 1.0 - o.reach_tol or path.status in ("reached", "fold limit")
+    if path.target is None:
+        # fractions of the path's own end say nothing about the fold asked for: its
+        # status does (a path file the user chose is the fold asked for)
+        reached = path.status in ("reached", "fold limit", "closest", "file")
+    else:
+        reached = final >= 1.0 - o.reach_tol or path.status in ("reached", "fold limit")
     checks["reached"] = bool(reached)
     how_far = (f"{_pct(final)} of the requested fold, largest fold angle {max_deg:.3g}° "
                f"of {want_deg:.3g}°")

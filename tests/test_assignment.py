@@ -19,14 +19,16 @@ PI = math.pi
 
 
 def test_rules_crop_through_180_and_rounding_but_keep_real_disagreement():
-    rho = np.array([PI, -PI, PI, -PI, 1e-15, -1e-15, 2.0, -2.0, 0.3, -0.3, 0.0, PI])
-    a = np.array(list("MMVVMVMVMVMJ"))
+    rho = np.array([PI, -PI, PI, -PI, 1e-15, -1e-15, PI - 1e-9, -PI + 1e-9, 0.3, -0.3,
+                    0.0, PI, 2.0])
+    a = np.array(list("MMVVMVMVMVMJM"))
     out = assigned_fold_angles(rho, a)
-    # M/V at ±180 take the assignment's side; wrong-signed rounding is flat; a mountain
-    # at +2 rad (beyond a right angle on the wrong side) is one folded through 180°
-    assert out.tolist() == [-PI, -PI, PI, PI, 0.0, 0.0, -PI, PI, 0.3, -0.3, 0.0, PI]
-    # a crease clearly folded the other way (0.3 rad for a mountain) is not hidden
-    assert against_assignment(out, a).tolist() == [8, 9]
+    # M/V at ±180 take the assignment's side (also 1e-9 short of it: atan2's rounding
+    # at a flat fold); wrong-signed rounding around flat is flat
+    assert out.tolist() == [-PI, -PI, PI, PI, 0.0, 0.0, -PI, PI, 0.3, -0.3, 0.0, PI, 2.0]
+    # a crease clearly folded the other way (0.3 rad or 2 rad for a mountain, as box.fold
+    # from the FOLD spec has) is not hidden: moving it to ±180 would invent a state
+    assert against_assignment(out, a).tolist() == [8, 9, 12]
     assert np.array_equal(assigned_fold_angles(out, a), out)        # idempotent
 
 

@@ -62,3 +62,13 @@ def test_simple_vertex_folds_at_least_as_far_by_both_routes(tmp_path):
 @pytest.mark.parametrize("name", sorted(set(TODAY) - {"simpleVertex.svg"}))
 def test_corpus_drawing_folds_at_least_as_far_by_both_routes(tmp_path, name):
     _check(tmp_path, name)
+
+
+def test_fold_spec_box_keeps_its_wrong_signed_creases_and_is_still_read(tmp_path):
+    """box.fold (FOLD spec) is a folded form whose creases are folded up to 90° against
+    their assignment; reading angles by assignment must not move them to ±180° (that
+    made an inconsistent start state, exit 2). Today: collision at fraction 0, exit 3."""
+    src = CORPUS.parent / "fold-spec" / "box.fold"
+    rc = main(["fold", str(src), "-o", str(tmp_path), "-q"])
+    report = json.loads((tmp_path / "fold.json").read_text())
+    assert rc == 3 and report["status"] == "collision"
