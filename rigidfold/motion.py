@@ -36,9 +36,11 @@ Decisions
 >>> xy = np.vstack([[0, 0], np.c_[np.cos(t), np.sin(t)]])
 >>> cp = Pattern.from_faces(xy, [[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 4, 1]],
 ...                         assignment={(0, 1): "V", (0, 2): "M", (0, 3): "V", (0, 4): "V"})
->>> path = fold_path(cp, to=0.5)
->>> path.status.name, bool(path.loop_residual.max() < 1e-9)
-('CLOSEST', True)
+>>> path = fold_path(cp, to=0.5)        # progress 0.5 along the motion to ±180°
+>>> path.status.name, round(float(path.fold_fraction[-1]), 6)
+('REACHED', 0.5)
+>>> bool(path.loop_residual.max() < 1e-9)
+True
 """
 
 from __future__ import annotations
