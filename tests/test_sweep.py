@@ -225,8 +225,12 @@ def test_ctrl_c_keeps_finished_rows_and_a_rerun_does_only_the_missing(sweep_file
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
     assert re.search(r"interrupted: \d+ of 8 runs have rows", stderr), stderr
-    time.sleep(0.5)
-    assert _session_processes(proc.pid) == []                # no worker left behind
+    # no worker left behind (multiprocessing's resource tracker may take a moment to
+    # see its client gone; a worker, which ignores SIGINT, would stay)
+    deadline = time.monotonic() + 15
+    while _session_processes(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert _session_processes(proc.pid) == []
     kept = table(out / "results.parquet")
     finished = sorted(out.glob("runs/*/row.json"))
     assert 2 <= len(kept) < N_RUNS and len(kept) == len(finished)

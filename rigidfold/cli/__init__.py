@@ -341,7 +341,8 @@ def build_parser() -> argparse.ArgumentParser:
                            rigidfold sweep sweep.toml -o build/sweep --scheduler tcp://head:8786
                            rigidfold sweep sweep.toml -o build/sweep --workers 1
                            rigidfold sweep --example -o build/sweep
-                           rigidfold sweep --print-example > sweep.toml
+                           rigidfold sweep --print-example
+                           rigidfold sweep sweep.toml --dry-run
                        """))
     add_sweep_arguments(p)
     p.set_defaults(run=cmd_sweep)
