@@ -67,7 +67,8 @@ Progress = Callable[[Mapping[str, Any]], None]
 COLUMNS: tuple[tuple[str, str], ...] = (
     ("index", "int64"), ("run", "string"), ("folder", "string"), ("input", "string"),
     ("input_kind", "string"),
-    ("tuck", "string"), ("scale", "float64"), ("depth_factor", "float64"),
+    ("tuck", "string"), ("truncation", "float64"), ("twist_deg", "float64"),
+    ("scale", "float64"), ("depth_factor", "float64"),
     ("digons", "bool"), ("fold_limit_deg", "float64"), ("fit_weight", "float64"),
     ("fit", "bool"), ("max_iterations", "int64"), ("max_seconds", "float64"),
     ("thickness_mm", "float64"), ("material", "string"), ("vertex_relief_mm", "float64"),
@@ -85,7 +86,7 @@ COLUMNS: tuple[tuple[str, str], ...] = (
 #: Columns that depend on where and when a run ran, not on what it computed.
 TIMING_COLUMNS: tuple[str, ...] = ("seconds", *(f"{s}_seconds" for s in STAGES), "worker")
 
-_PARAM_COLUMNS = ("tuck", "scale", "depth_factor", "digons", "fit_weight", "fit",
+_PARAM_COLUMNS = ("tuck", "truncation", "scale", "depth_factor", "digons", "fit_weight", "fit",
                   "max_iterations", "max_seconds", "thickness_mm", "material",
                   "vertex_relief_mm", "sim_mode", "machine")
 
@@ -209,7 +210,7 @@ def _task_row(task: Task) -> dict[str, Any]:
     p = task.params
     row.update(index=task.index, run=task.key, folder=task.folder, input=task.input,
                input_kind=task.input_kind, stages=",".join(task.stages),
-               fold_limit_deg=math.degrees(p["fold_limit"]),
+               fold_limit_deg=math.degrees(p["fold_limit"]), twist_deg=math.degrees(p["twist"]),
                report=f"runs/{task.folder}/report.html")
     row.update({c: p[c] for c in _PARAM_COLUMNS})
     return row

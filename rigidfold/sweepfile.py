@@ -34,8 +34,8 @@ FOLD or Origami Simulator SVG files. Relative paths are relative to the sweep fi
 
 Parameters (:data:`PARAMETERS`; lengths in mm, angles in degrees when given as a plain
 number, or with a unit: ``"0.5mm"``, ``"170deg"``, ``"2.9rad"``): ``scale``,
-``depth_factor``, ``digons``, ``tuck``, ``fold_limit``, ``fit_weight``, ``fit``,
-``max_iterations``, ``max_seconds``, ``thickness``, ``material``, ``vertex_relief``,
+``depth_factor``, ``digons``, ``tuck``, ``truncation``, ``twist``, ``fold_limit``,
+``fit_weight``, ``fit``, ``max_iterations``, ``max_seconds``, ``thickness``, ``material``, ``vertex_relief``,
 ``sim_mode``, ``machine``. A value is a scalar, a non-empty list, or a range table
 ``{start, stop, step}`` (``stop`` included when it falls on the grid) or
 ``{start, stop, num}`` (``num`` points, both ends included).
@@ -215,6 +215,11 @@ def _machine(v: str) -> str | None:
 PARAMETERS: Mapping[str, Parameter] = {p.name: p for p in (
     Parameter("tuck", "tuck", "str", _choice(_tucks)),
     Parameter("scale", "scale", "float", _in(0.0, 1.0, lo_open=True)),
+    Parameter("truncation", "truncation", "float",
+              lambda v: None if 0 <= v < 1 else f"must lie in [0, 1), got {v:g}"),
+    Parameter("twist", "twist", "angle",
+              lambda v: None if 0 <= v < math.pi / 2
+              else f"must lie in [0, 90) degrees, got {math.degrees(v):g} deg"),
     Parameter("depth_factor", "depth_factor", "float", _positive),
     Parameter("digons", "digons", "bool"),
     Parameter("fold_limit", "fold_limit", "angle", _fold_limit),
@@ -233,7 +238,8 @@ PARAMETERS: Mapping[str, Parameter] = {p.name: p for p in (
 #: The value of every pipeline parameter a sweep does not set (``rigidfold pipeline``'s
 #: defaults; ``thickness_mm`` None: no simulation unless a thickness is given).
 DEFAULTS: Mapping[str, Any] = {
-    "tuck": "star", "scale": 0.8, "depth_factor": 1.0, "digons": False,
+    "tuck": "star", "truncation": 0.0, "twist": 0.0, "scale": 0.8, "depth_factor": 1.0,
+    "digons": False,
     "fold_limit": math.pi, "fit_weight": 0.5, "fit": True, "max_iterations": 300,
     "max_seconds": 600.0, "thickness_mm": None, "material": "steel",
     "vertex_relief_mm": 0.0, "sim_mode": "kinematic", "machine": "laser-grbl",

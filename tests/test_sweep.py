@@ -367,3 +367,23 @@ def test_example_sweep_lists_its_runs():
 def test_the_readme_prints_the_example_sweep():
     readme = (ROOT / "README.md").read_text()
     assert (ROOT / "rigidfold" / "example_sweep.toml").read_text() in readme
+
+
+def test_the_tuck_variants_parameters_reach_the_pipeline(tmp_path):
+    """``truncation`` and ``twist`` (degrees in the file, radians inside) expand like any
+    other parameter and build the PipelineParams the run hands to the pipeline."""
+    import math
+
+    from rigidfold.errors import InputError
+    from rigidfold.pipeline import PipelineParams
+    from rigidfold.sweepfile import parse_sweep
+
+    doc = {"sweep": {"surfaces": ["dome:n=2"], "stages": ["design"]},
+           "parameters": {"tuck": "twist", "truncation": [0.2, 0.3], "twist": "20deg"}}
+    runs = parse_sweep(doc, base=tmp_path).runs
+    assert [r.params["truncation"] for r in runs] == [0.2, 0.3]
+    assert all(math.isclose(r.params["twist"], math.radians(20)) for r in runs)
+    p = PipelineParams(**runs[1].params)
+    assert (p.tuck, p.truncation, p.twist) == ("twist", 0.3, runs[1].params["twist"])
+    with pytest.raises(InputError, match="parameters.truncation"):
+        parse_sweep({**doc, "parameters": {"truncation": 1.0}}, base=tmp_path)
