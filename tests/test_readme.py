@@ -77,6 +77,23 @@ def _why_not(ns: argparse.Namespace, here: Path) -> str | None:
     return f"needs {', '.join(missing)}" if missing else None
 
 
+#: README commands too long for `make test` (8 pipeline runs), each run by a slow test here.
+SLOW = {"sweep --example -o build/sweep":
+        "needs the slow suite: test_the_readme_example_sweep_runs (8 pipeline runs)"}
+
+
+@pytest.mark.slow
+def test_the_readme_example_sweep_runs(tmp_path, monkeypatch):
+    """The README's ``rigidfold sweep --example`` (left out of the fast run above): every
+    one of its 8 runs gets a row and the tables and summary it names are written."""
+    (line,) = SLOW
+    monkeypatch.chdir(tmp_path)
+    assert main(shlex.split(line)) == 0
+    assert all((tmp_path / "build/sweep" / f).exists()
+               for f in ("results.parquet", "results.csv", "summary.html"))
+    assert len(list((tmp_path / "build/sweep/runs").glob("*/row.json"))) == 8
+
+
 @pytest.fixture(scope="module")
 def readme_run(tmp_path_factory):
     """Run the README's commands in order in one directory: {command line: (exit code,
@@ -90,7 +107,7 @@ def readme_run(tmp_path_factory):
         for argv in readme_commands():
             line = shlex.join(argv)
             ns = _parse(argv)
-            why = _why_not(ns, here)
+            why = _why_not(ns, here) or SLOW.get(line)
             if why is not None:
                 skipped[line] = why
                 continue

@@ -156,6 +156,7 @@ def test_sweep_defaults_are_the_pipelines():
     assert set(defaults) - set(DEFAULTS) == {"stages", "animation"}
 
 
+@pytest.mark.slow   # 30-40 s each; the 2-worker LocalCluster table test stays fast
 def test_killing_a_worker_mid_sweep_loses_no_run(sweep_file, serial):
     import distributed
 
@@ -204,6 +205,7 @@ def _session_processes(sid: int) -> list[int]:
     return alive
 
 
+@pytest.mark.slow   # 30-40 s each; the 2-worker LocalCluster table test stays fast
 def test_ctrl_c_keeps_finished_rows_and_a_rerun_does_only_the_missing(sweep_file, serial):
     out = sweep_file.parent / "interrupted"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
