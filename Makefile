@@ -75,7 +75,7 @@ gallery: $(STAMP)
 	  --material steel --vertex-relief 0.5 --no-animation -o $(GALLERY)/dome -q || test $$? -eq 3
 	$(VENV)/bin/rigidfold pipeline --example saddle:n=4 --thickness 0.3mm --material aluminium \
 	  --vertex-relief 0.3 --no-animation -o $(GALLERY)/saddle -q || test $$? -eq 3
-	@# a strongly curved bell at a small scale: designed, but its folding path is blocked
+	@# a strongly curved bell at a small scale: designed and unfolded, but its 0.5 mm steel panels clash at a vertex
 	$(VENV)/bin/rigidfold pipeline --example bell:n=4,c=1.2 --scale 0.5 --thickness 0.5mm \
 	  --material steel --no-animation -o $(GALLERY)/bell -q || test $$? -eq 3
 	$(VENV)/bin/rigidfold pipeline $(CORPUS)/origamisimulator/miura-ori.svg --thickness 1mm \
