@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import enum
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+from rigidfold.jsonvalues import json_ready
 
 __all__ = ["Verdict", "SimResult"]
 
@@ -25,21 +26,7 @@ class Verdict(enum.Enum):
     INCOMPLETE = "incomplete"
 
 
-def _clean(x: Any) -> Any:
-    """JSON-ready: numpy scalars and arrays to Python, non-finite floats to None."""
-    if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _clean(x.tolist())
-    if isinstance(x, np.generic):
-        return _clean(x.item())
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, enum.Enum):
-        return x.value
-    return x
+_clean = json_ready
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ..jsonvalues import json_ready
+
 from ..errors import InputError
 
 __all__ = ["STAGES", "PASSED", "FAILED", "NOT_RUN", "FEASIBLE", "INFEASIBLE", "INCOMPLETE",
@@ -264,18 +266,4 @@ def not_applicable(s: StageReport) -> bool:
     return s.status == NOT_RUN and s.message.startswith(NOT_APPLICABLE)
 
 
-def _clean(x: Any) -> Any:
-    """JSON-ready: numpy to Python, tuples to lists, non-finite floats to None."""
-    if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _clean(x.tolist())
-    if isinstance(x, np.generic):
-        return _clean(x.item())
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if hasattr(x, "value") and hasattr(x, "name") and not isinstance(x, (int, float, str)):
-        return x.value                                  # an enum
-    return x
+_clean = json_ready
