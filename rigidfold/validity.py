@@ -4,7 +4,8 @@
 crease pattern, :func:`check_file` either by extension. Each returns a :class:`Validity`:
 a tuple of :class:`Check` results (``pass``, ``fail`` or ``skip``, the worst measured
 value, the tolerance, and up to :data:`MAX_ITEMS` offending items with their indices and
-values). Nothing is raised for an invalid pattern; :class:`~rigidfold.errors.InputError`
+values; an edge item names its two ``vertices``, the file's vertex indices, beside its
+``edge`` index in the triangulated pattern). Nothing is raised for an invalid pattern; :class:`~rigidfold.errors.InputError`
 only for an unreadable file.
 
 The checks
@@ -14,10 +15,14 @@ The checks
 - ``isometry``: every frame with the crease pattern's topology has its edge lengths,
   ``max |ℓ_k − ℓ_cp| / ℓ_cp <= isometry_rel``.
 - ``mv_fold_angles``: a mountain never has a positive fold angle, a valley never a
-  negative one (FOLD's sign: valley > 0), beyond ``fold_sign``; facet (J) and flat (F)
+  negative one (FOLD's sign: valley > 0), beyond ``fold_sign``, and none is read beyond
+  ±180° (folded through itself); facet (J) and flat (F)
   edges stay at 0 within ``facet``; read from the file's ``edges_foldAngle`` and from the
   geometry of each 3D frame (angles in the assignment's cropped range, METHOD.md §3), and
-  the file's angles agree with the geometry within ``angle_agreement``.
+  the file's angles agree with the geometry within ``angle_agreement``. When a 3D frame
+  fails but every crease agrees with the faces wound the other way, the message and a note
+  say so (the FOLD spec's own ``box.fold`` is such a file: its M/V are read from inside
+  the box while its faces are wound counter-clockwise seen from outside).
 - ``kawasaki`` and ``maekawa`` (only where flat-foldability is claimed: a flat folded
   frame, or every M/V target angle ±180°): at every interior vertex of the crease pattern
   with creases, an even number of them, ``|Σ (−1)^i α_i| <= kawasaki`` (α the sector
@@ -40,6 +45,7 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from . import geometry
 from .errors import InputError
 from .pattern import Pattern
 
@@ -136,6 +142,13 @@ def _result(name: str, bad: list[dict[str, Any]], worst: float | None, tol: floa
     if n == 0:
         return Check(name, "pass", ok_text, worst, tol, 0)
     return Check(name, "fail", bad_text, worst, tol, n, tuple(bad[:MAX_ITEMS]))
+
+
+def _against_count(a: NDArray, rho: FloatArray, tol: float) -> int:
+    """M/V creases whose cropped angle has the wrong sign or is beyond ±180°."""
+    m, v = a == "M", a == "V"
+    return int(np.count_nonzero((m & ((rho > tol) | (rho < -np.pi - tol))) |
+                                (v & ((rho < -tol) | (rho > np.pi + tol)))))
 
 
 def _g(v: float) -> str:
@@ -256,6 +269,7 @@ def check_patterns(frames: Sequence[tuple[str, Pattern, FloatArray | None, bool]
                               f"{tol.isometry_rel:g}, worst {_g(worst)}"))
     # ---------------------------------------------------------------- M/V vs fold angles
     bad, worst, sources = [], 0.0, 0
+    flipped: list[tuple[str, int]] = []
     for label, p, file_rho, is_cp in frames:
         a = p.edges_assignment
         readings = []
@@ -263,19 +277,31 @@ def check_patterns(frames: Sequence[tuple[str, Pattern, FloatArray | None, bool]
             readings.append(("file", np.nan_to_num(file_rho, nan=0.0)))
         geometric = None
         if not _flat(p):
-            geometric = cropped_fold_angles(p, p.vertices_coords)
+            raw = geometry.fold_angles(p.vertices_coords, p.faces_vertices,
+                                       p.edges_vertices, p.edges_faces)
+            geometric = cropped_fold_angles(p, p.vertices_coords, raw)
             readings.append(("geometry", geometric))
+            # the same faces wound the other way: every fold angle changes sign
+            n_against = _against_count(a, geometric, tol.fold_sign)
+            if n_against and _against_count(a, cropped_fold_angles(
+                    p, p.vertices_coords, -raw), tol.fold_sign) == 0:
+                flipped.append((label, n_against))
         for what, rho in readings:
             sources += 1
-            against = np.where(a == "M", rho, np.where(a == "V", -rho, 0.0))
+            # a crease read beyond ±180° in its assignment's range has folded through
+            # itself: that is the opposite sign of the fold the assignment asks for
+            against = np.where(a == "M", np.maximum(rho, -np.pi - rho),
+                               np.where(a == "V", np.maximum(-rho, rho - np.pi), 0.0))
             facet = np.where(np.isin(a, ("J", "F")) & (p.edges_faces[:, 1] >= 0),
                              np.abs(rho), 0.0)
             worst = max(worst, float(against.max(initial=0.0)))
             for e in np.flatnonzero(against > tol.fold_sign):
                 bad.append({"frame": label, "from": what, "edge": int(e),
+                            "vertices": [int(i) for i in p.edges_vertices[e]],
                             "assignment": str(a[e]), "fold_angle_deg": math.degrees(rho[e])})
             for e in np.flatnonzero(facet > tol.facet):
                 bad.append({"frame": label, "from": what, "edge": int(e),
+                            "vertices": [int(i) for i in p.edges_vertices[e]],
                             "assignment": str(a[e]), "fold_angle_deg": math.degrees(rho[e])})
         if file_rho is not None and geometric is not None:
             inner = p.edges_faces[:, 1] >= 0
@@ -288,11 +314,18 @@ def check_patterns(frames: Sequence[tuple[str, Pattern, FloatArray | None, bool]
         checks.append(Check("mv_fold_angles", "skip", "no fold angles (flat pattern "
                                                       "without edges_foldAngle)"))
     else:
+        hint = ""
+        for label, n in flipped:
+            hint = (f"; in {label} every crease agrees if the faces are wound the other "
+                    "way (the M/V look assigned from the back side)")
+            notes.append(f"{label}: every crease of the folded form agrees with its "
+                         "assignment once the faces' orientation is reversed (or M and V "
+                         f"swapped); as written, {n} fold against it")
         checks.append(_result("mv_fold_angles", bad, worst, tol.fold_sign,
                               f"every crease folds with its assignment ({sources} "
                               "reading(s) of the fold angles)",
                               f"{len(bad)} edge reading(s) against the assignment or the "
-                              "geometry"))
+                              "geometry" + hint))
     # ---------------------------------------------------------------- Kawasaki / Maekawa
     if not claims_flat or cp_item is None:
         why = "flat-foldability is not claimed" if cp_item is not None else \

@@ -310,3 +310,91 @@ def test_cli_check_exit_codes_and_json(solved, tmp_path, capsys):
     assert main(["check", str(garbage)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "g.fold" in err
+
+
+# ------------------------------------------------- fold signs read from the geometry
+def _newell(P, f):
+    n = [0.0, 0.0, 0.0]
+    for i in range(len(f)):
+        a, b = P[f[i]], P[f[(i + 1) % len(f)]]
+        n[0] += (a[1] - b[1]) * (a[2] + b[2])
+        n[1] += (a[2] - b[2]) * (a[0] + b[0])
+        n[2] += (a[0] - b[0]) * (a[1] + b[1])
+    r = math.sqrt(sum(x * x for x in n))
+    return [x / r for x in n]
+
+
+def geometric_sign_failures(frame, flip=False):
+    """M/V creases of a 3D frame whose dihedral angle, from the raw polygon faces (Newell
+    normals, FOLD sign: valley > 0), has the wrong sign; creases at ±180° (either sign)
+    are not judged. ``flip``: the faces wound the other way. Vertex pairs."""
+    P = _coords3(frame)
+    faces = [f[::-1] if flip else f for f in frame["faces_vertices"]]
+    side = {}
+    for fi, f in enumerate(faces):
+        for i in range(len(f)):
+            side[(f[i], f[(i + 1) % len(f)])] = fi
+    out = set()
+    for (u, v), a in zip(frame["edges_vertices"], frame["edges_assignment"]):
+        if a not in "MV" or (u, v) not in side or (v, u) not in side:
+            continue
+        n1, n2 = _newell(P, faces[side[(u, v)]]), _newell(P, faces[side[(v, u)]])
+        t = [P[v][k] - P[u][k] for k in range(3)]      # along the edge as face 1 runs it
+        c = (n1[1] * n2[2] - n1[2] * n2[1], n1[2] * n2[0] - n1[0] * n2[2],
+             n1[0] * n2[1] - n1[1] * n2[0])
+        # face 1 runs u -> v; folding face 2 towards face 1's front (valley) turns n2
+        # so that (n1 x n2) . t < 0
+        rho = math.atan2(-sum(c[k] * t[k] for k in range(3)) / math.dist(P[u], P[v]),
+                         sum(n1[k] * n2[k] for k in range(3)))
+        if abs(abs(rho) - math.pi) < 1e-9:
+            continue
+        if (a == "M" and rho > TOL.fold_sign) or (a == "V" and rho < -TOL.fold_sign):
+            out.add(frozenset((u, v)))
+    return out
+
+
+def test_geometric_fold_signs_agree_with_second_method_and_name_the_orientation(corpus,
+                                                                                tmp_path):
+    """The FOLD spec's own box.fold: its M/V are read from inside the box while its faces
+    are wound counter-clockwise seen from outside, so as written 19 creases fold against
+    their assignment (most of them read beyond 180° in the assignment's range); wound the
+    other way every crease agrees. Both methods must find the same creases, and the check
+    must say that reversing the orientation would make the file consistent."""
+    path = corpus / "fold-spec" / "box.fold"
+    doc = json.loads(path.read_text())
+    expected = geometric_sign_failures(frames_of(doc)[0])
+    assert len(expected) == 19
+    assert geometric_sign_failures(frames_of(doc)[0], flip=True) == set()
+    v = check_file(path)
+    mv = v.check("mv_fold_angles")
+    assert mv.status == "fail" and mv.count == len(expected)
+    assert {frozenset(it["vertices"]) for it in mv.items
+            if it["from"] == "geometry"} <= expected
+    assert "wound the other way" in mv.message
+    assert any("orientation is reversed" in n for n in v.notes)
+    doc["faces_vertices"] = [f[::-1] for f in doc["faces_vertices"]]
+    flipped = tmp_path / "box-flipped.fold"
+    flipped.write_text(json.dumps(doc))
+    w = check_file(flipped)
+    assert w.valid, w.summary()
+    assert not any("orientation" in n for n in w.notes)
+
+
+def test_crease_read_beyond_180_in_its_range_is_against_its_assignment(tmp_path):
+    """A valley whose faces turned the mountain way by 90° is read at +270° in the
+    valley's cropped range; that is a crease folded through itself, never a pass."""
+    doc = {"file_spec": 1.1, "frame_classes": ["foldedForm"],
+           "vertices_coords": [[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 0, -1]],
+           "faces_vertices": [[0, 1, 2], [0, 3, 1]],
+           "edges_vertices": [[0, 1], [1, 2], [2, 0], [0, 3], [3, 1]],
+           "edges_assignment": ["V", "B", "B", "B", "B"]}
+    path = tmp_path / "through.fold"
+    path.write_text(json.dumps(doc))
+    assert geometric_sign_failures(frames_of(doc)[0]) == {frozenset((0, 1))}
+    mv = check_file(path).check("mv_fold_angles")
+    assert mv.status == "fail" and mv.count == 1
+    assert mv.items[0]["vertices"] in ([0, 1], [1, 0])
+    assert mv.items[0]["fold_angle_deg"] == pytest.approx(270.0)
+    doc["edges_assignment"][0] = "M"
+    path.write_text(json.dumps(doc))
+    assert check_file(path).check("mv_fold_angles").status == "pass"
