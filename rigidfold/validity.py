@@ -362,9 +362,12 @@ def check_patterns(frames: Sequence[tuple[str, Pattern, FloatArray | None, bool]
             n_global += not local
             bad.append({"frame": label, "faces": [int(f), int(g)],
                         "kind": K(int(k)).name.lower(), "local": local})
+    through = bool(bad) and all(b["kind"] == "folded_through" for b in bad)
     checks.append(_result("intersections", bad, None, None,
                           f"no faces cross in {n_frames} frame(s)",
-                          f"{n_local} local and {n_global} global face pair(s) cross",
+                          f"{n_local} local and {n_global} global face pair(s) cross" +
+                          ("; every one at a crease folded past ±180° (see "
+                           "mv_fold_angles)" if through else ""),
                           count=n_local + n_global))
     # ---------------------------------------------------------------- slivers and gaps
     if cp_item is None:       # a folded form's vertices may touch and its faces stack

@@ -372,6 +372,7 @@ def test_geometric_fold_signs_agree_with_second_method_and_name_the_orientation(
             if it["from"] == "geometry"} <= expected
     assert "wound the other way" in mv.message
     assert any("orientation is reversed" in n for n in v.notes)
+    assert "folded past ±180°" in v.check("intersections").message
     doc["faces_vertices"] = [f[::-1] for f in doc["faces_vertices"]]
     flipped = tmp_path / "box-flipped.fold"
     flipped.write_text(json.dumps(doc))
