@@ -542,7 +542,7 @@ def _simulate(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> St
         return StageReport("simulate", NOT_RUN, f"MuJoCo is not available ({err})")
     from sim.materials import Sheet, material
     from sim.model import ModelOptions
-    from sim.paths import SimPath, densify
+    from sim.paths import path_from_states
     from sim.simulate import SimOptions, simulate
 
     from .atomic import write_text_atomic
@@ -552,14 +552,15 @@ def _simulate(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> St
     rho = np.asarray(rep.path.fold_angles)
     if sheet.folded is not None:
         rho = rho[::-1]                 # the fold ran folded -> flat; MuJoCo folds the sheet
-    rho = np.where(cp.edges_faces[:, 1] >= 0, rho, 0.0)
-    dense, res = densify(cp, rho, rigid="" if sheet.drawn else "JF")
-    # the path fraction as sim.paths defines it: 1 - |rho_k - rho_end| / |rho_0 - rho_end|
-    span = max(float(np.linalg.norm(dense[0] - dense[-1])), 1e-300)
-    fraction = 1.0 - np.linalg.norm(dense - dense[-1], axis=1) / span
-    path = SimPath(dense, fraction, res, "fold stage (path.fold)",
-                   rep.path.status.value, f"{rep.path.n_keyframes} keyframes of the fold "
-                   "stage's path, densified")
+        target = rho[-1]                # the solved design's own fold angles
+    else:
+        target = np.clip(sheet.target, -params.fold_limit, params.fold_limit)
+    # measured against the fold asked for, not the path's own end: a path that stopped
+    # short of it ends below 1 and the simulation says so
+    path = path_from_states(cp, rho, target=target, rigid="" if sheet.drawn else "JF",
+                            source="fold stage (path.fold)", status=rep.path.status.value,
+                            message=f"{rep.path.n_keyframes} keyframes of the fold stage's "
+                                    "path, densified")
     mat = material(params.material)
     sim_sheet = Sheet(thickness_mm=params.thickness_mm, material=mat,
                       fold_limit=params.fold_limit)

@@ -32,7 +32,8 @@ from rigidfold.errors import InputError
 from rigidfold.linalg import least_norm
 from rigidfold.pattern import Pattern
 
-__all__ = ["SimPath", "rigid_path", "path_from_fold", "densify", "sample_isometry"]
+__all__ = ["SimPath", "rigid_path", "path_from_fold", "path_from_states", "densify",
+           "sample_isometry"]
 
 FloatArray = NDArray[np.float64]
 
@@ -230,9 +231,22 @@ def path_from_fold(pattern: Pattern, path_file: str, *, rigid: str = "JF",
     if len(states) < 2:
         raise InputError(f"expected at least two keyframes with the pattern's "
                          f"{pattern.n_edges} edges, found {len(states)}", path_file)
-    rho, res = densify(pattern, np.array(states), max_step=max_step, rigid=rigid)
-    iso = np.maximum(sample_isometry(pattern, rho), max(file_iso))
+    return path_from_states(pattern, np.array(states), target=target, rigid=rigid,
+                            max_step=max_step, source=str(path_file), status="file",
+                            message=f"{len(states)} keyframes from {path_file}",
+                            isometry_floor=max(file_iso))
+
+
+def path_from_states(pattern: Pattern, states: ArrayLike, *, target: ArrayLike | None,
+                     source: str, status: str, message: str, rigid: str = "JF",
+                     max_step: float = math.radians(1.0), isometry_floor: float = 0.0
+                     ) -> SimPath:
+    """A path through the given states (K, E) radians, densified, with every sample's
+    isometry measured and its fraction towards ``target`` (E,) radians (None: the
+    states' own end, for a path whose requested fold is not known)."""
+    rho, res = densify(pattern, np.asarray(states, dtype=np.float64), max_step=max_step,
+                       rigid=rigid)
+    iso = np.maximum(sample_isometry(pattern, rho), isometry_floor)
     goal = None if target is None else np.where(pattern.edges_faces[:, 1] >= 0,
                                                 np.asarray(target, dtype=np.float64), 0.0)
-    return SimPath(rho, _fractions(rho, goal), res, str(path_file), "file",
-                   f"{len(states)} keyframes from {path_file}", iso, goal)
+    return SimPath(rho, _fractions(rho, goal), res, source, status, message, iso, goal)
