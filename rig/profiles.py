@@ -121,12 +121,34 @@ def _positive(v: float, where: str, source: str) -> float:
     return float(v)
 
 
+MIN_FEED_MM_MIN = 1.0
+"""The slowest feed a profile may give: GRBL's ``MINIMUM_FEED_RATE`` (1 mm/min, its
+config.h); below it GRBL moves at that rate anyway, and the time estimate of a job
+would overflow (a feed of 1e-300 mm/min: an infinite estimate)."""
+
+MIN_ACCELERATION_MM_S2 = 0.01
+"""The smallest acceleration a profile may give (the time estimate stays finite)."""
+
+
+def _at_least(v: float, lo: float, where: str, source: str, unit: str) -> float:
+    if not v >= lo:
+        raise InputError(f"{where} must be at least {lo:g} {unit}, got {v!r}", source)
+    return float(v)
+
+
+def _feed(v: float, where: str, source: str) -> float:
+    if not v >= MIN_FEED_MM_MIN:
+        raise InputError(f"{where} must be at least {MIN_FEED_MM_MIN:g} mm/min (GRBL's "
+                         f"slowest feed), got {v!r}", source)
+    return float(v)
+
+
 def _operation(letter: str, t: Mapping[str, Any], laser: bool, source: str) -> Operation:
     w = f"ops.{letter}"
     if not isinstance(t, Mapping):
         raise InputError(f"{w} must be a table, got {t!r}", source)
     num = (int, float)
-    feed = _positive(_get(t, "feed_mm_min", w, num, source), f"{w}.feed_mm_min", source)
+    feed = _feed(_get(t, "feed_mm_min", w, num, source), f"{w}.feed_mm_min", source)
     _at_most(feed, MAX_FEED_MM_MIN, f"{w}.feed_mm_min", source, "mm/min")
     passes = _get(t, "passes", w, (int,), source)
     if not 1 <= passes <= MAX_PASSES:
@@ -211,7 +233,7 @@ def load_profile(name_or_path: str | Path) -> Profile:
     if not laser:
         kw["safe_z_mm"] = _positive(_get(m, "safe_z_mm", "machine", num, source),
                                     "machine.safe_z_mm", source)
-        kw["plunge_feed_mm_min"] = _positive(
+        kw["plunge_feed_mm_min"] = _feed(
             _get(m, "plunge_feed_mm_min", "machine", num, source),
             "machine.plunge_feed_mm_min", source)
     ops_t = data.get("ops")
@@ -224,10 +246,12 @@ def load_profile(name_or_path: str | Path) -> Profile:
     ops = {k: _operation(k, ops_t[k], laser, source) for k in TOOLED_LETTERS if k in ops_t}
     return Profile(
         name=path.stem, laser=laser, bed_mm=(float(bed[0]), float(bed[1])),
-        max_feed_mm_min=_positive(_get(m, "max_feed", "machine", num, source),
-                                  "machine.max_feed", source),
-        acceleration_mm_s2=_positive(_get(m, "acceleration_mm_s2", "machine", num, source),
-                                     "machine.acceleration_mm_s2", source),
+        max_feed_mm_min=_feed(_get(m, "max_feed", "machine", num, source),
+                              "machine.max_feed", source),
+        acceleration_mm_s2=_at_least(
+            _positive(_get(m, "acceleration_mm_s2", "machine", num, source),
+                      "machine.acceleration_mm_s2", source),
+            MIN_ACCELERATION_MM_S2, "machine.acceleration_mm_s2", source, "mm/s²"),
         junction_deviation_mm=_positive(
             _get(m, "junction_deviation_mm", "machine", num, source),
             "machine.junction_deviation_mm", source),

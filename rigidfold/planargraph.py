@@ -57,7 +57,7 @@ from .errors import InputError
 from .pattern import Pattern, edge_index
 
 
-__all__ = ["SvgTolerances", "DRAWN_SNAP_REL", "EXACT_SNAP_REL"]
+__all__ = ["SvgTolerances", "DRAWN_SNAP_REL", "EXACT_SNAP_REL", "choose_snap"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -106,6 +106,67 @@ class SvgTolerances:
                                  f"got {v!r}")
 
 
+def choose_snap(seg: FloatArray) -> tuple[float, str | None]:
+    """The snapping distance of a drawn file, chosen from the drawing (relative to the
+    diagonal of its bounding box), and a note on what it merges (None if nothing).
+
+    Parameters
+    ----------
+    seg : (S, 4) float
+        The straight stroke segments ``x1, y1, x2, y2`` in mm.
+
+    Notes
+    -----
+    Line ends meant to meet are drawn a little apart (rounding, hand drawing), far
+    closer than the ends of different lines: the distances from each distinct line end to
+    the nearest other one, together with the lengths of the lines, then have a clear
+    gap, from the largest "same point" distance ``lo`` to the smallest real distance
+    ``hi``. A gap is clear when ``hi / lo`` is at
+    least :data:`GAP_FEATURE_RATIO` and ``lo`` is below :data:`SLIVER_COLLAPSE_REL` of
+    the diagonal; of several, the highest. The snapping distance is then
+    :data:`DRAWN_SNAP_REL` of the diagonal, moved into ``[2 lo, hi / GAP_FEATURE_RATIO]``
+    (the geometric mean ``sqrt(lo hi)`` where that interval is empty): it merges every
+    pair below the gap and none above. Without a gap (every end meets exactly, or no
+    clear gap), :data:`DRAWN_SNAP_REL` of the diagonal, but at most the shortest
+    line divided by :data:`GAP_FEATURE_RATIO`, so that it never
+    merges a feature of the drawing. Ends that stop short of a line's interior are not
+    line-end distances: :func:`build_sheet` joins those (with a note) when they are far
+    below the feature size.
+    """
+    pts = np.concatenate([seg[:, :2], seg[:, 2:]])
+    diag = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0))) if pts.size else 0.0
+    if diag == 0.0 or not np.isfinite(diag):
+        return DRAWN_SNAP_REL, None
+    uniq = np.unique(pts, axis=0)
+    default = DRAWN_SNAP_REL * diag
+    if uniq.shape[0] < 2:
+        return DRAWN_SNAP_REL, None
+    near = cKDTree(uniq).query(uniq, k=2)[0][:, 1]
+    length = np.linalg.norm(seg[:, 2:] - seg[:, :2], axis=1)
+    d = np.sort(np.concatenate([near, length]))
+    d = d[d > 0]
+    if d.size == 0:
+        return DRAWN_SNAP_REL, None
+    ratio = d[1:] / d[:-1]
+    clear = np.flatnonzero((ratio >= GAP_FEATURE_RATIO) & (d[:-1] <= SLIVER_COLLAPSE_REL * diag))
+    if clear.size == 0:
+        shortest = float(length[length > 0].min()) if (length > 0).any() else diag
+        snap = min(default, shortest / GAP_FEATURE_RATIO)
+        return max(snap / diag, EXACT_SNAP_REL), None
+    k = int(clear[-1])
+    lo, hi = float(d[k]), float(d[k + 1])
+    a, b = 2.0 * lo, hi / GAP_FEATURE_RATIO
+    snap = min(max(default, a), b) if a <= b else math.sqrt(lo * hi)
+    n_close = int(((near > 0) & (near <= lo)).sum())
+    if n_close == 0:        # the gap is between short lines and the rest: nothing merged
+        return min(max(snap / diag, EXACT_SNAP_REL), 0.01), None
+    note = (f"snapping distance {snap:.3g} mm chosen from the drawing: {n_close} line "
+            f"end(s) lie within {float(near[near > 0].min()):.3g} to {lo:.3g} mm of "
+            "another end (merged), "
+            f"the other ends and lines at least {hi:.3g} mm apart")
+    return min(max(snap / diag, EXACT_SNAP_REL), 0.01), note
+
+
 # ============================================================================ planar graph
 @dataclass
 class _Graph:
@@ -115,6 +176,27 @@ class _Graph:
     snap: float
     counts: dict[str, int]
     warnings: list[str]
+    pieces: "_Pieces | None" = None   # what the graph was built from (to merge slivers)
+    point: IntArray | None = None     # (V,) id of each vertex among ``pieces.points``
+
+
+@dataclass(frozen=True)
+class _Pieces:
+    """The drawing split at every crossing and T-junction, before shared pieces are
+    collapsed and duplicates merged: piece ``k`` runs from point ``u[k]`` to ``v[k]``
+    along segment ``seg[k]`` of record ``rec[k]``."""
+
+    points: FloatArray        # (P, 2) mm
+    rank: IntArray            # (P,) 0 on the border, 1 on a line, 2 a free end
+    u: IntArray
+    v: IntArray
+    rec: IntArray
+    seg: IntArray
+    seg_len: FloatArray       # (S,) length of each segment, mm
+    warnings: tuple[str, ...] = ()        # notes of the steps before
+    counts: tuple[tuple[str, int], ...] = ()
+    segments: FloatArray | None = None    # (S0, 4) the drawn segments (exact copies gone)
+    records: IntArray | None = None       # (S0,) their records
 
 
 def _unique(a: IntArray) -> IntArray:
@@ -243,6 +325,47 @@ def _ranges(start: IntArray, size: IntArray) -> IntArray:
     return np.repeat(start, size) + (np.arange(int(size.sum())) - off)
 
 
+def _collinear_overlap(A: FloatArray, B: FloatArray, i: IntArray, j: IntArray,
+                       tol: float) -> NDArray[np.bool_]:
+    """Which segment pairs ``(i, j)`` draw the same line: they overlap (projected on the
+    longer one) along more than ``tol``, and at both ends of that overlap the other line
+    lies within ``tol`` of it (so it does all along: the distance is linear in between).
+
+    Two lines crossing at an angle are within ``tol`` of each other only over about
+    ``2 tol / sin(angle)`` around the crossing: not the same line, however short their
+    pieces after snapping."""
+    Li = np.linalg.norm(B[i] - A[i], axis=1)
+    Lj = np.linalg.norm(B[j] - A[j], axis=1)
+    swap = Lj > Li
+    p, q = np.where(swap, j, i), np.where(swap, i, j)        # p the longer
+    L = np.maximum(Li, Lj)
+    d = (B[p] - A[p]) / np.maximum(L, 1e-300)[:, None]
+    w1, w2 = A[q] - A[p], B[q] - A[p]
+    t1, t2 = np.einsum("ij,ij->i", w1, d), np.einsum("ij,ij->i", w2, d)
+    h1, h2 = _cross(d, w1), _cross(d, w2)
+    lo = np.maximum(np.minimum(t1, t2), 0.0)
+    hi = np.minimum(np.maximum(t1, t2), L)
+    span = t2 - t1
+    ok = (hi - lo > tol) & (np.abs(span) > tol)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slope = (h2 - h1) / np.where(ok, span, 1.0)
+    h_lo = h1 + (lo - t1) * slope
+    h_hi = h1 + (hi - t1) * slope
+    return ok & (np.abs(h_lo) <= tol) & (np.abs(h_hi) <= tol)
+
+
+def _overlap_span(A: FloatArray, B: FloatArray, i: int, j: int
+                  ) -> tuple[FloatArray, FloatArray]:
+    """Ends of the overlap of segments ``i`` and ``j`` on the longer one (mm)."""
+    if np.linalg.norm(B[j] - A[j]) > np.linalg.norm(B[i] - A[i]):
+        i, j = j, i
+    L = float(np.linalg.norm(B[i] - A[i]))
+    d = (B[i] - A[i]) / L
+    t = sorted([float((A[j] - A[i]) @ d), float((B[j] - A[i]) @ d)])
+    lo, hi = max(t[0], 0.0), min(t[1], L)
+    return A[i] + lo * d, A[i] + hi * d
+
+
 def _drop_exact_duplicates(seg: FloatArray, rec: IntArray, letters: NDArray,
                            angles: FloatArray) -> tuple[FloatArray, IntArray, int]:
     """Segments drawn twice or more at exactly the same place (either direction) with the
@@ -271,6 +394,7 @@ def _planar_graph(seg: FloatArray, rec: IntArray, letters: NDArray, angles: Floa
     """Snap, split at crossings and T-junctions, merge duplicates (vectorised)."""
     warnings: list[str] = []
     seg, rec, n_exact = _drop_exact_duplicates(seg, rec, letters, angles)
+    rec0 = rec
     if n_exact:
         warnings.append(f"merged {n_exact} stroke piece(s) drawn more than once at exactly "
                         "the same place with the same assignment")
@@ -313,8 +437,10 @@ def _planar_graph(seg: FloatArray, rec: IntArray, letters: NDArray, angles: Floa
         new_rank.append(rank_)
         return base + np.arange(X.shape[0])
 
+    same_line = []                       # (i, j) segment pairs that draw one line
     for lo in range(0, cand.shape[0], 1 << 20):
         i, j = cand[lo:lo + (1 << 20)].T
+        same_line.append(cand[lo:lo + (1 << 20)][_collinear_overlap(A, B, i, j, tol)])
         # an endpoint near the interior of the other segment (a T-junction): split that
         # segment at the endpoint's projection onto it, which joins the endpoint's cluster
         for s_on, vert in ((i, a[j]), (i, b[j]), (j, a[i]), (j, b[i])):
@@ -375,16 +501,63 @@ def _planar_graph(seg: FloatArray, rec: IntArray, letters: NDArray, angles: Floa
     seg_ids, vs = seg_ids[order], vs[order]
     same = seg_ids[1:] == seg_ids[:-1]
     u, v = vs[:-1][same], vs[1:][same]
-    erec = rec[seg_ids[:-1][same]]
+    eseg = seg_ids[:-1][same]
+    erec = rec[eseg]
     ok = u != v
-    u, v, erec = u[ok], v[ok], erec[ok]
+    u, v, erec, eseg = u[ok], v[ok], erec[ok], eseg[ok]
+    # ------------------------------------------------------------- lines drawn twice
+    # Two segments are the same line (drawn twice, or overlapping in part) only when they
+    # are collinear within the snapping distance along an overlap longer than it
+    # (:func:`_collinear_overlap`): the whole lines are compared, never the pieces that
+    # snapping made. Same assignment: merged, with a note; another one: an error.
+    twice = np.concatenate(same_line) if same_line else np.zeros((0, 2), np.int64)
+    conflict = (letters[rec[twice[:, 0]]] != letters[rec[twice[:, 1]]]) | ~np.isclose(
+        angles[rec[twice[:, 0]]], angles[rec[twice[:, 1]]], rtol=0, atol=1e-9)
+    if conflict.any():
+        i0, j0 = twice[np.flatnonzero(conflict)[0]]
+        r1, r2 = int(rec[i0]), int(rec[j0])
+        lo_t, hi_t = _overlap_span(A, B, int(i0), int(j0))
+        raise InputError(
+            f"{elements[r1]} ({_LETTER_NAMES[letters[r1]]}, {angles[r1]:.6g}°) and "
+            f"{elements[r2]} ({_LETTER_NAMES[letters[r2]]}, {angles[r2]:.6g}°) both draw "
+            f"the line from ({lo_t[0]:.6g}, {lo_t[1]:.6g}) to ({hi_t[0]:.6g}, "
+            f"{hi_t[1]:.6g}) mm (collinear within the snapping distance {tol:.3g} mm) with "
+            "a different assignment or fold angle; remove one of them")
+    n_twice = int(np.unique(np.sort(rec[twice], axis=1), axis=0).shape[0]) \
+        if twice.size else 0
+    if n_twice:
+        warnings.append(f"merged {n_twice} pair(s) of lines drawn twice (collinear within "
+                        f"the snapping distance {tol:.3g} mm and overlapping, same "
+                        "assignment)")
+    seg_len = np.linalg.norm(B - A, axis=1)
+    counts = {"segments": int(seg.shape[0]) + n_exact, "crossings": n_cross,
+              "t_junctions": n_t, "merged": n_exact}
+    pieces = _Pieces(allpts, np.concatenate([rank] + new_rank), u, v, erec, eseg, seg_len,
+                     tuple(warnings), tuple(counts.items()), seg, rec0)
+    return _graph_from_pieces(pieces, letters, angles, elements, tol)
+
+
+def _graph_from_pieces(pc: _Pieces, letters: NDArray, angles: FloatArray,
+                       elements: Sequence[str], tol: float) -> _Graph:
+    """The planar graph of split pieces: pieces that two different lines share after
+    snapping collapsed, duplicate pieces merged (an error where they differ)."""
+    allpts, u, v, erec, eseg, seg_len = pc.points, pc.u, pc.v, pc.rec, pc.seg, pc.seg_len
+    warnings, counts = list(pc.warnings), dict(pc.counts)
+    ok = u != v
+    u, v, erec, eseg = u[ok], v[ok], erec[ok], eseg[ok]
+    if u.size == 0:
+        raise InputError(f"nothing is left of the drawing after snapping: every line is "
+                         f"shorter than the snapping distance {tol:.3g} mm")
     # ------------------------------------------------------------- micro-edges
-    # Two distinct lines that meet within the snapping distance of each other can share a
-    # piece shorter than about the snapping distance between two nearby snapped points:
-    # not a line drawn twice (a real duplicate overlaps along its length), so such a
-    # shared piece with a conflicting assignment is collapsed to a point.
+    # Two lines that are not one line (above) can still share a piece after snapping:
+    # where they meet within the snapping distance of a third line, their crossings with
+    # it snap to one point, and both then run between the same two snapped points. Such
+    # a piece is an artefact of snapping, about tol / sin(angle between them) long; where
+    # it carries two assignments it is collapsed to a point (never "drawn twice"). A
+    # piece longer than a tenth of either line is no artefact: an error names both.
     n_micro = 0
-    for _ in range(4):
+    longest = 0.0
+    for _ in range(8):
         lo_, hi_ = np.minimum(u, v), np.maximum(u, v)
         k_ = lo_ * allpts.shape[0] + hi_
         o_ = np.lexsort((erec, k_))
@@ -393,15 +566,26 @@ def _planar_graph(seg: FloatArray, rec: IntArray, letters: NDArray, angles: Floa
                             ~np.isclose(angles[erec[o_][1:]], angles[erec[o_][:-1]],
                                         rtol=0, atol=1e-9))
         idx = o_[1:][clash]
+        other = o_[:-1][clash]
         if idx.size == 0:
             break
         length = np.linalg.norm(allpts[u[idx]] - allpts[v[idx]], axis=1)
-        short = idx[length <= 3.0 * tol]
-        if short.size == 0:
-            break
+        bound = 0.1 * np.minimum(seg_len[eseg[idx]], seg_len[eseg[other]])
+        far = length > np.maximum(bound, 3.0 * tol)
+        if far.any():
+            k = int(np.flatnonzero(far)[0])
+            r1, r2 = int(erec[other[k]]), int(erec[idx[k]])
+            p1, p2 = allpts[u[idx[k]]], allpts[v[idx[k]]]
+            raise InputError(
+                f"{elements[r1]} ({_LETTER_NAMES[letters[r1]]}) and {elements[r2]} "
+                f"({_LETTER_NAMES[letters[r2]]}) are different lines but run within the "
+                f"snapping distance {tol:.3g} mm of each other from ({p1[0]:.6g}, "
+                f"{p1[1]:.6g}) to ({p2[0]:.6g}, {p2[1]:.6g}) mm; lower the snapping "
+                "tolerance (--snap) or redraw them")
+        longest = max(longest, float(length.max()))
         # merge each short piece's end into its start (representatives of a union)
         parent = np.arange(allpts.shape[0])
-        for x, y in zip(lo_[short], hi_[short]):
+        for x, y in zip(lo_[idx], hi_[idx]):
             rx, ry = parent[x], parent[y]
             while parent[rx] != rx:
                 rx = parent[rx]
@@ -413,15 +597,18 @@ def _planar_graph(seg: FloatArray, rec: IntArray, letters: NDArray, angles: Floa
             if np.array_equal(nxt, parent):
                 break
             parent = nxt
-        n_micro += int(np.unique(k_[short]).size)
+        n_micro += int(np.unique(k_[idx]).size)
         u, v = parent[u], parent[v]
         ok = u != v
-        u, v, erec = u[ok], v[ok], erec[ok]
+        u, v, erec, eseg = u[ok], v[ok], erec[ok], eseg[ok]
     if n_micro:
-        warnings.append(f"collapsed {n_micro} piece(s) shorter than {3 * tol:.3g} mm that two "
+        warnings.append(f"collapsed {n_micro} piece(s) of at most {longest:.3g} mm that two "
                         "different lines shared after snapping (lines meeting within the "
                         "snapping distance, not lines drawn twice)")
     # ------------------------------------------------------------- merge duplicates
+    if u.size == 0:
+        raise InputError(f"nothing is left of the drawing after snapping: every line is "
+                         f"shorter than the snapping distance {tol:.3g} mm")
     lo_, hi_ = np.minimum(u, v), np.maximum(u, v)
     used, inv = _unique_inverse(np.concatenate([lo_, hi_]))
     n_used = used.size
@@ -449,9 +636,8 @@ def _planar_graph(seg: FloatArray, rec: IntArray, letters: NDArray, angles: Floa
     keys_u = key_s[first]
     edges = np.stack([keys_u // n_used, keys_u % n_used], axis=1)
     coords = allpts[used]
-    counts = {"segments": int(seg.shape[0]) + n_exact, "crossings": n_cross,
-              "t_junctions": n_t, "merged": n_merged + n_exact}
-    return _Graph(coords, edges, rec_s[first], tol, counts, warnings)
+    counts = {**counts, "merged": counts.get("merged", 0) + n_merged}
+    return _Graph(coords, edges, rec_s[first], tol, counts, warnings, pc, used)
 
 
 # ============================================================================ gaps
@@ -465,9 +651,11 @@ drawing's smallest feature (its shortest line piece between two junctions) divid
 this: "far below the feature size"."""
 
 SLIVER_REL = 1e-4
-"""A face whose inradius is below this times the drawing's diagonal is reported as a
-sliver (Origami Simulator's corpus: the thinnest face is 1.9e-4 of the diagonal, in
-huffmanWaterbomb.svg)."""
+"""A panel (a face of the drawing) whose inradius is below this times the drawing's
+diagonal is a sliver: merged into its neighbours (:func:`_merge_slivers`) or reported
+(Origami Simulator's corpus: the thinnest panel is 1.03e-2 of the diagonal, in
+huffmanWaterbomb.svg, whose border corners made triangles of 1.9e-4 before its snapping
+distance came from the drawing)."""
 
 
 def _free_end_gaps(g: _Graph) -> tuple[IntArray, FloatArray, IntArray, float]:
@@ -505,18 +693,180 @@ def _free_end_gaps(g: _Graph) -> tuple[IntArray, FloatArray, IntArray, float]:
     return free, gaps, near, feature
 
 
+SLIVER_MEDIAN_RATIO = 100.0
+"""... or below the drawing's median panel inradius divided by this ("far below the
+drawing's": a panel 0.02 mm wide among panels of 10 mm)."""
+
+
+def sliver_threshold(inradii: FloatArray, diag: float) -> float:
+    """Inradius below which a panel is a sliver (mm): :data:`SLIVER_REL` of the diagonal
+    or :data:`SLIVER_MEDIAN_RATIO` below the median panel, whichever is larger."""
+    med = float(np.median(inradii)) if inradii.size else 0.0
+    return max(SLIVER_REL * diag, med / SLIVER_MEDIAN_RATIO)
+
+
+SLIVER_COLLAPSE_REL = 1e-3
+"""A sliver panel is merged by collapsing its shortest side only when that side is at
+most this times the drawing's diagonal (a needle whose sides are all long is reported,
+not merged: collapsing a long side would move a vertex far)."""
+
+
+def _sliver_panels(sheet: "_Sheet", diag: float) -> tuple[IntArray, FloatArray, FloatArray,
+                                                          FloatArray]:
+    """Sliver panels of a triangulated sheet: the panels (triangles joined across the
+    triangulation's diagonals, i.e. the faces of the drawing) whose inradius ``2 A / P``
+    (area over half the perimeter: exact for a triangle) is below
+    :func:`sliver_threshold`. Returns the shortest drawn side of each (sheet vertex pairs, (K, 2)),
+    its length, the panel's inradius, and its centre (K, 2)."""
+    X, F = sheet.coords, sheet.faces
+    T = F.shape[0]
+    n = X.shape[0]
+    sides = np.stack([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]], axis=1).reshape(-1, 2)
+    drawn = edge_index(sheet.assignment[0], sides, n) >= 0
+    tri_of = np.repeat(np.arange(T), 3)
+    # triangles of one panel share a diagonal: join them
+    k = np.minimum(sides[:, 0], sides[:, 1]) * n + np.maximum(sides[:, 0], sides[:, 1])
+    inner = np.flatnonzero(~drawn)
+    o = inner[np.argsort(k[inner], kind="stable")]
+    pair = np.flatnonzero(k[o][1:] == k[o][:-1])
+    g = sp.coo_matrix((np.ones(pair.size), (tri_of[o[pair]], tri_of[o[pair + 1]])),
+                      shape=(T, T))
+    _, panel = connected_components(g, directed=False)
+    P0, P1, P2 = X[F[:, 0]], X[F[:, 1]], X[F[:, 2]]
+    area = 0.5 * np.abs(_cross(P1 - P0, P2 - P0))
+    L = np.linalg.norm(X[sides[:, 1]] - X[sides[:, 0]], axis=1)
+    npan = int(panel.max()) + 1 if T else 0
+    A = np.bincount(panel, weights=area, minlength=npan)
+    per = np.bincount(panel[tri_of[drawn]], weights=L[drawn], minlength=npan)
+    inr = 2.0 * A / np.maximum(per, 1e-300)
+    thin = np.flatnonzero(inr < sliver_threshold(inr, diag))
+    if thin.size == 0:
+        return (np.zeros((0, 2), np.int64), np.zeros(0), np.zeros(0), np.zeros((0, 2)))
+    # shortest drawn side of each thin panel
+    ds = np.flatnonzero(drawn & np.isin(panel[tri_of], thin))
+    o = np.lexsort((L[ds], panel[tri_of[ds]]))
+    ds = ds[o]
+    firsts = ds[np.concatenate([[True], panel[tri_of[ds]][1:] != panel[tri_of[ds]][:-1]])]
+    pan = panel[tri_of[firsts]]
+    cen = np.stack([np.bincount(panel, weights=area * (P0 + P1 + P2)[:, c] / 3.0,
+                                minlength=npan)[pan] / np.maximum(A[pan], 1e-300)
+                    for c in range(2)], axis=1)
+    return sides[firsts], L[firsts], inr[pan], cen
+
+
+def _merge_slivers(g: _Graph, sheet: "_Sheet", letters: NDArray, angles: FloatArray,
+                   elements: Sequence[str], tol: SvgTolerances
+                   ) -> tuple[_Graph, "_Sheet", list[str]]:
+    """Merge sliver panels (:func:`_sliver_panels`) into their neighbours: the shortest
+    side of each is collapsed to its end on the border (else on a line, else the first),
+    so that the panel has no area left and its neighbours share what it touched.
+
+    The drawn line ends at (or within that side's length of) the end that goes are moved
+    onto the one that stays and the planar graph is built again, so that lines which now
+    coincide are compared as whole lines (a line drawn twice with one end off by more
+    than the snapping distance, the commonest sliver). A sliver between crossings only
+    (no drawn end near it) has its side collapsed in the graph's pieces instead, lines
+    that then share a piece being resolved as after snapping (:func:`_graph_from_pieces`).
+    A few rounds (a merge can leave another sliver); a sliver whose shortest side is
+    longer than :data:`SLIVER_COLLAPSE_REL` of the diagonal, or whose merge would make
+    the drawing invalid, stays as it is (:func:`sheet_notes` reports it)."""
+    if g.pieces is None or g.point is None or g.pieces.segments is None:
+        return g, sheet, []
+    X = g.coords
+    diag = float(np.linalg.norm(X.max(axis=0) - X.min(axis=0)))
+    e0 = np.concatenate([g.pieces.segments[:, :2], g.pieces.segments[:, 2:]])
+    tol_g = dataclasses.replace(
+        tol, snap_rel=g.snap / float(np.linalg.norm(e0.max(axis=0) - e0.min(axis=0))))
+    merged, longest, thinnest = 0, 0.0, math.inf
+    where = None
+    for _ in range(6):
+        pc = g.pieces
+        side, length, inr, cen = _sliver_panels(sheet, diag)
+        ok = length <= SLIVER_COLLAPSE_REL * diag
+        if not ok.any():
+            break
+        pts = g.point[sheet.graph_vertex[side[ok]]]        # ids among pc.points
+        parent = np.arange(pc.points.shape[0])
+        for x, y in pts:
+            rx, ry = int(parent[x]), int(parent[y])
+            while parent[rx] != rx:
+                rx = int(parent[rx])
+            while parent[ry] != ry:
+                ry = int(parent[ry])
+            if rx != ry:
+                keep, drop = (rx, ry) if (pc.rank[rx], rx) <= (pc.rank[ry], ry) else (ry, rx)
+                parent[drop] = keep
+        for _r in range(64):
+            nxt = parent[parent]
+            if np.array_equal(nxt, parent):
+                break
+            parent = nxt
+        done = None
+        # 1. move the drawn ends near a dropped point and build the graph again
+        S0 = pc.segments.shape[0]
+        xy = np.concatenate([pc.segments[:, :2], pc.segments[:, 2:]])
+        drop = np.flatnonzero(parent != np.arange(parent.size))
+        reach = np.zeros(parent.size)
+        for (x, y), ell in zip(pts, length[ok]):
+            reach[[x, y]] = np.maximum(reach[[x, y]], float(ell) + g.snap)
+        dist, which = cKDTree(pc.points[drop]).query(xy, distance_upper_bound=float(
+            reach.max()))
+        hit = np.isfinite(dist)
+        hit[hit] = dist[hit] <= reach[drop[which[hit]]]
+        if hit.any():
+            xy[hit] = pc.points[parent[drop[which[hit]]]]
+            try:
+                g2 = _planar_graph(np.concatenate([xy[:S0], xy[S0:]], axis=1), pc.records,
+                                   letters, angles, elements, tol_g)
+                done = g2, _faces_and_pattern(g2, letters, angles, elements, tol)
+            except InputError:
+                done = None
+        # 2. else collapse the sides among the graph's pieces
+        if done is None:
+            pc2 = dataclasses.replace(pc, u=parent[pc.u], v=parent[pc.v])
+            try:
+                g2 = _graph_from_pieces(pc2, letters, angles, elements, g.snap)
+                done = g2, _faces_and_pattern(g2, letters, angles, elements, tol)
+            except InputError:
+                break
+        merged += int(ok.sum())
+        longest = max(longest, float(length[ok].max()))
+        j = int(np.argmin(np.where(ok, inr, np.inf)))
+        if inr[j] < thinnest:
+            thinnest, where = float(inr[j]), cen[j]
+        g, sheet = done
+    if not merged:
+        return g, sheet, []
+    note = (f"merged {merged} sliver panel(s) (inradius far below the drawing's; the "
+            f"thinnest {thinnest:.3g} mm, near ({where[0]:.6g}, {where[1]:.6g}) mm) into "
+            f"their neighbours by collapsing their shortest side (at most {longest:.3g} mm)")
+    return g, sheet, [note]
+
+
 def build_sheet(seg: FloatArray, rec: IntArray, letters: NDArray, angles: FloatArray,
-                elements: Sequence[str], tol: SvgTolerances, *, join_gaps: bool = True
-                ) -> tuple[_Graph, "_Sheet", list[str]]:
+                elements: Sequence[str], tol: SvgTolerances, *, join_gaps: bool = True,
+                merge_slivers: bool = True) -> tuple[_Graph, "_Sheet", list[str]]:
     """The planar graph and the triangulated sheet of a drawing, and notes.
 
     With ``join_gaps`` (a drawn file, snapping chosen by the file): when a line ends
     inside the sheet short of another line by a gap far below the drawing's feature size
     (:data:`GAP_FEATURE_RATIO`), the snapping distance is raised to just above the largest
     such gap and the drawing read again; the note names the ends joined, the gaps and the
-    feature size. Otherwise the error stands. Sheets in several pieces and sliver faces
-    are reported in the notes (:func:`sheet_notes`).
+    feature size. Otherwise the error stands. With ``merge_slivers``, sliver panels are
+    merged into their neighbours (:func:`_merge_slivers`, with a note). Sheets in several
+    pieces and the slivers left are reported in the notes (:func:`sheet_notes`).
     """
+    g, sheet, notes = _build_sheet(seg, rec, letters, angles, elements, tol, join_gaps)
+    if merge_slivers:
+        g, sheet, more = _merge_slivers(g, sheet, letters, angles, elements, tol)
+        notes = notes + more
+    return g, sheet, notes
+
+
+def _build_sheet(seg: FloatArray, rec: IntArray, letters: NDArray, angles: FloatArray,
+                 elements: Sequence[str], tol: SvgTolerances, join_gaps: bool
+                 ) -> tuple[_Graph, "_Sheet", list[str]]:
+    """:func:`build_sheet` before slivers are merged."""
     try:
         g = _planar_graph(seg, rec, letters, angles, elements, tol)
         return g, _faces_and_pattern(g, letters, angles, elements, tol), []
@@ -546,8 +896,35 @@ def build_sheet(seg: FloatArray, rec: IntArray, letters: NDArray, angles: FloatA
     return g, sheet, [note]
 
 
+def panel_inradii(pattern: Pattern) -> tuple[FloatArray, FloatArray]:
+    """Inradius ``2 A / P`` and centroid of every panel of a flat pattern (its triangles
+    joined across ``J`` edges: the faces of the drawing), mm; (K,) and (K, 2).
+
+    ``A`` is the panel's area, ``P`` its perimeter (the sides that are not ``J``): exact
+    for a triangle, and for any panel the radius of the disc of the same area-to-
+    perimeter ratio."""
+    ef = pattern.edges_faces
+    nf = pattern.n_faces
+    join = (pattern.edges_assignment == "J") & (ef[:, 1] >= 0)
+    adj = sp.coo_matrix((np.ones(int(join.sum())), (ef[join, 0], ef[join, 1])),
+                        shape=(nf, nf))
+    k, panel = connected_components(adj, directed=False)
+    X = pattern.vertices_coords[:, :2]
+    T = X[pattern.faces_vertices]
+    area = 0.5 * np.abs(_cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]))
+    A = np.bincount(panel, weights=area, minlength=k)
+    L = pattern.edge_lengths
+    rim = ~join
+    per = np.bincount(panel[ef[rim, 0]], weights=L[rim], minlength=k)
+    two = rim & (ef[:, 1] >= 0)
+    per += np.bincount(panel[ef[two, 1]], weights=L[two], minlength=k)
+    cen = np.stack([np.bincount(panel, weights=area * T[:, :, c].mean(axis=1), minlength=k)
+                    / np.maximum(A, 1e-300) for c in range(2)], axis=1)
+    return 2.0 * A / np.maximum(per, 1e-300), cen
+
+
 def sheet_notes(pattern: Pattern) -> list[str]:
-    """Notes on a triangulated sheet: separate pieces, sliver faces."""
+    """Notes on a triangulated sheet: separate pieces, sliver panels left."""
     notes = []
     ef = pattern.edges_faces
     inner = ef[:, 1] >= 0
@@ -561,20 +938,18 @@ def sheet_notes(pattern: Pattern) -> list[str]:
             notes.append(f"the sheet is in {k} separate pieces (of {sizes.min()} to "
                          f"{sizes.max()} triangles), not connected by any crease; each "
                          "folds on its own")
-    X = pattern.vertices_coords
-    T = X[pattern.faces_vertices]
     if nf:
-        per = (np.linalg.norm(T[:, 1] - T[:, 0], axis=1) + np.linalg.norm(
-            T[:, 2] - T[:, 1], axis=1) + np.linalg.norm(T[:, 0] - T[:, 2], axis=1))
-        inr = 2.0 * pattern.face_areas / np.maximum(per, 1e-300)
+        inr, cen = panel_inradii(pattern)
+        X = pattern.vertices_coords
         diag = float(np.linalg.norm(X.max(axis=0) - X.min(axis=0)))
-        thin = np.flatnonzero(inr < SLIVER_REL * diag)
+        limit = sliver_threshold(inr, diag)
+        thin = np.flatnonzero(inr < limit)
         if thin.size:
-            c = T[thin[0]].mean(axis=0)
-            notes.append(f"{thin.size} sliver face(s) with an inradius below "
-                         f"{SLIVER_REL * diag:.3g} mm (the thinnest {inr[thin].min():.3g} mm, "
-                         f"near ({c[0]:.6g}, {c[1]:.6g}) mm): thin panels fold badly and "
-                         "have almost no mass in a simulation")
+            c = cen[thin[np.argmin(inr[thin])]]
+            notes.append(f"{thin.size} sliver panel(s) with an inradius below "
+                         f"{limit:.3g} mm (the thinnest {inr[thin].min():.3g} mm, "
+                         f"near ({c[0]:.6g}, {c[1]:.6g}) mm) that could not be merged: thin "
+                         "panels fold badly and have almost no mass in a simulation")
     return notes
 
 
@@ -588,6 +963,7 @@ class _Sheet(NamedTuple):
     angles: FloatArray                      # fold angle (deg) of each of those pairs
     warnings: list[str]
     counts: dict[str, int]
+    graph_vertex: IntArray                  # (N,) vertex of the planar graph of each
 
 
 def _faces_and_pattern(g: _Graph, letters: NDArray, angles: FloatArray,
@@ -741,11 +1117,12 @@ def _faces_and_pattern(g: _Graph, letters: NDArray, angles: FloatArray,
     ang_e = angles[Er]
     cut_inner = used_e & (L == "C") & e_in1 & e_in2
     coords = X
+    origin = np.arange(X.shape[0])
     tri = tris
     sides = np.stack([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]], axis=1).reshape(-1, 2)
     side_e = edge_index(Ev, sides, n)
     if cut_inner.any():
-        tri, coords = _open_cuts(X, tri, side_e, cut_inner)
+        tri, coords, origin = _open_cuts(X, tri, side_e, cut_inner)
         sides_new = np.stack([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]],
                              axis=1).reshape(-1, 2)
     else:
@@ -761,12 +1138,13 @@ def _faces_and_pattern(g: _Graph, letters: NDArray, angles: FloatArray,
     faces = inv.reshape(-1, 3)
     pair = remap[pair]
     return _Sheet(coords[used_v], faces, (pair, lets), angs, warnings,
-                  {"outside": int(outside_e.sum()), "diagonals": n_diag})
+                  {"outside": int(outside_e.sum()), "diagonals": n_diag}, origin[used_v])
 
 
 def _open_cuts(X: FloatArray, tri: IntArray, side_e: IntArray,
-               cut: NDArray[np.bool_]) -> tuple[IntArray, FloatArray]:
-    """Split the vertices along cut edges so that each side of a cut is a boundary."""
+               cut: NDArray[np.bool_]) -> tuple[IntArray, FloatArray, IntArray]:
+    """Split the vertices along cut edges so that each side of a cut is a boundary; the
+    new triangles, coordinates, and the vertex of ``X`` each new vertex comes from."""
     T = tri.shape[0]
     corner_v = tri.ravel()
     # side k of triangle t runs from corner k to corner k+1
@@ -792,7 +1170,9 @@ def _open_cuts(X: FloatArray, tri: IntArray, side_e: IntArray,
     ngroups, labels = topology.corner_groups(3 * T, ja, jb)
     newX = np.zeros((ngroups, X.shape[1]))
     newX[labels] = X[corner_v]
-    return labels.reshape(-1, 3), newX
+    origin = np.zeros(ngroups, dtype=np.int64)
+    origin[labels] = corner_v
+    return labels.reshape(-1, 3), newX, origin
 
 
 def _triangulate(X: FloatArray, fverts: IntArray, cnt: IntArray,

@@ -536,6 +536,9 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference, *,
     history: list[dict[str, Any]] = []
     nit = 0
     status: Status | None = None
+    capped: Status | None = None   # a cap (time, iterations) hit anywhere: the outcome
+    step_seconds = 0.0             # cost of the latest Newton iteration
+    fit_rounds = 0
     factor = None
     linear_status = None
 
@@ -553,9 +556,15 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference, *,
         return rec
 
     def out_of_budget() -> Status | None:
+        """The cap this solve has reached, if any. Time counts the next iteration too
+        (as long as the latest one): an iteration that would end past ``max_seconds`` is
+        not started."""
+        nonlocal capped
         if nit >= o.max_iterations:
+            capped = capped or Status.ITERATION_LIMIT
             return Status.ITERATION_LIMIT
-        if time.perf_counter() - t0 > o.max_seconds:
+        if time.perf_counter() - t0 + step_seconds > o.max_seconds:
+            capped = capped or Status.TIME_LIMIT
             return Status.TIME_LIMIT
         return None
 
@@ -567,9 +576,10 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference, *,
         inequality constraints are judged on a nearly developable sheet rather than on
         the wild intermediate states of the first steps from the shrunk estimate.
         """
-        nonlocal X, nit, status, factor, linear_status
+        nonlocal X, nit, status, factor, linear_status, step_seconds
         stall = 0
         for _ in range(max_steps):
+            t_step = time.perf_counter()
             g, C, fam = sysm.evaluate(X, act)
             gmax = float(np.abs(g).max()) if g.size else 0.0
             # inequalities are judged only on nearly feasible states: the intermediate
@@ -609,6 +619,7 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference, *,
                 if alpha < 1.0 / 1024:
                     break
             nit += 1
+            step_seconds = time.perf_counter() - t_step
             if alpha < 1.0 / 1024:
                 stall += 1
                 log(phase, fam, 0.0, 0.0)
@@ -645,6 +656,8 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference, *,
         fit_factor = None
         d_prev = fitness(pattern, X, o.fit_weight, normals)[0]
         for _ in range(o.max_fit_rounds):
+            if out_of_budget() is not None:
+                break               # the cap ends the fitting: the outcome says so
             g, C, fam = sysm.evaluate(X, act)
             _, grad = fitness(pattern, X, o.fit_weight, normals)
             # Newton step of the fitness inside the tangent space of the constraints,
@@ -671,11 +684,14 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference, *,
                         accepted = True
                         break
                 status = None  # a failed attempt is not the outcome: X_before is kept
+                if capped is not None:
+                    break      # ... but the cap it hit is (recorded in ``capped``)
             if not accepted:
                 X = X_before
                 act = act_before
                 break
             d_prev = d
+            fit_rounds += 1
         # make sure the kept state is feasible (a rejected round restores a feasible one)
         feasible = newton("final", 20)
     if feasible and o.check_intersections:
@@ -691,7 +707,21 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference, *,
     if status is None or feasible:
         status = Status.CONVERGED if not violations and not intersections["penetrating"] \
             else Status.INVALID
+    valid = not violations and not intersections["penetrating"]
+    if capped is not None and status in (Status.CONVERGED, Status.INVALID):
+        # a cap hit while fitting or separating leaves a state that may be feasible
+        # but is not the solve's answer: the outcome is the cap, never "converged"
+        status = capped
     message = _message(status, violations, intersections, pattern, X)
+    if capped is not None and valid:
+        what = (f"{o.max_seconds:g} s" if capped is Status.TIME_LIMIT
+                else f"{o.max_iterations} iterations")
+        message = (f"{capped.value}: the cap of {what} was reached"
+                   + (f" while fitting, after {fit_rounds} fitting round(s) kept"
+                      if o.fit and feasible else "")
+                   + "; the state kept is developable, within fold limits, with no "
+                     "intersecting facets, but the solve did not finish (raise the cap "
+                     "for its answer)")
     return SolveResult(result_pattern, X, status is Status.CONVERGED, status, message, nit,
                        history, violations, intersections,
                        fitness(pattern, X, o.fit_weight, normals)[0],

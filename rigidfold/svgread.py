@@ -923,12 +923,18 @@ def _read(data: bytes | str, source: str | None, unit_mm: float | None,
                          "outline of the sheet must be drawn in black")
     elements = [n.describe() for n in st.elements]
     auto_snap = False
+    from .planargraph import build_sheet, choose_snap, sheet_notes
+
     if tol.snap_rel is None:
         lossless = all(_data_attributes(n)[0] is not None for n in st.elements)
         auto_snap = not lossless
-        tol = dataclasses.replace(tol, snap_rel=EXACT_SNAP_REL if lossless
-                                  else DRAWN_SNAP_REL)
-    from .planargraph import build_sheet, sheet_notes
+        if lossless:
+            snap_rel = EXACT_SNAP_REL
+        else:
+            snap_rel, chosen = choose_snap(seg)
+            if chosen:
+                warnings.append(chosen)
+        tol = dataclasses.replace(tol, snap_rel=snap_rel)
 
     graph, result, joined = build_sheet(seg, rec, letters, np.array(st.angles), elements,
                                         tol, join_gaps=auto_snap)

@@ -525,6 +525,7 @@ def issue_cases(seeds: dict[str, dict[str, bytes]]) -> list[tuple[Case, int, str
     for _ in range(600):
         deep_meta = {"a": deep_meta}
     imp = ["import", "{in}/in.svg", "-o", "{out}/x.fold"]
+    far = svg.replace("l-10-92 M400.719-37.358", "l-10-92 M47e5-37.358").encode()
     stream = ["stream", "{in}/job.gcode", "--port", "grblemu://?baud=1000000", "--check",
               "-q"]
     gc = ["gcode", "{in}/in.svg", "--machine", "laser-grbl", "-o", "{out}/x.gcode"]
@@ -623,6 +624,21 @@ def issue_cases(seeds: dict[str, dict[str, bytes]]) -> list[tuple[Case, int, str
          "empty"),
         ("fold-output-is-a-file", ["fold", shared_fold("box.fold"), "-o", "{out}/x"], {}, 2,
          "x"),
+        # found by the slow run (seed 1, 2,097 cases) on main at 2295bd5:
+        # one path point of miura-ori.svg moved to x = 4.7e6: the fixed snap (1e-4 of the
+        # new diagonal) collapsed every line and _planar_graph raised IndexError; the snap
+        # chosen from the drawing keeps the lines (the far piece is outside the border),
+        # and a snap that does collapse every line is one line naming the file
+        ("svg-one-point-far-away", imp, {"in.svg": far}, 0, ""),
+        ("svg-snap-collapses-everything", imp + ["--snap", "0.01"], {"in.svg": far}, 2,
+         "nothing is left"),
+        # plunge_feed_mm_min = 1e-300 in a scorer profile: exit 0 with
+        # "estimated_seconds": Infinity in the job's JSON
+        ("profile-plunge-feed-1e-300", ["gcode", shared_svg("miura-ori.svg"), "--machine",
+                                        "{in}/p.toml", "-o", "{out}/x.gcode"],
+         {"p.toml": seeds["toml"]["scorer.toml"].decode().replace(
+             "plunge_feed_mm_min = 300.0", "plunge_feed_mm_min = 1e-300").encode()}, 2,
+         "plunge_feed_mm_min must be at least 1 mm/min"),
     ]
     out = []
     for name, argv, files, rc, fragment in table:

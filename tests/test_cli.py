@@ -354,3 +354,42 @@ def test_every_variant_designs_and_folds_on_the_bundled_dome_and_saddle(surface,
         X = fold_coords(solved, np.radians(hit["fold_angles_deg"]))
         c = intersect.find_intersections(X, solved.faces_vertices)
         assert c.collides and hit["faces"][0] in c.pairs.tolist()
+
+
+def test_design_time_cap_is_honest_and_bounds_the_command(tmp_path, capsys):
+    """--max-seconds bounds the whole command: the solve gets what is left after loading
+    and a reserve for development and writing; a solve it stops says so (exit 3, status
+    'time limit', the marked outputs still written) — never 'converged'."""
+    out = tmp_path / "d"
+    code, stdout, err = run(["design", "--example", "dome:n=8", "--max-seconds", "0.5",
+                             "-o", out], capsys)
+    assert code == 3, (stdout, err)
+    report = json.loads((out / "solve.json").read_text())
+    assert report["status"] == "time limit" and report["success"] is False
+    sec = report["seconds"]
+    assert sec["max_seconds"] == 0.5
+    # the solve's share is the budget less what came before and the reserve after
+    assert sec["solve_budget"] <= 0.5 - sec["start_load_and_tessellate"] \
+        - sec["post_solve_reserve"] + 1e-9 or sec["solve_budget"] == 1e-3
+    assert read_fold(out / "pattern.fold").metadata["file_title"].startswith("NOT VALID")
+
+
+@pytest.mark.slow
+def test_design_max_seconds_bounds_the_wall_clock(tmp_path):
+    """A design that needs far longer than its budget (dome:n=24: about 30 s to converge on
+    a quiet machine) ends within the budget from a shell: 12 s plus 3 s of slack for
+    what the reserve does not cover."""
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "d"
+    t0 = time.monotonic()
+    proc = subprocess.run([sys.executable, "-m", "rigidfold", "design", "--example",
+                           "dome:n=24", "--max-seconds", "12", "-q", "-o", str(out)],
+                          capture_output=True, text=True, timeout=120)
+    wall = time.monotonic() - t0
+    assert proc.returncode == 3, proc.stderr
+    report = json.loads((out / "solve.json").read_text())
+    assert report["status"] == "time limit"
+    assert wall < 12 + 3, (wall, report["seconds"])

@@ -19,9 +19,15 @@ import pytest
 from rigidfold.svgread import read_svg
 
 # measured on main before this change (commit 7ba3640) with the default settings:
-# (vertices, edges, triangles, edges by assignment)
+# (vertices, edges, triangles). huffmanWaterbomb.svg changed once, on purpose, when the
+# snapping distance came to be chosen from the drawing: its border corners are drawn as
+# line ends 0.156 mm apart (the next nearest ends are 14.3 mm apart, its shortest line is
+# 20.2 mm); the fixed 1e-4 snap (0.040 mm) kept them apart and made 8 border edges of
+# 0.154 mm and sliver triangles of inradius 0.076 mm (448, 1253, 806), the chosen snap
+# merges them: no edge below 14.28 mm, thinnest inradius 4.18 mm
+# (test_huffman_border_corners_merged).
 CORPUS_COUNTS = {
-    "huffmanWaterbomb.svg": (448, 1253, 806),
+    "huffmanWaterbomb.svg": (440, 1237, 798),
     "miura-ori.svg": (182, 493, 312),
     "simpleVertex.svg": (9, 16, 8),
     "singlesquaretwist.svg": (16, 33, 18),
@@ -214,3 +220,161 @@ def test_lines_meeting_within_snapping_are_not_duplicates(tmp_path):
     # the crossing and the cut are one vertex: 4 border corners, 6 line ends on the
     # border, 1 interior vertex
     assert r.pattern.n_vertices == 4 + 6 + 1
+
+
+# ------------------------------------------------------------------ snap independence
+SNAPS = (None, 2e-5, 5e-5, 1e-4, 2e-4)
+
+
+def _micro_crossing_lines(lines, rnd):
+    """Two creases crossing at 0.1 rad near the middle of the drawing, cut by a third
+    crease 0.05 mm from their crossing, all from border to border (so the drawing stays
+    valid): their crossings with the third line lie 0.005 mm apart, which snapping at
+    5e-5 .. 1e-4 of the diagonal merges into a point both of them then share a piece to
+    (on main before this change: 'both draw the line' at those snaps, imported at 2e-5)."""
+    xs = [v for ln in lines for v in (ln[0], ln[2])]
+    ys = [v for ln in lines for v in (ln[1], ln[3])]
+    x0, x1, y0, y1 = min(xs), max(xs), min(ys), max(ys)
+    cx, cy = x0 + 0.37 * (x1 - x0), y0 + 0.43 * (y1 - y0)
+    a, s = 0.1, 0.05
+    t = math.tan(a)
+    return [(x0, cy, x1, cy, "M", 1.0),
+            (x0, cy - (cx - x0) * t, x1, cy + (x1 - cx) * t, "V", 1.0),
+            (cx + s, y0, cx + s, y1, "M", 0.5)]
+
+
+def _perturbed(lines, rnd):
+    """A corpus drawing as other tools err: 1e-5 rad off everywhere, 10 lines drawn twice
+    (with their own 1e-5 rad), 5 creases drawn as two pieces overlapping by a third of
+    their length, and a sliver: one crease drawn twice, the copy's border end 0.02 mm
+    along the border from the original's."""
+    out = [_rotate(ln, rnd.choice((-1, 1)) * 1e-5) for ln in lines]
+    for i in rnd.sample(range(len(lines)), 10):
+        out.append(_rotate(lines[i], rnd.choice((-1, 1)) * 1e-5))
+    creases = [i for i in range(len(lines)) if lines[i][4] in "MV"]
+    for i in rnd.sample(creases, 5):
+        x1, y1, x2, y2, k, op = out[i]
+        out[i] = (x1, y1, x1 + 2 / 3 * (x2 - x1), y1 + 2 / 3 * (y2 - y1), k, op)
+        out.append((x1 + 1 / 3 * (x2 - x1), y1 + 1 / 3 * (y2 - y1), x2, y2, k, op))
+    return out
+
+
+def _sliver_copy(lines):
+    """A crease with one end on the border, drawn again from a point 0.02 mm along the
+    border: the two make a sliver triangle (0.02 mm at its base)."""
+    xs = [v for ln in lines for v in (ln[0], ln[2])]
+    x0 = min(xs)
+    for ln in lines:
+        x1, y1, x2, y2, k, op = ln
+        if k in "MV" and abs(x1 - x0) < 1e-6 and abs(x2 - x0) > 1.0:
+            return (x1, y1 + 0.02, x2, y2, k, op)
+        if k in "MV" and abs(x2 - x0) < 1e-6 and abs(x1 - x0) > 1.0:
+            return (x1, y1, x2, y2 + 0.02, k, op)
+    raise AssertionError("no crease ends on the left border")
+
+
+@pytest.mark.parametrize("name", ["miura-ori.svg", "waterbomb.svg", "singlesquaretwist.svg"])
+def test_perturbed_drawing_does_not_depend_on_the_snap(corpus, tmp_path, name):
+    """The same sheet at every snapping distance from 2e-5 to 2e-4 of the diagonal (and
+    the one chosen from the drawing), with every perturbation at once; no 'both draw
+    the line' for lines that only share a snapped micro-edge."""
+    r0, lines = _lines_of(corpus / "origamisimulator" / name)
+    rnd = random.Random(18)
+    extra = _micro_crossing_lines(lines, rnd)
+    clean = tmp_path / "clean.svg"
+    clean.write_text(_svg(lines + extra))
+    nv, ne, nf = _counts(read_svg(clean))
+    # a crease drawn as two overlapping pieces keeps both piece ends as vertices on the
+    # straight crease (as a split line does): each of the 5 adds 2 vertices, and each
+    # such vertex 1 edge piece, 2 diagonals and 2 triangles (one on either side)
+    want = (nv + 10, ne + 30, nf + 20)
+    pert = _perturbed(lines, rnd) + extra + [_sliver_copy(lines)]
+    f = tmp_path / "perturbed.svg"
+    f.write_text(_svg(pert))
+    from rigidfold.planargraph import SvgTolerances, panel_inradii, sliver_threshold
+
+    for snap in SNAPS:
+        r = read_svg(f, tolerances=SvgTolerances(snap_rel=snap))
+        assert _counts(r) == want, (snap, r.warnings)
+        # the drawn-twice lines are named as such, and no panel is left a sliver
+        assert any(w.startswith("merged") and "drawn twice" in w for w in r.warnings), \
+            (snap, r.warnings)
+        assert not any("sliver panel(s) with" in w for w in r.warnings), (snap, r.warnings)
+        X = r.pattern.vertices_coords
+        diag = float(np.linalg.norm(X.max(axis=0) - X.min(axis=0)))
+        inr = panel_inradii(r.pattern)[0]
+        assert inr.min() >= sliver_threshold(inr, diag), snap
+
+
+def test_micro_edge_lines_import_at_every_snap(tmp_path):
+    """The case of the issue: two lines at 0.1 rad cut by a third 0.05 mm from their
+    crossing. Before: imported at snap 2e-5, failed ('both draw the line') at 5e-5,
+    1e-4 and 2e-4. Now one sheet at every snap: the crossing, 4 border corners and 6
+    line ends on the border (the 0.005 mm triangle between the three is merged)."""
+    t = math.tan(0.1)
+    svg = ('<svg xmlns="http://www.w3.org/2000/svg" width="100mm" height="100mm" '
+           'viewBox="0 0 100 100">'
+           '<polygon points="0,0 100,0 100,100 0,100" stroke="#000000" fill="none"/>'
+           '<line x1="0" y1="50" x2="100" y2="50" stroke="#ff0000"/>'
+           f'<line x1="0" y1="{50 - 50 * t}" x2="100" y2="{50 + 50 * t}" stroke="#0000ff"/>'
+           '<line x1="50.05" y1="0" x2="50.05" y2="100" stroke="#ff0000"/></svg>')
+    f = tmp_path / "micro.svg"
+    f.write_text(svg)
+    from rigidfold.planargraph import SvgTolerances
+
+    for snap in SNAPS:
+        r = read_svg(f, tolerances=SvgTolerances(snap_rel=snap))
+        assert r.pattern.n_vertices == 4 + 6 + 1, (snap, r.warnings)
+        assert any(w.startswith(("collapsed", "merged 1 sliver")) for w in r.warnings), \
+            (snap, r.warnings)
+
+
+def test_same_line_with_two_assignments_is_an_error(tmp_path):
+    """Collinear and overlapping (a third of their length), mountain and valley: the same
+    line drawn twice differently is an error naming both elements, at every snap."""
+    svg = ('<svg xmlns="http://www.w3.org/2000/svg" width="100mm" height="100mm" '
+           'viewBox="0 0 100 100">'
+           '<polygon points="0,0 100,0 100,100 0,100" stroke="#000000" fill="none"/>'
+           '<line x1="0" y1="50" x2="66" y2="50.0001" stroke="#ff0000"/>'
+           '<line x1="33" y1="50" x2="100" y2="50" stroke="#0000ff"/></svg>')
+    f = tmp_path / "conflict.svg"
+    f.write_text(svg)
+    from rigidfold.errors import InputError
+    from rigidfold.planargraph import SvgTolerances
+
+    for snap in SNAPS:
+        with pytest.raises(InputError, match=r"line 1 \(mountain.*line 1 \(valley.*both draw "
+                                             r"the line from \(33"):
+            read_svg(f, tolerances=SvgTolerances(snap_rel=snap))
+
+
+def test_huffman_border_corners_merged(corpus):
+    """huffmanWaterbomb.svg draws its border corners as line ends 0.156 mm apart; the
+    snapping distance chosen from the drawing merges them (the note says so) and leaves
+    no edge shorter than its real features (14.3 mm) and no thin triangle."""
+    r = read_svg(corpus / "origamisimulator" / "huffmanWaterbomb.svg")
+    assert any(w.startswith("snapping distance") and "chosen from the drawing" in w
+               for w in r.warnings), r.warnings
+    assert r.pattern.edge_lengths.min() > 14.0
+    assert not any("outside the border" in w for w in r.warnings), r.warnings
+
+
+def test_choose_snap_finds_the_gap():
+    """Ends 1e-3 apart (noise) and 10 mm apart (features): the snap lies in the gap; no
+    noise: the default, at most a twentieth of the shortest line."""
+    from rigidfold.planargraph import DRAWN_SNAP_REL, GAP_FEATURE_RATIO, choose_snap
+
+    rnd = np.random.default_rng(1)
+    grid = np.array([(x, y) for x in range(0, 101, 10) for y in range(0, 101, 10)], float)
+    seg = np.array([(*p, *(p + (10, 0))) for p in grid if p[0] < 100], float)
+    diag = float(np.hypot(110, 100))
+    rel, note = choose_snap(seg)
+    assert rel == pytest.approx(DRAWN_SNAP_REL) and note is None
+    noisy = seg + rnd.uniform(-5e-4, 5e-4, seg.shape)
+    rel, note = choose_snap(noisy)
+    assert 2e-3 / diag * 0.5 <= rel <= 10 / GAP_FEATURE_RATIO / diag
+    assert note and "chosen from the drawing" in note
+    # lines 0.05 mm long: the default 0.0149 mm snap is kept below a twentieth of them
+    tiny = seg * 0.005
+    rel, note = choose_snap(tiny)
+    assert rel * float(np.hypot(0.55, 0.5)) <= 0.05 / GAP_FEATURE_RATIO + 1e-12

@@ -179,3 +179,63 @@ def test_failure_hint_at_a_small_scale_says_larger_and_that_converges():
     assert res.status is not Status.CONVERGED and "larger --scale than 0.2" in res.message
     s = _hinted_scale(res.message)
     assert solve(tessellate(example("bell:c=2"), scale=s)).status is Status.CONVERGED
+
+
+def _time_jumps_when(monkeypatch, phase: str):
+    """A clock for rigidfold.solve that jumps 1e6 s ahead once an iteration of ``phase``
+    has been logged (through the progress callback it returns): a cap reached there,
+    deterministically."""
+    import importlib
+    import time as real
+
+    solve_module = importlib.import_module("rigidfold.solve")
+
+    state = {"offset": 0.0}
+
+    class Clock:
+        @staticmethod
+        def perf_counter():
+            return real.perf_counter() + state["offset"]
+
+    monkeypatch.setattr(solve_module, "time", Clock)
+
+    def progress(rec):
+        if rec["phase"] == phase:
+            state["offset"] = 1e6
+    return progress
+
+
+def test_time_cap_reached_while_fitting_is_the_outcome(monkeypatch):
+    """Issue 18's bug: a design whose fitting ran into max_seconds reported 'converged'.
+    The state kept is still valid (the exact test says so), but the solve did not finish:
+    status 'time limit', success False, and the message says the cap was reached."""
+    initial = tessellate(example("saddle:n=4"))
+    free = solve(initial, SolveOptions(max_seconds=600))
+    assert free.status is Status.CONVERGED
+    assert any(h["phase"] == "fit" for h in free.history)      # it does fit
+    progress = _time_jumps_when(monkeypatch, "fit")
+    capped = solve(initial, SolveOptions(max_seconds=600), progress=progress)
+    assert capped.status is Status.TIME_LIMIT and not capped.success, capped.message
+    assert capped.message.startswith("time limit: the cap of 600 s was reached while "
+                                     "fitting"), capped.message
+    # the state kept is feasible: developable, no penetration (checked exactly)
+    assert np.abs(capped.pattern.developability_residual).max() < 1e-9
+    assert not intersect.find_intersections(capped.pattern).collides
+    assert capped.fitness >= free.fitness - 1e-12      # it stopped early, never better
+
+
+def test_iteration_cap_reached_while_fitting_is_the_outcome():
+    """The same with the iteration cap: one iteration more than feasibility needs."""
+    initial = tessellate(example("saddle:n=4"))
+    free = solve(initial, SolveOptions(max_seconds=600))
+    first_fit = next(h["iteration"] for h in free.history if h["phase"] == "fit")
+    capped = solve(initial, SolveOptions(max_seconds=600, max_iterations=first_fit + 1))
+    assert capped.status is Status.ITERATION_LIMIT and not capped.success, capped.message
+    assert "iteration" in capped.message
+
+
+def test_time_cap_before_feasibility_is_the_outcome(monkeypatch):
+    progress = _time_jumps_when(monkeypatch, "developability")
+    r = solve(tessellate(example("saddle:n=4")), SolveOptions(max_seconds=600),
+              progress=progress)
+    assert r.status is Status.TIME_LIMIT and not r.success

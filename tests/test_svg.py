@@ -242,9 +242,18 @@ def test_corpus_file_imports_to_a_valid_planar_pattern(osim: Path, name: str) ->
     raw = raw_segments(path)
     # units: every corpus file gives width/height in px with a matching viewBox
     assert res.mm_per_user_unit == pytest.approx((PX_MM, PX_MM), rel=1e-12)
-    # a drawn file (no data-assignment): snapping at 1e-4 of the drawing's diagonal
+    # a drawn file (no data-assignment): snapping at 1e-4 of the drawing's diagonal,
+    # except where line ends meant to meet lie further apart (huffmanWaterbomb's border
+    # corners: 0.156 mm, the next ends 14.3 mm apart): then between twice that and a
+    # twentieth of the next distance
     ends = np.concatenate([np.concatenate([s[:, :2], s[:, 2:]]) for s in raw.values()])
-    assert res.snap_mm == pytest.approx(DRAWN_SNAP_REL * PX_MM * np.hypot(*np.ptp(ends, axis=0)))
+    default = DRAWN_SNAP_REL * PX_MM * np.hypot(*np.ptp(ends, axis=0))
+    if name == "huffmanWaterbomb.svg":
+        assert 2 * 0.1557 <= res.snap_mm <= 14.27 / 20
+        assert any(w.startswith("snapping distance 0.312 mm chosen from the drawing")
+                   for w in res.warnings), res.warnings
+    else:
+        assert res.snap_mm == pytest.approx(default)
     assert np.all(p.vertices_coords[:, 2] == 0)
     counts = p.counts()["edges_assignment"]
     # every stroke survives, split into at least one edge; nothing else appears

@@ -118,7 +118,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-fit", action="store_true", help="skip the fitting phase")
     p.add_argument("--max-iterations", type=bounded(1, 10**6, integer=True), default=300)
     p.add_argument("--max-seconds", type=bounded(0, 7 * 86400, lo_open=True), default=600.0,
-                   help="wall-clock budget of the solve (default 600 s)")
+                   help="wall-clock budget of the whole command: loading, solve, "
+                        "development and writing (default 600 s); a solve stopped by "
+                        "it says so (exit 3)")
     p.add_argument("-o", "--output", required=True, metavar="DIR")
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(run=cmd_design)
@@ -263,8 +265,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="millimetres per SVG user unit (default: width/height and viewBox; "
                         "1px = 25.4/96 mm)")
     p.add_argument("--snap", type=bounded(0, 0.01, lo_open=True), default=None, metavar="REL",
-                   help="snapping distance / drawing diagonal (default 1e-4; 1e-9 for files "
-                        "written by rigidfold)")
+                   help="snapping distance / drawing diagonal (default: chosen from the "
+                        "drawing, 1e-4 moved into the gap between the line ends meant "
+                        "to meet and the rest; 1e-9 for files written by rigidfold)")
     p.add_argument("--ignore-unknown", action="store_true",
                    help="skip strokes of unknown colour (listed as warnings) instead of failing")
     p.add_argument("-q", "--quiet", action="store_true")
@@ -372,14 +375,35 @@ def _frame_arg(value: str | None) -> int | str | None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    import time
+
+    # when this process is the command (argv from the command line), its clock starts
+    # with the process: a time budget (design --max-seconds) counts Python's start-up
+    started = time.perf_counter() - (_seconds_since_process_start() if argv is None else 0.0)
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as done:  # --help, --version, or a usage error (already printed)
         return int(done.code or 0)
+    args.started = started
     if getattr(args, "frame", None) is not None:
         args.frame = _frame_arg(args.frame)
     return run_command(args)
+
+
+def _seconds_since_process_start() -> float:
+    """Seconds since this process started (Linux ``/proc``; 0 where it cannot be read)."""
+    import os
+
+    try:
+        with open("/proc/self/stat", encoding="ascii") as fh:
+            fields = fh.read().rsplit(")", 1)[1].split()
+        start_ticks = int(fields[19])            # field 22, starttime (clock ticks)
+        with open("/proc/uptime", encoding="ascii") as fh:
+            uptime = float(fh.read().split()[0])
+        return max(uptime - start_ticks / os.sysconf("SC_CLK_TCK"), 0.0)
+    except (OSError, ValueError, IndexError):
+        return 0.0
 
 
 if __name__ == "__main__":  # pragma: no cover

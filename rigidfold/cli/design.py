@@ -47,7 +47,33 @@ def cmd_tessellate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+POST_SOLVE_SECONDS_PER_FACE = 2e-4
+"""What ``design`` reserves of ``--max-seconds`` for the work after the solve's iterations
+(the solve's exact intersection check and verification, development, writing FOLD, SVG,
+DXF, PDF, OBJ, JSON), per face of the pattern: twice the 1.0e-4 s per face measured for
+those steps on ``dome:n=30`` (24,843 faces) with the writers' modules already imported."""
+
+
+def _preload_writers() -> None:
+    """Import the writers' heavy modules (matplotlib's PDF backend, ezdxf, trimesh) before
+    the solve, so that their import time is spent, and counted, before the solve's share
+    of the budget is set."""
+    import ezdxf  # noqa: F401
+    import matplotlib.backends.backend_pdf  # noqa: F401
+    import trimesh  # noqa: F401
+
+
 def cmd_design(args: argparse.Namespace) -> int:
+    """``rigidfold design``: tessellate, solve, develop, write. ``--max-seconds`` bounds the
+    whole command from its start (the process's start when run from a shell, see
+    :func:`rigidfold.cli.main`): the solve gets what is left after loading and
+    tessellating, less a reserve for the work after it
+    (:data:`POST_SOLVE_SECONDS_PER_FACE`); a solve stopped by that cap says so (status
+    "time limit", exit 3), its outputs still written. ``solve.json["seconds"]`` records
+    the budget and where the time went."""
+    import time
+
+    t_start = getattr(args, "started", None) or time.perf_counter()
     from ..develop import develop
     from ..export import flat_noise_zeroed, write_design_fold, write_dxf, write_pdf
     from ..foldfile import write_fold
@@ -56,9 +82,6 @@ def cmd_design(args: argparse.Namespace) -> int:
     from ..svgwrite import write_svg
     from ..tessellate import tessellate
 
-    options = SolveOptions(fold_limit=args.fold_limit, fit_weight=args.fit_weight,
-                           max_iterations=args.max_iterations, max_seconds=args.max_seconds,
-                           fit=not args.no_fit)
     from ..atomic import make_output_dir
 
     surface = _load_surface(args)
@@ -66,8 +89,16 @@ def cmd_design(args: argparse.Namespace) -> int:
     initial = tessellate(surface, tuck=args.tuck, scale=args.scale,
                          depth_factor=args.depth_factor, digons=True if args.digons else None,
                          truncation=args.truncation, twist=args.twist)
+    _preload_writers()
+    t_ready = time.perf_counter()
+    reserve = POST_SOLVE_SECONDS_PER_FACE * initial.n_faces
+    solve_budget = args.max_seconds - (t_ready - t_start) - reserve
+    options = SolveOptions(fold_limit=args.fold_limit, fit_weight=args.fit_weight,
+                           max_iterations=args.max_iterations,
+                           max_seconds=max(solve_budget, 1e-3), fit=not args.no_fit)
     with TerminalProgress("design", enabled=not args.quiet) as bar:
         result = solve(initial, options, progress=bar)
+    t_solved = time.perf_counter()
     solved = result.pattern.replace(meta={**result.pattern.meta,
                                           "solve": {"status": result.status.value,
                                                     "message": result.message}})
@@ -78,6 +109,7 @@ def cmd_design(args: argparse.Namespace) -> int:
         development = develop(solved)
     except InputError as err:
         development, why = None, str(err)
+    t_developed = time.perf_counter()
     if development is not None:
         write_design_fold(out / "pattern.fold", solved, development.pattern, initial,
                           title=title)
@@ -95,6 +127,7 @@ def cmd_design(args: argparse.Namespace) -> int:
         write_fold(out / "pattern.fold", solved, frame_classes=("foldedForm",),
                    frames=[(initial, ("foldedForm", "rigidfold:initialEstimate"),
                             "initial estimate (before solving)")], title=title)
+    obj = _obj_text(result.pattern)
     report = result.to_json()
     report["development"] = (development.to_json() if development is not None
                              else {"status": "not developed", "message": why})
@@ -104,9 +137,17 @@ def cmd_design(args: argparse.Namespace) -> int:
                        "depth_factor": args.depth_factor,
                        "pattern": {"vertices": initial.n_vertices, "faces": initial.n_faces,
                                    "edges": initial.n_edges}}
+    t_end = time.perf_counter()
+    report["seconds"] = {
+        "max_seconds": args.max_seconds, "solve_budget": options.max_seconds,
+        "post_solve_reserve": reserve, "start_load_and_tessellate": t_ready - t_start,
+        "solve": t_solved - t_ready, "develop": t_developed - t_solved,
+        "write": t_end - t_developed, "total": t_end - t_start,
+        "note": "from the start of the process; total excludes writing this file and "
+                "folded.obj"}
     _write_text_atomic(out / "solve.json", json.dumps(report, indent=2, default=_json_default)
                        + "\n")
-    _write_text_atomic(out / "folded.obj", _obj_text(result.pattern))
+    _write_text_atomic(out / "folded.obj", obj)
     if not args.quiet:
         r = result
         print(f"{out}/: {r.status.value} after {r.nit} iterations; "
