@@ -34,10 +34,10 @@ def cmd_import(args: Any) -> int:
     ["creasePattern"]``, 2D ``vertices_coords`` in mm and ``edges_foldAngle`` = the
     target angles from the SVG. Returns the exit code 0; raises
     :class:`~rigidfold.errors.InputError` for bad input (the CLI turns it into exit 2).
-    Warnings (pieces outside the border, ignored strokes) go to stderr unless quiet.
+    Notes on what the import did (snapping, joins, merges, pieces outside the border) are
+    in the FOLD file (``rigidfold:meta.svg.notes``) and, unless quiet, on stdout after
+    the summary: they are part of the result, not errors.
     """
-    import sys
-
     from ..planargraph import SvgTolerances
     from ..svgread import read_svg
 
@@ -51,12 +51,12 @@ def cmd_import(args: Any) -> int:
     write_fold(args.output, res.pattern, frame_classes=("creasePattern",),
                fold_angles_deg=res.fold_angles_deg)
     if not getattr(args, "quiet", False):
-        for w in res.warnings:
-            print(f"rigidfold import: warning: {args.svg}: {w}", file=sys.stderr)
         c = res.pattern.counts()["edges_assignment"]
         print(f"{args.output}: {res.pattern.n_vertices} vertices, {res.pattern.n_edges} edges "
               f"({', '.join(f'{k} {v}' for k, v in sorted(c.items()))}), "
               f"{res.pattern.n_faces} triangles from {args.svg}")
+        for w in res.warnings:
+            print(f"  note: {w}")
     return 0
 
 
