@@ -1,15 +1,18 @@
 """Regularising a drawn crease pattern (rigidfold.regularize): a Miura drawing of about
-1k and 10k vertices, rotated by 0.3 rad and rounded to 3 decimals (mm), made exactly
-Kawasaki by least-norm Gauss-Newton steps. Baseline in the same run: one least-norm
-factorisation of the same Kawasaki Jacobian (``regularize/factor`` is how many of those
-one whole regularisation costs). Target (issue 11): a 10k-vertex drawing in under 2 s.
+1k and 10k vertices, rotated by 0.3 rad and rounded to 3 decimals (mm), moved by the
+least amount after which a state folded by 0.1 rad exists with exactly rigid panels and
+Kawasaki holds at every vertex (phases 0, A and B of the module notes). Baseline in the
+same run: one least-norm factorisation of the joint (positions + fold angles) Jacobian at
+the drawing (``regularize/factor`` is how many of those one whole regularisation costs).
+Target (issue 11): a 10k-vertex drawing in under 2 s.
 
-Run: ``python -m benchmarks bench_regularize`` (a few seconds).
+Run: ``python -m benchmarks bench_regularize`` (about half a minute).
 """
 
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
 from rigidfold import linalg
 from rigidfold import regularize as reg
@@ -25,7 +28,21 @@ def rounded_miura(m: int, n: int):
     X = np.asarray(p.vertices_coords).copy() * 10.0          # 10 mm parallelograms
     c, s = np.cos(0.3), np.sin(0.3)
     X[:, :2] = X[:, :2] @ np.array([[c, s], [-s, c]])
-    return p.with_coords(np.round(X, 3))
+    return p.with_coords(np.round(X, 3), unit="mm")
+
+
+def joint_jacobian(p) -> sp.csr_matrix:
+    """The phase-B Jacobian (loop rows in positions and fold angles, Kawasaki rows) at
+    the drawing and the first-order folded state."""
+    loops = reg._Loops.build(p)
+    X2 = np.asarray(p.vertices_coords)[:, :2]
+    rho, _ = reg.first_order_state(p)
+    _, Cr, CX, _ = loops.evaluate(X2, rho)
+    row_v, corner, sign, _ = reg.kawasaki_rows(p)
+    _, row = np.unique(row_v, return_inverse=True)
+    _, Ck = reg._residual_and_jacobian(X2, np.asarray(p.faces_vertices), row, corner,
+                                       sign, int(row.max()) + 1)
+    return sp.bmat([[CX, Cr], [Ck, None]], format="csr")
 
 
 def main() -> None:
@@ -33,17 +50,14 @@ def main() -> None:
     for m, n in SIZES:
         p = rounded_miura(m, n)
         r = reg.regularize(p)
-        t = best_time(lambda: reg.regularize(p), repeat=3, min_time=0.0)
-        row_v, corner, sign, _ = reg.kawasaki_rows(p)
-        _, row = np.unique(row_v, return_inverse=True)
-        _, C = reg._residual_and_jacobian(np.asarray(p.vertices_coords)[:, :2],
-                                          np.asarray(p.faces_vertices), row, corner, sign,
-                                          int(row.max()) + 1)
+        t = best_time(lambda: reg.regularize(p), repeat=2, min_time=0.0)
+        C = joint_jacobian(p)
         tf = best_time(lambda: linalg.least_norm(C), repeat=3, min_time=0.2)
-        rows.append({"vertices": p.n_vertices, "rows": r.n_rows, "iterations": r.iterations,
-                     "residual_before": r.residual_before, "residual_after": r.residual_after,
-                     "max_move_mm": r.max_move, "regularize_s": t, "factor_s": tf,
-                     "regularize/factor": t / tf})
+        rows.append({"vertices": p.n_vertices, "kawasaki_rows": r.n_rows,
+                     "iterations": r.iterations, "kawasaki_before": r.residual_before,
+                     "kawasaki_after": r.residual_after, "loop_before": r.loop_before,
+                     "loop_after": r.loop_after, "max_move_mm": r.max_move,
+                     "regularize_s": t, "factor_s": tf, "regularize/factor": t / tf})
     cols = list(rows[0])
     print_table("regularize (rounded Miura drawings)", rows, cols)
     write_results("bench_regularize", rows, {"target": "10k vertices < 2 s"})

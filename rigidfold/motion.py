@@ -828,11 +828,22 @@ class _Integrator:
                 f"stopped {xmax:.2g} rad from flat: the pattern is not developable "
                 f"(largest angle defect {defect:.2g} rad, loop residual {res:.2g} at the "
                 f"flat state > loop_tol {o.loop_tol:g}), so it has no flat state")
-        if self.ln is None:
+        fresh = self.ln is None
+        if fresh:
             _, C, _ = L.evaluate(self.rho)
             self.factor(C)
         t = self.project(d)
         tmax = float(np.abs(t).max(initial=0.0))
+        if not fresh and tmax <= 1e-2 * dmax:
+            # a small projected drive from the factor the corrector left (the trial
+            # point's, off the constraints, where a 1-dof sheet's null direction is a
+            # small but non-zero singular value) is checked on THIS state's factor:
+            # a regularised drawn Miura with near-square sectors otherwise saw a
+            # vanishing drive and stopped "closest" at fold fraction 0.06 (0.999 so)
+            _, C, _ = L.evaluate(self.rho)
+            self.factor(C)
+            t = self.project(d)
+            tmax = float(np.abs(t).max(initial=0.0))
         if tmax <= o.stationary_tol * dmax:
             return FoldStatus.CLOSEST, (
                 f"the target is not a rigid state: stopped at the closest reachable "

@@ -136,7 +136,13 @@ class FoldReport:
     checks : int
         States checked (keyframes, intermediate and bisection states).
     dof : int or None
-        Degrees of freedom at a folded keyframe of the kept path.
+        Degrees of freedom at a folded keyframe of the kept path: the crease motions
+        with rigid panels (J/F edges held; 1 for a Miura sheet). None when no keyframe
+        is folded.
+    dof_flat_first_order : int or None
+        The flat state's first-order count (``n - rank`` of the loop Jacobian at
+        rho = 0, where the normal-rotation rows vanish): larger than ``dof`` (a
+        bifurcation), reported apart; None when the path does not start flat.
     """
 
     path: motion.FoldPath
@@ -147,6 +153,7 @@ class FoldReport:
     coplanar: IntArray
     checks: int
     dof: int | None
+    dof_flat_first_order: int | None = None
 
     def __post_init__(self) -> None:
         for name in ("touching", "coplanar"):
@@ -167,7 +174,9 @@ class FoldReport:
         if self.first_collision is not None:
             fc = {k: v for k, v in self.first_collision.items() if k != "fold_angles_deg"}
         out.update({"status": self.status.value, "success": self.success,
-                    "message": self.message, "dof": self.dof, "first_collision": fc,
+                    "message": self.message, "dof": self.dof,
+                    "dof_flat_first_order": self.dof_flat_first_order,
+                    "first_collision": fc,
                     "path_status": self.path.status.value, "checks": self.checks,
                     "touching": self.touching.tolist(), "coplanar": self.coplanar.tolist()})
         return out
@@ -285,6 +294,25 @@ def fold_with_collisions(pattern: Pattern, *, to: float | ArrayLike = 0.0,
                       thick_clashes(X, pattern.faces_vertices, thickness)
                       if thickness > 0.0 else None)
     path = motion.fold_path(pattern, to=to, target=target, start=start, options=options)
+    report = _fold_report(pattern, path, o, check, options)
+    return dataclasses.replace(report, dof_flat_first_order=_dof_flat(path, options))
+
+
+def _dof_flat(path: motion.FoldPath, options: motion.FoldOptions | None) -> int | None:
+    """First-order DOF of the flat state when the path starts there (else None)."""
+    o = options or motion.FoldOptions()
+    if path.n_keyframes == 0 or path.pattern.n_faces == 0:
+        return None
+    L = linkage.linkage(path.pattern, held=o.held)
+    rho0 = path.fold_angles[0]
+    if np.abs(rho0[L.free_edges]).max(initial=0.0) != 0.0:
+        return None
+    return linkage.degrees_of_freedom(path.pattern, np.zeros_like(rho0), held=o.held).dof
+
+
+def _fold_report(pattern: Pattern, path: motion.FoldPath, o: "CollisionOptions", check,
+                 options: motion.FoldOptions | None) -> FoldReport:
+    """The collision check of a computed path (the body of :func:`fold_with_collisions`)."""
     if path.coords is None:
         raise InputError("options.record_coords must be True: collisions are checked on "
                          "the keyframes' coordinates")

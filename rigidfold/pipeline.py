@@ -168,8 +168,7 @@ class _Sheet:
     folded: Any = None            # Pattern: the folded form (surface / folded form input)
     crease_pattern: Any = None    # Pattern: flat, with the folded form's assignment
     target: FloatArray | None = None   # radians, valley > 0 (crease patterns)
-    drawn: bool = False           # from an SVG drawing: stiff panels, not held
-    notes: tuple[str, ...] = ()   # what reading the drawing did (snapping, merges)
+    drawn: bool = False           # from an SVG drawing (regularised: rigid panels too)
 
 
 # ============================================================================ the run
@@ -292,7 +291,7 @@ def run_pipeline(source: Any, params: PipelineParams, out_dir: str | os.PathLike
     if "fold" in ctx:
         files["path.glb"] = "path.glb"
     result = PipelineResult(verdict, reasons, stages, name, kind, params, str(out),
-                            files, time.perf_counter() - t_run, __version__, sheet.notes)
+                            files, time.perf_counter() - t_run, __version__)
     emit({"stage": "report", "event": "start"})
     from .report import write_report
 
@@ -350,14 +349,11 @@ def _read_sheet(source: Any, kind: str) -> _Sheet:
     src = str(source)
     try:
         if src.lower().endswith(".svg"):
-            from .svgread import read_svg
+            from .sheetinput import read_drawing
 
-            imp = read_svg(src)
-            if imp.pattern.n_faces == 0:
-                raise InputError("the drawing has no faces")
-            return _Sheet(None, imp.pattern,
-                          np.radians(np.nan_to_num(imp.fold_angles_deg, nan=0.0)), True,
-                          tuple(imp.warnings))
+            # regularised as `rigidfold import` does: exactly rigid panels after it
+            _, pattern, target, _ = read_drawing(src)
+            return _Sheet(None, pattern, target, True)
         from .export import crease_pattern_of
         from .foldfile import frame_fold_angles_deg, frame_to_pattern, read_fold
 
@@ -502,9 +498,7 @@ def _fold(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> StageR
         rep = fold_with_collisions(sheet.folded, to=0.0)     # as `rigidfold fold` does
         top, classes = None, ("foldedForm",)
     else:
-        options = (K.FoldOptions(held="", stiff="J", max_steps=2000,
-                                 fold_limit=params.fold_limit) if sheet.drawn
-                   else K.FoldOptions(fold_limit=params.fold_limit))
+        options = K.FoldOptions(fold_limit=params.fold_limit)   # rigid panels, any input
         target = np.clip(sheet.target, -params.fold_limit, params.fold_limit)
         rep = fold_with_collisions(sheet.crease_pattern, to=1.0, target=target,
                                    start="flat", options=options)
@@ -515,7 +509,10 @@ def _fold(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> StageR
     doc = rep.to_json()
     from .report import fold_figures
 
-    ok = rep.success and rep.first_collision is None
+    # as `rigidfold fold` judges it: the target, the closest rigid state, or (folding a
+    # crease pattern up) as far as the fold limit allows, without a collision
+    ok = rep.first_collision is None and (
+        rep.success or (rep.status is K.FoldStatus.FOLD_LIMIT and sheet.folded is None))
     files = {k: _rel(out, Path(v)) for k, v in written.items()}
     return StageReport("fold", PASSED if ok else FAILED, f"{rep.status.value}: "
                        f"{rep.message}", fold_figures(doc), doc, files)
@@ -559,14 +556,14 @@ def _simulate(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> St
         target = np.clip(sheet.target, -params.fold_limit, params.fold_limit)
     # measured against the fold asked for, not the path's own end: a path that stopped
     # short of it ends below 1 and the simulation says so
-    path = path_from_states(cp, rho, target=target, rigid="" if sheet.drawn else "JF",
+    path = path_from_states(cp, rho, target=target, rigid="JF",
                             source="fold stage (path.fold)", status=rep.path.status.value,
                             message=f"{rep.path.n_keyframes} keyframes of the fold stage's "
                                     "path, densified")
     mat = material(params.material)
     sim_sheet = Sheet(thickness_mm=params.thickness_mm, material=mat,
                       fold_limit=params.fold_limit)
-    opts = SimOptions(mode=params.sim_mode, stiff_panels=sheet.drawn,
+    opts = SimOptions(mode=params.sim_mode, stiff_panels=False,
                       model=ModelOptions(vertex_relief_mm=params.vertex_relief_mm))
     result, sm, run = simulate(cp, sim_sheet, path=path, options=opts)
     doc = result.to_json()

@@ -430,7 +430,8 @@ def test_the_demo_run_is_feasible_and_its_page_under_5_mb(tmp_path):
 
 def test_simulation_of_a_drawing_is_measured_against_the_fold_asked_for(corpus, tmp_path):
     """Origami Simulator's Miura drawing asks for ±180° on every crease, which is no
-    rigid state: the fold stage ends at the closest one, 97.5 % of the way. The simulation
+    rigid state: the fold stage (regularised drawing, exact panels) ends at the fold limit
+    99.9 % of the way (it was the closest state at 97.5 % with stiff panels). The simulation
     must measure its path against that same target (it used to measure the path against
     its own end, so any path that stopped early was "100 % of the fold"), and so may not
     call the sheet feasible for a fold it did not reach."""
@@ -440,8 +441,10 @@ def test_simulation_of_a_drawing_is_measured_against_the_fold_asked_for(corpus, 
                                      stages=("fold", "simulate")), tmp_path)
     fold = json.loads((tmp_path / "fold.json").read_text())
     sim = json.loads((tmp_path / "sim.json").read_text())
-    assert fold["status"] == "closest" and fold["final_fraction"] < 0.99
+    assert fold["status"] in ("closest", "fold limit") and fold["final_fraction"] < 0.9995
     assert sim["path"]["final_fraction"] == pytest.approx(fold["final_fraction"], abs=1e-9)
     assert sim["path"]["target_max_fold_angle_deg"] == pytest.approx(180.0)
     assert sim["verdict"] != "feasible"
-    assert not sim["checks"]["reached"]
+    # reached exactly when the fold stage got there (to reach_tol, or at the fold limit)
+    assert sim["checks"]["reached"] == (fold["final_fraction"] >= 1 - 1e-3
+                                        or fold["status"] == "fold limit")

@@ -31,11 +31,9 @@ OUTPUTS = ("output", "json", "plot", "dxf", "pdf", "obj", "glb", "stl")
 
 # README commands known to fail today, with the exit code they give. The test fails when
 # one of them starts to work, so that it is moved back among the working ones.
-KNOWN_FAILING = {
-    # the imported Miura FOLD (panels exactly rigid) stalls leaving the flat state
-    # (fraction 0.0015, "corrector failed (isometry)"); from the SVG itself (panels stiff,
-    # `rigidfold fold miura-ori.svg --to 0.6`) it folds. Same before the layout change.
-    "fold miura.fold --to 0.6 -o build/miura": 3,
+KNOWN_FAILING: dict[str, int] = {
+    # (empty) `fold miura.fold --to 0.6` stalled leaving flat with exact panels until
+    # import regularised the drawing (issue 11): it reaches 0.6 now
 }
 
 

@@ -105,7 +105,8 @@ def test_a_move_beyond_the_tolerance_is_refused_naming_the_vertex_and_the_amount
     msg = str(e.value)
     assert "drawing.svg" in msg and f"vertex {r.max_move_vertex}" in msg
     assert f"{r.max_move:.3g}" in msg
-    # the default tolerance is 1e-3 of the diagonal: a 5 mm distortion is refused
+    # the default tolerance is 1e-3 of the median crease (0.01 mm): a 5 mm distortion
+    # is refused
     X = np.asarray(miura(4, 4, a=10.0, b=10.0).vertices_coords).copy()
     X[12, 0] += 5.0
     with pytest.raises(InputError, match="more than the tolerance"):
@@ -132,3 +133,36 @@ def test_a_folded_pattern_is_refused():
     X[5, 2] = 0.1
     with pytest.raises(InputError, match="flat"):
         regularize(p.with_coords(X))
+
+
+def test_the_folded_state_exists_on_the_regularised_drawing_and_not_on_the_drawing():
+    """Phase B's condition, checked by a second method (a linkage built afresh from the
+    regularised pattern): the drawing's own nearest state misses its loops by its
+    rounding; after regularising, the state closes them to 1e-12 with every M/V crease
+    of its assigned sign."""
+    from rigidfold.linkage import loop_residual
+
+    p = _rounded_svg_pattern(5, 4, 70.0)
+    r = regularize(p)
+    assert not r.missing and r.fold_angles is not None
+    assert r.loop_before > 1e-9
+    assert float(loop_residual(r.pattern, r.fold_angles).max()) <= 1e-11
+    a = np.asarray(p.edges_assignment)
+    rho = r.fold_angles
+    assert np.all(rho[a == "V"] > 0) and np.all(rho[a == "M"] < 0)
+    # folded by eps: the crease that fixes the amount is at exactly 0.1 rad
+    assert np.any(np.abs(np.abs(rho) - 0.1) <= 1e-12) and np.abs(rho).max() < 0.101
+    assert np.all(rho[a == "J"] == 0.0)                   # rigid panels
+
+
+def test_a_square_twist_gets_only_kawasaki_and_says_why(corpus):
+    """Origami Simulator's single square twist is not rigid-foldable with its
+    assignment: no folded state with the assignment's signs near the drawing, so only
+    Kawasaki is made exact, the note says so, and nothing is refused."""
+    from rigidfold.svgread import read_svg
+
+    imp = read_svg(corpus / "origamisimulator" / "singlesquaretwist.svg")
+    r = regularize(imp.pattern)
+    assert r.fold_angles is None and "no state folded" in r.missing
+    assert "only Kawasaki made exact" in r.note()
+    assert r.residual_after <= 1e-12 and r.max_move <= r.tolerance

@@ -253,14 +253,21 @@ def build_parser() -> argparse.ArgumentParser:
                                    "mountain red, valley blue, border black, cut green, facet "
                                    "yellow, undriven magenta; fold angle = opacity x 180°), "
                                    "split crossing lines, rebuild and triangulate the faces, "
-                                   "and write a FOLD creasePattern in mm.",
+                                   "regularise the drawing (the least move of its vertices "
+                                   "after which its fold exists with rigid panels; refused, "
+                                   "exit 2, beyond --regularize-tol) and write a FOLD "
+                                   "creasePattern in mm.",
                        epilog=_examples("""
                            rigidfold import miura-ori.svg -o miura.fold
                            rigidfold import drawing.svg --unit-mm 0.5 --snap 2e-4 -o cp.fold
                            rigidfold import sheet.svg --ignore-unknown -o cp.fold
+                           rigidfold import twist.svg --regularize-tol off -o twist.fold
                        """))
     p.add_argument("svg", metavar="IN.svg")
     p.add_argument("-o", "--output", required=True, metavar="OUT.fold")
+    from ._common import add_regularize_argument
+
+    add_regularize_argument(p)
     p.add_argument("--unit-mm", type=bounded(1e-6, 1e4), default=None, metavar="MM",
                    help="millimetres per SVG user unit (default: width/height and viewBox; "
                         "1px = 25.4/96 mm)")
@@ -285,16 +292,23 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("info", formatter_class=fmt, help="summarise a FOLD file",
                        description="Counts by role and assignment, angle-sum residuals, fold "
-                                   "angles and bounds of a FOLD pattern.",
+                                   "angles, bounds and degrees of freedom (crease motions "
+                                   "with rigid panels at a folded state; the flat state's "
+                                   "first-order count apart) of a FOLD pattern or an SVG "
+                                   "drawing (regularised as import does).",
                        epilog=_examples("""
                            rigidfold info tri.fold
                            rigidfold info dome.fold --json info.json --plot dome.png
+                           rigidfold info miura-ori.svg
                        """))
-    p.add_argument("fold", metavar="IN.fold")
+    p.add_argument("fold", metavar="IN.fold|IN.svg")
     p.add_argument("--frame", default=None,
                    help="frame to read: an index, foldedForm or creasePattern (default top level)")
     p.add_argument("--json", metavar="OUT.json", help="also write the summary as JSON")
     p.add_argument("--plot", metavar="OUT.png", help="also render the pattern to a PNG")
+    from ._common import add_regularize_argument
+
+    add_regularize_argument(p)
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(run=cmd_info)
 

@@ -91,6 +91,29 @@ def _angle(text: str) -> float:
         raise argparse.ArgumentTypeError(f"not an angle: {text!r} (e.g. 170deg)") from None
 
 
+def _regularize_tol(text: str) -> float | bool:
+    """``--regularize-tol``: a length in the drawing's unit (mm), ``inf``, or ``off``."""
+    if text.strip().lower() in ("off", "no", "none"):
+        return False
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a length in mm, inf or off, got "
+                                         f"{text!r}") from None
+    if not v > 0.0:          # false for nan too
+        raise argparse.ArgumentTypeError(f"must be > 0 (or off), got {text}")
+    return v
+
+
+def add_regularize_argument(p: argparse.ArgumentParser) -> None:
+    """``--regularize-tol MM|off`` of import, fold and simulate (SVG input)."""
+    p.add_argument("--regularize-tol", type=_regularize_tol, default=None, metavar="MM|off",
+                   help="SVG input: largest vertex move allowed when regularising the "
+                        "drawing so that its fold exists with rigid panels, in mm (default "
+                        "1e-3 of the median crease; larger is refused, exit 2); inf accepts "
+                        "any move, off keeps the drawing as drawn")
+
+
 def _fraction(text: str) -> float:
     try:
         v = float(text)

@@ -226,12 +226,25 @@ def pattern_summary(pattern) -> dict[str, Any]:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    from ..foldfile import read_pattern
+    from ..foldfile import frame_fold_angles_deg, frame_to_pattern, read_fold
+    from ..sheetinput import load_sheet, rigid_dof
 
     check_outputs(args, "json", "plot")
-    pattern = read_pattern(args.fold, frame=args.frame)
+    target = None
+    if str(args.fold).lower().endswith(".svg"):
+        # a drawing: regularised as import/fold/simulate do (the same pattern)
+        sheet = load_sheet(args.fold, regularize_tol=getattr(args, "regularize_tol", None))
+        pattern, target = sheet.pattern, sheet.target
+    else:
+        doc = read_fold(args.fold)
+        frame = doc.frame(args.frame)
+        pattern = frame_to_pattern(frame, source=doc.source)
+        deg = frame_fold_angles_deg(frame, pattern)
+        if deg is not None and not np.any(pattern.vertices_coords[:, 2]):
+            target = np.radians(np.nan_to_num(deg, nan=0.0))
     info = pattern_summary(pattern)
     info["file"] = str(args.fold)
+    info["degrees_of_freedom"] = rigid_dof(pattern, target)
     if args.json:
         _write_text_atomic(args.json, json.dumps(info, indent=2, default=str) + "\n")
     if args.plot:
@@ -259,6 +272,15 @@ def _print_info(info: dict[str, Any]) -> None:
     print(f"  fold angles {f['min']:.1f}° … {f['max']:.1f}°; "
           f"{f['creases_against_assignment']} crease(s) folded against their assignment")
     print("  bounds: " + " × ".join(f"[{a:.4g}, {b:.4g}]" for a, b in zip(lo, hi)) + f" {u}")
+    d = info.get("degrees_of_freedom") or {}
+    if d.get("dof") is not None:
+        text = (f"  degrees of freedom: {d['dof']} crease motion(s) with rigid panels "
+                f"({d['state']})")
+    else:
+        text = f"  degrees of freedom: not measured ({d.get('why')})"
+    if d.get("dof_flat_first_order") is not None:
+        text += f"; the flat state: {d['dof_flat_first_order']} at first order"
+    print(text)
 
 
 def _truncation(text: str) -> float:

@@ -28,35 +28,48 @@ def cmd_import(args: Any) -> int:
     - ``snap`` (float or None): snapping distance relative to the drawing's diagonal
       (default: chosen by the file, see :class:`SvgTolerances`);
     - ``ignore_unknown`` (bool): skip strokes of unknown colour instead of failing;
+    - ``regularize_tol`` (float, False or None): largest vertex move of the
+      regularisation (:func:`rigidfold.regularize.regularize`), False for none, None
+      for the default;
     - ``quiet`` (bool): print nothing on success.
 
-    Writes the crease pattern as the top-level frame with ``frame_classes:
+    The drawing is regularised first (the same code ``fold``/``simulate`` of an SVG
+    run, :func:`rigidfold.sheetinput.read_drawing`). Writes the crease pattern as the
+    top-level frame with ``frame_classes:
     ["creasePattern"]``, 2D ``vertices_coords`` in mm and ``edges_foldAngle`` = the
     target angles from the SVG. Returns the exit code 0; raises
     :class:`~rigidfold.errors.InputError` for bad input (the CLI turns it into exit 2).
-    Notes on what the import did (snapping, joins, merges, pieces outside the border) are
-    in the FOLD file (``rigidfold:meta.svg.notes``) and, unless quiet, on stdout after
-    the summary: they are part of the result, not errors.
+    Warnings (pieces outside the border, ignored strokes) go to stderr unless quiet.
     """
+    import sys
+
     from ..planargraph import SvgTolerances
-    from ..svgread import read_svg
+    from ..sheetinput import read_drawing
 
     check_outputs(args, "output")
     tol = SvgTolerances() if getattr(args, "snap", None) is None else \
         SvgTolerances(snap_rel=float(args.snap))
-    res = read_svg(args.svg, unit_mm=getattr(args, "unit_mm", None),
-                   ignore_unknown=bool(getattr(args, "ignore_unknown", False)), tolerances=tol)
+    res, pattern, _, reg = read_drawing(
+        args.svg, regularize_tol=getattr(args, "regularize_tol", None),
+        unit_mm=getattr(args, "unit_mm", None),
+        ignore_unknown=bool(getattr(args, "ignore_unknown", False)), tolerances=tol)
     from ..foldfile import write_fold
 
-    write_fold(args.output, res.pattern, frame_classes=("creasePattern",),
+    write_fold(args.output, pattern, frame_classes=("creasePattern",),
                fold_angles_deg=res.fold_angles_deg)
     if not getattr(args, "quiet", False):
-        c = res.pattern.counts()["edges_assignment"]
-        print(f"{args.output}: {res.pattern.n_vertices} vertices, {res.pattern.n_edges} edges "
-              f"({', '.join(f'{k} {v}' for k, v in sorted(c.items()))}), "
-              f"{res.pattern.n_faces} triangles from {args.svg}")
         for w in res.warnings:
-            print(f"  note: {w}")
+            print(f"rigidfold import: warning: {args.svg}: {w}", file=sys.stderr)
+        c = pattern.counts()["edges_assignment"]
+        print(f"{args.output}: {pattern.n_vertices} vertices, {pattern.n_edges} edges "
+              f"({', '.join(f'{k} {v}' for k, v in sorted(c.items()))}), "
+              f"{pattern.n_faces} triangles from {args.svg}")
+        if reg is None:
+            print("  not regularised (--regularize-tol off): the drawing as drawn")
+        else:
+            u = float(np.mean(res.mm_per_user_unit))
+            print(f"  {reg.note()}; the largest move is {reg.max_move / u:.3g} in the "
+                  "drawing's own units")
     return 0
 
 

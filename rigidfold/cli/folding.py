@@ -8,10 +8,7 @@ import argparse
 import numpy as np
 from numpy.typing import NDArray
 
-from ..assignment import assigned_fold_angles
-from ..errors import InputError
-from ..pattern import Pattern
-from ._common import _fraction, bounded
+from ._common import _fraction, add_regularize_argument, bounded
 
 FloatArray = NDArray[np.float64]
 
@@ -30,35 +27,8 @@ def add_fold_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--thickness", type=bounded(0, 1e3), default=0.0, metavar="T",
                    help="sheet thickness in the pattern's unit: panels closer than this "
                         "clash (default 0: penetration only)")
+    add_regularize_argument(p)
     p.add_argument("-q", "--quiet", action="store_true")
-
-
-def _load(path: str) -> tuple[Pattern, FloatArray | None, bool]:
-    """The pattern, its target angles (radians; None for a folded form) and whether it
-    came from an SVG drawing."""
-    if path.lower().endswith(".svg"):
-        from ..svgread import read_svg
-
-        imp = read_svg(path)
-        return imp.pattern, assigned_fold_angles(np.radians(imp.fold_angles_deg),
-                                                 imp.pattern.edges_assignment), True
-    from ..foldfile import frame_fold_angles_deg, frame_to_pattern, read_fold
-
-    doc = read_fold(path)
-    frame = doc.frame(None)
-    pattern = frame_to_pattern(frame, source=doc.source)
-    if pattern.n_faces == 0:
-        raise InputError("the top level has no faces", path)
-    flat = float(np.abs(pattern.vertices_coords[:, 2]).max(initial=0.0)) <= 1e-9 * max(
-        float(np.ptp(pattern.vertices_coords, axis=0).max(initial=0.0)), 1e-300)
-    if not flat:
-        return pattern, None, False
-    deg = frame_fold_angles_deg(frame, pattern)
-    if deg is None:
-        raise InputError("a flat crease pattern needs edges_foldAngle (its target fold "
-                         "angles) to be folded", path)
-    return pattern, assigned_fold_angles(np.radians(np.nan_to_num(deg, nan=0.0)),
-                                         pattern.edges_assignment), False
 
 
 def cmd_fold(args: argparse.Namespace) -> int:
@@ -66,16 +36,19 @@ def cmd_fold(args: argparse.Namespace) -> int:
     the closest rigid state, or folding up as far as the fold limit), 3 collision,
     blocked, stalled or stopped at the fold limit on the way to flat, 2 bad input
     (InputError, turned into one line by the CLI's main)."""
-    from .. import motion
     from ..motion import FoldStatus
     from ..motion_collisions import fold_with_collisions, write_fold_outputs
+    from ..sheetinput import load_sheet
 
     from ..atomic import make_output_dir
 
-    pattern, target, drawn = _load(args.input)
+    sheet = load_sheet(args.input, regularize_tol=getattr(args, "regularize_tol", None))
+    pattern, target = sheet.pattern, sheet.target
     make_output_dir(args.output)        # before the work; removed again if the run fails
-    # drawn patterns miss rigid-foldability by rounding: stiff panels instead of held
-    options = motion.FoldOptions(held="", stiff="J", max_steps=2000) if drawn else None
+    # exactly rigid panels on every route: a drawing was regularised on loading
+    options = None
+    if sheet.regularization is not None and not getattr(args, "quiet", False):
+        print(f"{args.input}: {sheet.regularization.note()}")
     if target is None:
         to = 0.0 if args.to is None else args.to
         report = fold_with_collisions(pattern, to=to, thickness=args.thickness,
@@ -94,7 +67,7 @@ def cmd_fold(args: argparse.Namespace) -> int:
     if not getattr(args, "quiet", False):
         print(f"{report.status.value}: {report.message}; fold fraction "
               f"{float(path.fold_fraction[-1]):.4f} (asked {to:g}), largest fold angle "
-              f"{np.degrees(path.max_fold_angle):.4g}°")
+              f"{np.degrees(path.max_fold_angle):.4g}°; {_dof_text(report)}")
     # done: the target or the fraction asked for, a real local minimum of the distance
     # to a target that is no rigid state, or (folding up) as far as the fold limit
     # allows; a stall, a block, a collision or a fold limit on the way to flat is not
@@ -102,3 +75,12 @@ def cmd_fold(args: argparse.Namespace) -> int:
         report.status in (FoldStatus.REACHED, FoldStatus.CLOSEST)
         or (report.status is FoldStatus.FOLD_LIMIT and folding_up))
     return 0 if done else 3
+
+
+def _dof_text(report) -> str:
+    """The crease motions with rigid panels, and the flat state's count apart."""
+    dof = "not measured (no folded state)" if report.dof is None else str(report.dof)
+    text = f"dof {dof} (crease motions with rigid panels at a folded state)"
+    if report.dof_flat_first_order is not None:
+        text += f", {report.dof_flat_first_order} first-order at the flat state"
+    return text

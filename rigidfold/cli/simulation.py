@@ -112,48 +112,21 @@ def add_simulate_arguments(p: argparse.ArgumentParser) -> None:
                         "degree of freedom")
     p.add_argument("-o", "--output", default=None, metavar="DIR",
                    help="directory for sim.json, sim.gif, model.xml (default: beside IN)")
+    from ._common import add_regularize_argument
+
+    add_regularize_argument(p)
     p.add_argument("-q", "--quiet", action="store_true")
 
 
-def load_input(path: str):
+def load_input(path: str, regularize_tol: float | bool | None = None):
     """The flat crease pattern, its target fold angles (radians) and whether it was drawn
-    (SVG: panels stiff rather than exactly rigid)."""
-    from rigidfold.foldfile import frame_fold_angles_deg, frame_to_pattern, read_fold
-    from rigidfold.assignment import assigned_fold_angles
+    (:func:`rigidfold.sheetinput.load_sheet`: a drawing is regularised as ``rigidfold
+    import`` does; panels are exactly rigid on every route)."""
+    from rigidfold.sheetinput import load_sheet
 
-    if str(path).lower().endswith(".svg"):
-        from rigidfold.svgread import read_svg
-
-        imp = read_svg(path)
-        if imp.pattern.n_faces == 0:
-            raise InputError("the drawing has no faces", path)
-        return imp.pattern, assigned_fold_angles(np.radians(np.nan_to_num(
-            imp.fold_angles_deg, nan=0.0)), imp.pattern.edges_assignment), True
-    doc = read_fold(path)
-    top = frame_to_pattern(doc.frame(None), source=doc.source)
-    if top.n_faces == 0:
-        raise InputError("the top level has no faces", path)
-    X = top.vertices_coords
-    flat = float(np.abs(X[:, 2]).max(initial=0.0)) <= 1e-9 * max(
-        float(np.ptp(X, axis=0).max(initial=0.0)), 1e-300)
-    if flat:
-        deg = frame_fold_angles_deg(doc.frame(None), top)
-        target = None if deg is None else assigned_fold_angles(
-            np.radians(np.nan_to_num(deg, nan=0.0)), top.edges_assignment)
-        return top, target, False
-    cp_index = next((i for i in range(doc.n_frames)
-                     if "creasePattern" in doc.frame_classes(i)), None)
-    if cp_index is None:
-        raise InputError("a folded form needs a creasePattern frame (its flat crease "
-                         "pattern) to be simulated", path)
-    cp = frame_to_pattern(doc.frame(cp_index), source=doc.source)
-    if cp.n_edges != top.n_edges or not np.array_equal(cp.edges_vertices,
-                                                       top.edges_vertices):
-        raise InputError("the creasePattern frame has another topology than the folded "
-                         "form", path)
-    cp = cp.replace(edges_assignment=top.edges_assignment)
-    target = assigned_fold_angles(top.fold_angles, top.edges_assignment)
-    return cp, np.where(top.edges_faces[:, 1] >= 0, target, 0.0), False
+    sheet = load_sheet(path, regularize_tol=regularize_tol)
+    pattern, target = sheet.flat_and_target()
+    return pattern, target, sheet.drawn
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -180,7 +153,7 @@ def _simulate_command(args: argparse.Namespace) -> int:
     relief = parse_length(getattr(args, "vertex_relief", "0"), "--vertex-relief", zero=True)
     mat = material(args.material)
     require_mujoco()
-    pattern, target, drawn = load_input(src)
+    pattern, target, _ = load_input(src, getattr(args, "regularize_tol", None))
     sheet = Sheet(thickness_mm=thickness, material=mat, fold_limit=args.fold_limit)
     path = None
     if args.path is not None:
@@ -188,7 +161,7 @@ def _simulate_command(args: argparse.Namespace) -> int:
     elif target is None:
         raise InputError("a flat crease pattern needs edges_foldAngle (its target) or "
                          "--path", src)
-    opts = SimOptions(mode=args.mode, stiff_panels=drawn,
+    opts = SimOptions(mode=args.mode, stiff_panels=False,
                       model=ModelOptions(vertex_relief_mm=relief),
                       dynamic=DynamicOptions(duration=args.duration, drive=args.drive))
     result, sm, run = simulate(pattern, sheet, target=target, path=path, options=opts)

@@ -199,9 +199,6 @@ class PipelineResult:
     seconds : float
     version : str
         rigidfold's version.
-    notes : tuple of str
-        What reading the input did, none fatal (an SVG drawing's snapping, joined gaps,
-        merged duplicates and slivers): ``report.json["input"]["notes"]``.
     """
 
     verdict: str
@@ -214,7 +211,6 @@ class PipelineResult:
     files: dict[str, str] = field(default_factory=dict)
     seconds: float = 0.0
     version: str = ""
-    notes: tuple[str, ...] = ()
 
     @property
     def feasible(self) -> bool:
@@ -233,7 +229,7 @@ class PipelineResult:
             "format": "rigidfold-report", "format_version": 1,
             "verdict": self.verdict, "reasons": list(self.reasons),
             "stages": {s.name: s.to_json() for s in self.stages},
-            "input": {"source": self.source, "kind": self.kind, "notes": list(self.notes)},
+            "input": {"source": self.source, "kind": self.kind},
             "params": self.params.to_json(), "out_dir": self.out_dir,
             "files": dict(self.files), "seconds": self.seconds,
             "rigidfold_version": self.version})
@@ -247,8 +243,7 @@ class PipelineResult:
         return cls(doc["verdict"], tuple(doc["reasons"]), stages, doc["input"]["source"],
                    doc["input"]["kind"], PipelineParams.from_json(doc["params"]),
                    doc["out_dir"], dict(doc.get("files") or {}),
-                   float(doc.get("seconds", 0.0)), doc.get("rigidfold_version", ""),
-                   tuple(doc["input"].get("notes") or ()))
+                   float(doc.get("seconds", 0.0)), doc.get("rigidfold_version", ""))
 
 
 def verdict_of(stages: tuple[StageReport, ...]) -> tuple[str, tuple[str, ...]]:
