@@ -28,6 +28,20 @@ For each size, all measured in this run:
   checks, develop, write every output) at 10k and 100k in a fresh process
   (:mod:`benchmarks.design_stages`): time per stage and peak resident memory.
   ``RIGIDFOLD_BENCH_DESIGN=0`` skips it.
+
+``RIGIDFOLD_BENCH_SIZES`` picks the sizes (comma-separated targets among 1000, 10000 and
+100000, e.g. ``RIGIDFOLD_BENCH_SIZES=10000``: the 10k row alone, and the design at 10k
+only). The output ends with issue 18's targets as measured in this run:
+
+- **Newton vs least_squares** (>= 20x at 10k): ``least_squares`` wall time divided by the
+  Newton total's wall time (best of 2 solves, each a whole ``solve(p,
+  SolveOptions(fit=False, check_intersections=False))`` from the initial estimate: the
+  pattern's set-up, the iterations, the activation checks, the verification and the
+  result), both on the same pattern in the same process, one after the other; the same
+  ratio in CPU time beside it (Newton's CPU time counts both CHOLMOD threads).
+- **Per iteration / one factorisation** (<= 1.5 at 10k and 100k), see above.
+- **Non-solve stages / solve** of the full design at 100k (< 1), with its time and peak
+  memory.
 """
 
 from __future__ import annotations
@@ -54,6 +68,21 @@ from .common import best_time, print_table, write_results
 TARGETS = (1_000, 10_000, 100_000)
 DESIGN_TARGETS = (10_000, 100_000)
 TOL = 1e-10
+
+
+def selected_sizes() -> tuple[int, ...]:
+    """The sizes ``RIGIDFOLD_BENCH_SIZES`` asks for (all of :data:`TARGETS` by default)."""
+    raw = os.environ.get("RIGIDFOLD_BENCH_SIZES", "").strip()
+    if not raw:
+        return TARGETS
+    try:
+        sizes = tuple(int(v) for v in raw.replace(" ", "").split(",") if v)
+    except ValueError:
+        sizes = ()
+    if not sizes or any(v not in TARGETS for v in sizes):
+        raise SystemExit(f"RIGIDFOLD_BENCH_SIZES={raw!r}: expected a comma-separated "
+                         f"list among {', '.join(map(str, TARGETS))}")
+    return tuple(v for v in TARGETS if v in sizes)
 
 
 def spec_with_vertices(target: int) -> str:
@@ -233,11 +262,48 @@ def design_run(spec: str) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+def _verdict(ok: bool) -> str:
+    return "MET" if ok else "NOT MET"
+
+
+def target_summary(rows: list[dict], design_rows: list[dict]) -> list[str]:
+    """One line per target of issue 18, with the figures it is judged on."""
+    out = []
+    for r in rows:
+        if r.get("speedup_vs_least_squares") is None:
+            continue
+        ratio = r["speedup_vs_least_squares"]
+        out.append(
+            f"Newton total vs scipy least_squares at {r['pattern_vertices']} vertices: "
+            f"{r['least_squares_s']:.4g} s / {r['newton_total_s']:.4g} s = {ratio:.3g}x wall "
+            f"(CPU {r['least_squares_cpu_s']:.4g} s / {r['newton_cpu_s']:.4g} s = "
+            f"{r['cpu_speedup_vs_least_squares']:.3g}x); target >= 20x wall at 10k: "
+            + (_verdict(ratio >= 20.0) if r["pattern_vertices"] >= 10_000 else "n/a"))
+    for r in rows:
+        if r["pattern_vertices"] < 10_000:
+            continue
+        ratio = r["per_iteration_over_factorisation"]
+        out.append(f"one iteration / one factorisation at {r['pattern_vertices']} vertices: "
+                   f"{r['per_iteration_s']:.4g} s / {r['factorisation_s']:.4g} s = "
+                   f"{ratio:.3g}; target <= 1.5: {_verdict(ratio <= 1.5)}")
+    for d in design_rows:
+        if d.get("pattern_vertices") is None or d["pattern_vertices"] < 100_000 or \
+                d.get("non_solve_over_solve") is None:
+            continue
+        ratio = d["non_solve_over_solve"]
+        out.append(f"full design at {d['pattern_vertices']} vertices: {d['total_s']:.4g} s, "
+                   f"peak {d['peak_rss_mib']} MiB, non-solve stages {d['non_solve_s']:.4g} s "
+                   f"/ solve {d['solve_s']:.4g} s = {ratio:.3g}; target < 1: "
+                   f"{_verdict(ratio < 1.0)}")
+    return out
+
+
 def main() -> None:
     rows, parts_rows, design_rows = [], [], []
+    sizes = selected_sizes()
     print(f"load average at the start (1, 5, 15 min): "
           + " ".join(f"{v:.1f}" for v in os.getloadavg()) + f" on {os.cpu_count()} cores")
-    for target in TARGETS:
+    for target in sizes:
         spec = spec_with_vertices(target)
         p = tessellate(example(spec), scale=0.8)
         r, total, total_max, total_cpu = newton_only(p)
@@ -289,7 +355,7 @@ def main() -> None:
                 parts_rows, ["pattern_vertices", "residual", "jacobian", "CCt_product_scipy",
                              "factorisation", "solve", "activation", "exact_intersections"])
     if os.environ.get("RIGIDFOLD_BENCH_DESIGN", "1") != "0":
-        for target in DESIGN_TARGETS:
+        for target in (t for t in DESIGN_TARGETS if t in sizes):
             d = design_run(spec_with_vertices(target))
             st = d.get("stages_s", {})
             non_solve = sum(v for k, v in st.items() if k != "solve") + d.get("other_s", 0.0)
@@ -312,10 +378,15 @@ def main() -> None:
         for d in design_rows:
             print(f"  {d['pattern_vertices']} vertices, stages: " +
                   ", ".join(f"{k} {v:.3g} s" for k, v in d["stages"].items()))
+    targets = target_summary(rows, design_rows)
+    print("\nissue 18's targets, as measured in this run")
+    for line in targets:
+        print("  " + line)
     load = os.getloadavg()
     print(f"load average at the end (1, 5, 15 min): {load[0]:.1f} {load[1]:.1f} {load[2]:.1f} "
           f"on {os.cpu_count()} cores")
     path = write_results("solve", rows, {"tolerance": TOL, "parts": parts_rows,
+                                         "targets": targets,
                                          "load_average": load,
                                          "design": design_rows,
                                          "backend": linalg.available_backends()[0]})

@@ -73,6 +73,29 @@ def _coo(rows: IntArray, verts: IntArray, grads: FloatArray, m: int, n_vertices:
     return sp.coo_matrix((grads.ravel(), (r, c)), shape=(m, 3 * n_vertices)).tocsr()
 
 
+def _rows(a: NDArray, index: NDArray) -> NDArray:
+    """``a[index]`` along the first axis: the same copy, several times faster than fancy
+    indexing for the (n, 3) arrays of a mesh (numpy's take has a simpler inner loop)."""
+    return np.take(a, index, axis=0)
+
+
+def _norm3(v: FloatArray) -> FloatArray:
+    """``np.linalg.norm(v, axis=-1)`` of (..., 3) float rows, bitwise: numpy sums the
+    squares of a short last axis in order, ``(x² + y²) + z²``, which this does without
+    the slow reduction machinery (tests/test_solve_speed.py checks the equality)."""
+    sq = v * v
+    out = sq[..., 0] + sq[..., 1]
+    out += sq[..., 2]
+    return np.sqrt(out, out=out)
+
+
+def _unit3(v: FloatArray) -> FloatArray:
+    """``geometry._unit`` of (..., 3) rows (zero for a zero row), bitwise."""
+    n = _norm3(v)[..., None]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(n > 0, v / np.where(n > 0, n, 1.0), 0.0)
+
+
 # ------------------------------------------------------------------ developability
 def developability(pattern: Pattern, X: FloatArray, vertices: IntArray | None = None
                    ) -> Residual:
@@ -137,42 +160,53 @@ class DevelopabilityAssembly:
         rF = row_of[F]                                     # (nf, 3) row of each corner
         self._corner_mask = (rF >= 0).ravel()              # corners that are rows
         self._corner_rows = rF.ravel()[self._corner_mask]  # their rows, in F.ravel() order
-        # the reference's COO entries, in its order: (face, corner) with a row, then the
-        # face's vertex j = 0..2, then the coordinate c
-        fi = np.argwhere(rF >= 0)
-        f, i = fi[:, 0], fi[:, 1]
+        # The reference's COO entries, in its order: (face, corner) with a row, then the
+        # face's vertex j = 0..2, then the coordinate c; its conversion is a stable
+        # counting sort by row (coo_tocsr), then a per-row sort of the column indices
+        # (csr_sort_indices, not stable). The entries are laid out here directly in row
+        # order (the 9 entries of one (face, corner) share its row and stay together),
+        # and the per-row sort is replayed on their positions.
+        corners = np.flatnonzero(self._corner_mask)        # f * 3 + i
+        by_row = np.argsort(self._corner_rows, kind="stable")
+        fc = corners[by_row]
+        f, i = fc // 3, fc % 3
         j = np.arange(3)
-        rows = np.repeat(rF[f, i], 9)
-        cols = (3 * F[f][:, :, None] + j[None, None, :]).ravel()
+        n_entries = 9 * fc.size
+        # scipy's choice of index type for the reference's matrix
+        idx = np.int32 if max(n_entries, 3 * N) <= np.iinfo(np.int32).max else np.int64
+        cols = (3 * F[f][:, :, None] + j[None, None, :]).astype(idx).ravel()
         # where each entry's value lives in __call__'s (face, corner, kind, coordinate)
         # array, kind = (j - i) mod 3: 0 the corner's own vertex, 1 the next, 2 the previous
         kind = (j[None, :] - i[:, None]) % 3
-        src = ((((f * 3 + i)[:, None] * 3 + kind)[:, :, None] * 3) + j[None, None, :]).ravel()
-        # replay scipy's conversion: a stable counting sort by row (coo_tocsr), then its
-        # per-row sort of the column indices (csr_sort_indices), on the entries' ids
-        # (the 9 entries of one (face, corner) share its row and stay together)
-        order = (9 * np.argsort(rF[f, i], kind="stable")[:, None] + np.arange(9)).ravel()
-        counts = np.bincount(rows, minlength=m)
+        src = ((((fc * 3)[:, None] + kind)[:, :, None] * 3) + j[None, None, :]).ravel()
+        counts = 9 * np.bincount(self._corner_rows, minlength=m)
         indptr = np.zeros(m + 1, dtype=np.int64)
         np.cumsum(counts, out=indptr[1:])
-        # scipy's choice of index type for the reference's matrix
-        idx = np.int32 if max(rows.size, 3 * N) <= np.iinfo(np.int32).max else np.int64
-        probe = sp.csr_matrix((order.astype(np.float64), cols[order].astype(idx),
+        probe = sp.csr_matrix((np.arange(n_entries, dtype=np.float64), cols,
                                indptr.astype(idx)), shape=self.shape)
         probe.sort_indices()
-        perm = probe.data.astype(np.int64)
-        scol = probe.indices.astype(np.int64)
-        srow = rows[perm]
-        first = np.ones(perm.size, dtype=bool)
-        first[1:] = (srow[1:] != srow[:-1]) | (scol[1:] != scol[:-1])
-        self._slot = (np.cumsum(first) - 1).astype(np.intp)
-        self._src = src[perm].astype(np.intp)
-        self.nnz = int(first.sum())
-        counts = np.bincount(srow[first], minlength=m)
-        self.indptr = np.zeros(m + 1, dtype=idx)
-        np.cumsum(counts, out=self.indptr[1:])
-        self.indices = scol[first].astype(idx)
+        perm = probe.data.astype(np.intp)
+        scol = probe.indices
+        # an entry starts a new nonzero where its column or its row changes
+        first = np.ones(n_entries, dtype=bool)
+        np.not_equal(scol[1:], scol[:-1], out=first[1:])
+        first[indptr[:-1][counts > 0]] = True
+        nz_before = np.zeros(n_entries + 1, dtype=np.int64)  # nonzeros before each entry
+        np.cumsum(first, out=nz_before[1:])
+        self.nnz = int(nz_before[-1])
+        self._slot = (nz_before[1:] - 1).astype(np.intp, copy=False)
+        self._src = src[perm].astype(np.intp, copy=False)
+        self.indptr = nz_before[indptr].astype(idx)
+        self.indices = scol[first].astype(idx, copy=False)
         self._last: tuple | None = None
+        self._normals: FloatArray | None = None
+        # the faces' vertices rotated (the corners' next and previous vertices: what
+        # np.roll of the corners' positions gives), and the work arrays of __call__,
+        # allocated once (an assembly serves one solve at a time)
+        self._faces_next = np.ascontiguousarray(F[:, [1, 2, 0]])
+        self._faces_prev = np.ascontiguousarray(F[:, [2, 0, 1]])
+        self._contrib = np.empty((F.shape[0], 3, 3, 3))
+        self._weights = np.empty(self._src.size)
 
     def _angles(self, X: FloatArray) -> tuple[FloatArray, ...]:
         """Per-corner edge vectors, their cross products and the sector angles, as
@@ -181,14 +215,30 @@ class DevelopabilityAssembly:
         last = self._last
         if last is not None and last[0].shape == X.shape and np.array_equal(last[0], X):
             return last[1]
-        p = X[self.faces]
-        e1 = np.roll(p, -1, axis=1) - p          # E_i = p_{i+1} - p_i, per corner i
-        e2 = np.roll(p, 1, axis=1) - p
+        p = _rows(X, self.faces)
+        e1 = _rows(X, self._faces_next)          # E_i = p_{i+1} - p_i, per corner i
+        e1 -= p
+        e2 = _rows(X, self._faces_prev)          # p_{i-1} - p_i
+        e2 -= p
         c = geometry.cross(e1, e2)
-        theta = np.arctan2(np.linalg.norm(c, axis=2), np.einsum("fij,fij->fi", e1, e2))
+        theta = np.arctan2(_norm3(c), np.einsum("fij,fij->fi", e1, e2))
         out = (e1, c, theta)
         self._last = (np.array(X, dtype=np.float64, copy=True), out)
+        self._normals = None
         return out
+
+    def sector_angles(self, X: FloatArray) -> FloatArray:
+        """(F, 3) sector angles at ``X``, bitwise :func:`geometry.sector_angles` (the
+        last state's are kept; do not modify the array)."""
+        return self._angles(X)[2]
+
+    def face_normals(self, X: FloatArray) -> FloatArray:
+        """(F, 3) unit face normals at ``X``, bitwise :func:`geometry.face_normals`
+        (kept with the last state's angles; do not modify the array)."""
+        c = self._angles(X)[1]
+        if self._normals is None:
+            self._normals = _unit3(c[:, 0])
+        return self._normals
 
     def values(self, X: FloatArray) -> FloatArray:
         """The residual alone (as :func:`developability_values`, bitwise)."""
@@ -201,20 +251,22 @@ class DevelopabilityAssembly:
                                          minlength=m)
 
     def __call__(self, X: FloatArray) -> Residual:
-        F = self.faces
         e1, c, theta = self._angles(X)
-        n = geometry._unit(c[:, 0])              # = geometry.face_normals(X, F), bitwise
+        n = self.face_normals(X)                 # = geometry.face_normals(X, F), bitwise
         # w_i = n x E_i / |E_i|^2; d theta_i / d p_{i+1} = -w_i, d/d p_{i-1} = -w_{i-1},
         # d/d p_i = w_i + w_{i-1}; the residual is 2 pi - sum theta, so its gradient
         # contributions are -(w_i + w_{i-1}), w_i and w_{i-1}
-        w = geometry.cross(n[:, None, :], e1) / np.einsum("fij,fij->fi", e1, e1)[..., None]
-        wp = np.roll(w, 1, axis=1)                # w_{i-1} at corner i
-        contrib = np.empty((F.shape[0], 3, 3, 3))  # (face, corner, kind, coordinate)
-        np.add(-w, -wp, out=contrib[:, :, 0])     # bitwise the reference's gb + gc
+        w = geometry.cross(n[:, None, :], e1)
+        w /= np.einsum("fij,fij->fi", e1, e1)[..., None]
+        contrib = self._contrib                   # (face, corner, kind, coordinate)
         contrib[:, :, 1] = w
-        contrib[:, :, 2] = wp
-        data = np.bincount(self._slot, weights=contrib.ravel()[self._src],
-                           minlength=self.nnz)
+        contrib[:, 1:, 2] = w[:, :2]              # w_{i-1} at corner i
+        contrib[:, 0, 2] = w[:, 2]
+        own = contrib[:, :, 0]                    # -w_i + -w_{i-1}: bitwise the
+        np.negative(w, out=own)                   # reference's gb + gc
+        np.subtract(own, contrib[:, :, 2], out=own)
+        np.take(contrib.ravel(), self._src, out=self._weights)
+        data = np.bincount(self._slot, weights=self._weights, minlength=self.nnz)
         J = sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
         J.has_sorted_indices = True
         J.has_canonical_format = True
@@ -226,6 +278,24 @@ def developability_values(pattern: Pattern, X: FloatArray) -> FloatArray:
     Jacobian (for line searches)."""
     sums = geometry.angle_sums(X, pattern.faces_vertices, pattern.n_vertices)
     return 2.0 * np.pi - sums[pattern.interior_vertices]
+
+
+def fold_angles_from_normals(pattern: Pattern, X: FloatArray, normals: FloatArray
+                             ) -> FloatArray:
+    """:func:`geometry.fold_angles` of all edges from the unit face normals at ``X``
+    (``geometry.face_normals``), for a caller that has them; the same operations, so
+    the same numbers bitwise."""
+    ev, ef = pattern.edges_vertices, pattern.edges_faces
+    rho = np.zeros(ev.shape[0])
+    inner = ef[:, 1] >= 0
+    if not inner.any():
+        return rho
+    n0 = _rows(normals, ef[inner, 0])
+    n1 = _rows(normals, ef[inner, 1])
+    e = _unit3(_rows(X, ev[inner, 1]) - _rows(X, ev[inner, 0]))
+    rho[inner] = np.arctan2(np.einsum("ij,ij->i", geometry.cross(n1, n0), e),
+                            np.einsum("ij,ij->i", n0, n1))
+    return rho
 
 
 def fold_angles_of(pattern: Pattern, X: FloatArray, edges: IntArray) -> FloatArray:
@@ -372,15 +442,17 @@ def pinned(pattern: Pattern, X: FloatArray, vertices: IntArray, positions: Float
 
 
 # ------------------------------------------------------------------ boundary
-def _boundary_corner_angles(pattern: Pattern, X: FloatArray, loop: IntArray
+def _boundary_corner_angles(pattern: Pattern, X: FloatArray, loop: IntArray,
+                            sector_angles: FloatArray | None = None
                             ) -> tuple[FloatArray, IntArray, IntArray, IntArray]:
     """Sum of sector angles at each vertex of a boundary loop, with the (face, corner)
-    pairs contributing to it (for the Jacobian)."""
+    pairs contributing to it (for the Jacobian). ``sector_angles``: those of all faces at
+    ``X`` (:func:`geometry.sector_angles`) when the caller has them."""
     F = pattern.faces_vertices
     pos = np.full(pattern.n_vertices, -1, dtype=np.int64)
     pos[loop] = np.arange(loop.size)
     fi = np.argwhere(pos[F] >= 0)
-    theta = geometry.sector_angles(X, F)
+    theta = geometry.sector_angles(X, F) if sector_angles is None else sector_angles
     sums = np.bincount(pos[F[fi[:, 0], fi[:, 1]]], weights=theta[fi[:, 0], fi[:, 1]],
                        minlength=loop.size)
     return sums, fi[:, 0], fi[:, 1], pos
@@ -416,16 +488,19 @@ def boundary_turning(pattern: Pattern, X: FloatArray, runs: IntArray, loop_index
 
 
 def active_boundary_runs(pattern: Pattern, X: FloatArray, loop_index: int = 0,
-                         margin: float = 0.0) -> IntArray:
+                         margin: float = 0.0, sector_angles: FloatArray | None = None
+                         ) -> IntArray:
     """Runs ``(i, j)`` of the boundary loop that violate eq. 2 (``b_ij < margin``).
 
     For every start ``i`` only the most violated run is kept (the rest are implied once it
     holds, to first order); runs are shorter than the loop. Vectorised over starts with
     prefix sums: ``b_ij = S[j] - S[i] + pi`` with ``S`` the cumulative turning.
+    ``sector_angles`` (all faces, :func:`geometry.sector_angles`) may be passed when the
+    caller has them at ``X``.
     """
     loop = pattern.boundary_loops[loop_index]
     B = loop.size
-    sums, *_ = _boundary_corner_angles(pattern, X, loop)
+    sums, *_ = _boundary_corner_angles(pattern, X, loop, sector_angles)
     tau = np.pi - sums
     S = np.concatenate([[0.0], np.cumsum(np.concatenate([tau, tau]))])
     # b[i, L] for run lengths L = 1 .. B-1, chunked to bound memory
@@ -454,6 +529,9 @@ class DerivedFans:
     ``facets_si``, ``facets_sj`` (T,): the pairs whose foldlines are the facet's two spokes
     (pair ``k`` is the spoke from ``pairs_vertex[k]`` to ``pairs_o[k]``), so that a unit
     spoke is computed once per pair and gathered for the facets.
+    ``facets_next`` (T,): the next facet of the same pair around the fan (the cap's is the
+    pair's first), the one whose first spoke is this facet's second:
+    ``facets_sj == facets_si[facets_next]``. The facets of a pair are contiguous.
     """
 
     pairs_vertex: IntArray
@@ -465,6 +543,7 @@ class DerivedFans:
     facets_j: IntArray
     facets_si: IntArray
     facets_sj: IntArray
+    facets_next: IntArray
 
 
 def derived_fans(pattern: Pattern) -> DerivedFans:
@@ -491,21 +570,27 @@ def derived_fans(pattern: Pattern) -> DerivedFans:
     po = np.arange(P) - np.repeat(np.cumsum(deg) - deg, deg)  # o in 0..d-1
     o_vert = nbr[pstart + po]
     pe = edge_index(pattern.edges_vertices, np.stack([pv, o_vert], 1), pattern.n_vertices)
-    # facets per pair: d - 1 of them
+    # facets per pair: d - 1 of them, contiguous; facet t (t = 0 .. d - 2) is
+    # (n_k, n_{k+1}) with k = o + 1 + t (mod d), the cap (t = d - 2) (n_{o-1}, n_{o+1}):
+    # its first spoke is k = o + 1 + t (mod d) too, and every facet's second spoke is the
+    # next facet's first (the cap's is the pair's first facet's), so the first spokes
+    # give the second ones by one gather
     T_per = pd - 1
+    T = int(T_per.sum())
     fp = np.repeat(np.arange(P), T_per)
-    t = np.arange(int(T_per.sum())) - np.repeat(np.cumsum(T_per) - T_per, T_per)
-    d_f = pd[fp]
-    o_f = po[fp]
-    s_f = pstart[fp]
-    is_cap = t == d_f - 2
-    k = (o_f + 1 + t) % d_f
-    i_slot = np.where(is_cap, (o_f - 1) % d_f, k)
-    j_slot = np.where(is_cap, (o_f + 1) % d_f, (k + 1) % d_f)
+    first = np.cumsum(T_per) - T_per
+    t = np.arange(T) - np.repeat(first, T_per)
+    d_f = np.repeat(pd, T_per)
+    k = np.repeat(po + 1, T_per) + t              # o + 1 + t, in [1, 2d - 2]
+    np.subtract(k, d_f, out=k, where=k >= d_f)    # mod d
+    slot_i = np.repeat(pstart, T_per) + k
+    nxt = np.arange(1, T + 1)
+    nxt[first + T_per - 1] = first
     ring_to_pair = np.full(nbr.size, -1, dtype=np.int64)
     ring_to_pair[pstart + po] = np.arange(P)
-    return DerivedFans(pv, o_vert, pe, pd, fp, nbr[s_f + i_slot], nbr[s_f + j_slot],
-                       ring_to_pair[s_f + i_slot], ring_to_pair[s_f + j_slot])
+    fi = nbr[slot_i]
+    si = ring_to_pair[slot_i]
+    return DerivedFans(pv, o_vert, pe, pd, fp, fi, fi[nxt], si, si[nxt], nxt)
 
 
 def unit_spokes(X: FloatArray, fans: DerivedFans, pairs: IntArray | None = None
@@ -513,12 +598,12 @@ def unit_spokes(X: FloatArray, fans: DerivedFans, pairs: IntArray | None = None
     """Unit vectors from each pair's vertex to its foldline's far end, (P, 3) (or for
     ``pairs`` only)."""
     if pairs is None:
-        return _unit_rows(X[fans.pairs_o] - X[fans.pairs_vertex])[0]
-    return _unit_rows(X[fans.pairs_o[pairs]] - X[fans.pairs_vertex[pairs]])[0]
+        return _unit_rows(_rows(X, fans.pairs_o) - _rows(X, fans.pairs_vertex))[0]
+    return _unit_rows(_rows(X, fans.pairs_o[pairs]) - _rows(X, fans.pairs_vertex[pairs]))[0]
 
 
 def _unit_rows(v: FloatArray) -> tuple[FloatArray, FloatArray]:
-    n = np.linalg.norm(v, axis=1)
+    n = _norm3(v)
     return v / n[:, None], n
 
 
@@ -535,18 +620,24 @@ def _arcs_cross(a: FloatArray, b: FloatArray, c: FloatArray, d: FloatArray,
     n1 = geometry.cross(a, b) if n1 is None else n1
     n2 = geometry.cross(c, d) if n2 is None else n2
     t = geometry.cross(n1, n2)
-    tn = np.linalg.norm(t, axis=1)
+    tn = _norm3(t)
     ok = tn > 1e-15
     t = t / np.where(ok, tn, 1.0)[:, None]
     # q = t lies between x and y along the minor arc x -> y iff (x × q)·n >= 0 and
-    # (q × y)·n >= 0; for q = -t both products change sign
+    # (q × y)·n >= 0; for q = -t both products change sign. The second arc's two
+    # products are computed only where the first arc's agree (a fifth of the arcs in
+    # the derived-fan test): the others cannot cross whatever they are
     s1 = np.einsum("ij,ij->i", geometry.cross(a, t), n1)
     s2 = np.einsum("ij,ij->i", geometry.cross(t, b), n1)
-    s3 = np.einsum("ij,ij->i", geometry.cross(c, t), n2)
-    s4 = np.einsum("ij,ij->i", geometry.cross(t, d), n2)
-    hit = ((s1 >= 0) & (s2 >= 0) & (s3 >= 0) & (s4 >= 0)) | \
-          ((s1 <= 0) & (s2 <= 0) & (s3 <= 0) & (s4 <= 0))
-    return hit & ok
+    pos = (s1 >= 0) & (s2 >= 0)
+    neg = (s1 <= 0) & (s2 <= 0)
+    k = np.flatnonzero((pos | neg) & ok)
+    tk, n2k = _rows(t, k), _rows(n2, k)
+    s3 = np.einsum("ij,ij->i", geometry.cross(_rows(c, k), tk), n2k)
+    s4 = np.einsum("ij,ij->i", geometry.cross(tk, _rows(d, k)), n2k)
+    hit = np.zeros(t.shape[0], dtype=bool)
+    hit[k] = (pos[k] & (s3 >= 0) & (s4 >= 0)) | (neg[k] & (s3 <= 0) & (s4 <= 0))
+    return hit
 
 
 def foldlines_in_front(pattern: Pattern, X: FloatArray, fans: DerivedFans,
@@ -577,37 +668,68 @@ def foldlines_in_front(pattern: Pattern, X: FloatArray, fans: DerivedFans,
     if pairs is None:
         pairs = np.arange(P)
     pairs = np.asarray(pairs, dtype=np.int64)
-    row_of = np.full(P, -1, dtype=np.int64)
-    row_of[pairs] = np.arange(pairs.size)
-    sel = np.flatnonzero(row_of[fans.facets_pair] >= 0)
-    fp = row_of[fans.facets_pair[sel]]
     if spokes is None:
         spokes = unit_spokes(X, fans)
-    # every spoke is one pair's foldline: the same unit vectors, computed once
-    o = spokes[pairs]
-    a = spokes[fans.facets_si[sel]]
-    b = spokes[fans.facets_sj[sel]]
-    # the cap is the last facet of every pair
-    last = np.cumsum(fans.pairs_degree[pairs] - 1) - 1
-    ca, cb = a[last], b[last]
+    if pairs.size == P and np.array_equal(pairs, np.arange(P)):
+        fp, si, nxt = fans.facets_pair, fans.facets_si, fans.facets_next  # all of them
+    else:
+        row_of = np.full(P, -1, dtype=np.int64)
+        row_of[pairs] = np.arange(pairs.size)
+        sel = np.flatnonzero(row_of[fans.facets_pair] >= 0)
+        fp = row_of[fans.facets_pair[sel]]
+        si = fans.facets_si[sel]
+        pos = np.full(fans.facets_pair.size, -1, dtype=np.int64)
+        pos[sel] = np.arange(sel.size)
+        nxt = pos[fans.facets_next[sel]]   # a pair's facets are all selected or none
+    # in chunks of whole pairs (the same numbers; a pair's crossings are all counted in
+    # its chunk): temporaries that stay in the cache and in the allocator's free lists,
+    # instead of fresh pages for every (facets, 3) array
+    deg1 = fans.pairs_degree[pairs] - 1
+    fstart = np.zeros(pairs.size + 1, dtype=np.int64)
+    np.cumsum(deg1, out=fstart[1:])
+    out = np.empty(pairs.size, dtype=bool)
+    for p0 in range(0, pairs.size, _FAN_CHUNK):
+        p1 = min(p0 + _FAN_CHUNK, pairs.size)
+        f0, f1 = int(fstart[p0]), int(fstart[p1])
+        out[p0:p1] = _in_front(spokes, pairs[p0:p1], fp[f0:f1] - p0, si[f0:f1],
+                               nxt[f0:f1] - f0, fstart[p0 + 1:p1 + 1] - f0 - 1)
+    return out
+
+
+_FAN_CHUNK = 4096
+
+
+def _in_front(spokes: FloatArray, pairs: IntArray, fp: IntArray, si: IntArray,
+              nxt: IntArray, last: IntArray) -> NDArray[np.bool_]:
+    """:func:`foldlines_in_front` on whole pairs: ``fp`` each facet's pair (0-based in
+    ``pairs``), ``si`` its first spoke, ``nxt`` the next facet of its pair, ``last`` the
+    cap of each pair (indices into the facets)."""
+    # every spoke is one pair's foldline: the same unit vectors, computed once; a facet's
+    # second spoke is the next facet's first, so b = a[nxt] (the same numbers)
+    o = _rows(spokes, pairs)
+    a = _rows(spokes, si)
+    ca, cb = _rows(a, last), _rows(a, nxt[last])
     mid, _ = _unit_rows(ca + cb)
     left, _ = _unit_rows(geometry.cross(ca, cb))
     r, _ = _unit_rows(mid + 1e-4 * left)
     # an arc can cross the path r -> o only if its ends straddle the path's great circle:
-    # two dot products per facet sort out almost all of them before the full test
+    # two dot products per facet sort out almost all of them before the full test; the
+    # second end's is the next facet's first end's (same path, same spoke: the same
+    # number), so one dot product per facet is computed
     n_path = geometry.cross(r, o)
-    npf = n_path[fp]
-    straddle = np.einsum("ij,ij->i", npf, a) * np.einsum("ij,ij->i", npf, b) <= 0
-    k = np.flatnonzero(straddle)
-    fk, ak, bk = fp[k], a[k], b[k]
-    ro = o[fk]
+    npf = _rows(n_path, fp)
+    da = np.einsum("ij,ij->i", npf, a)
+    k = np.flatnonzero(da * da[nxt] <= 0)
+    fk, ak, bk = fp[k], _rows(a, k), _rows(a, nxt[k])
+    ro = _rows(o, fk)
     n_arc = geometry.cross(ak, bk)
-    crossings = _arcs_cross(r[fk], ro, ak, bk, npf[k], n_arc)
+    hit = np.flatnonzero(_arcs_cross(_rows(r, fk), ro, ak, bk, _rows(npf, k), n_arc))
     # signed: +1 where the path leaves an arc's front (left) side, -1 where it enters it;
     # a tuck folded flat puts two arcs on top of each other with opposite senses, and
-    # their crossings cancel instead of flipping a parity
-    sense = np.where(np.einsum("ij,ij->i", n_arc, ro) < 0, 1.0, -1.0)
-    total = np.bincount(fk, weights=crossings * sense, minlength=pairs.size)
+    # their crossings cancel instead of flipping a parity (only crossing arcs count:
+    # the sums are of whole numbers, exact in any order)
+    sense = np.where(np.einsum("ij,ij->i", _rows(n_arc, hit), _rows(ro, hit)) < 0, 1.0, -1.0)
+    total = np.bincount(fk[hit], weights=sense, minlength=pairs.size)
     return np.abs(total) < 0.5
 
 
@@ -631,9 +753,9 @@ def removed_wedge_angles(X: FloatArray, fans: DerivedFans, spokes: FloatArray | 
         spokes = unit_spokes(X, fans)
     o = spokes
     last = np.cumsum(fans.pairs_degree - 1) - 1
-    a = spokes[fans.facets_si[last]]
-    b = spokes[fans.facets_sj[last]]
-    ang = lambda x, y: np.arctan2(np.linalg.norm(geometry.cross(x, y), axis=1),  # noqa: E731
+    a = _rows(spokes, fans.facets_si[last])
+    b = _rows(spokes, fans.facets_sj[last])
+    ang = lambda x, y: np.arctan2(_norm3(geometry.cross(x, y)),  # noqa: E731
                                   np.einsum("ij,ij->i", x, y))
     return ang(a, o) + ang(o, b)
 

@@ -169,6 +169,7 @@ class _Sheet:
     crease_pattern: Any = None    # Pattern: flat, with the folded form's assignment
     target: FloatArray | None = None   # radians, valley > 0 (crease patterns)
     drawn: bool = False           # from an SVG drawing (regularised: rigid panels too)
+    notes: tuple[str, ...] = ()   # what reading the drawing did (snapping, merges)
 
 
 # ============================================================================ the run
@@ -291,7 +292,7 @@ def run_pipeline(source: Any, params: PipelineParams, out_dir: str | os.PathLike
     if "fold" in ctx:
         files["path.glb"] = "path.glb"
     result = PipelineResult(verdict, reasons, stages, name, kind, params, str(out),
-                            files, time.perf_counter() - t_run, __version__)
+                            files, time.perf_counter() - t_run, __version__, sheet.notes)
     emit({"stage": "report", "event": "start"})
     from .report import write_report
 
@@ -352,8 +353,8 @@ def _read_sheet(source: Any, kind: str) -> _Sheet:
             from .sheetinput import read_drawing
 
             # regularised as `rigidfold import` does: exactly rigid panels after it
-            _, pattern, target, _ = read_drawing(src)
-            return _Sheet(None, pattern, target, True)
+            imp, pattern, target, _ = read_drawing(src)
+            return _Sheet(None, pattern, target, True, tuple(imp.warnings))
         from .export import crease_pattern_of
         from .foldfile import frame_fold_angles_deg, frame_to_pattern, read_fold
 

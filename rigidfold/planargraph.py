@@ -8,24 +8,29 @@ Decisions
 ---------
 - **Snapping.** Points (endpoints, crossings, an endpoint near another segment) closer
   than ``snap_rel`` times the diagonal of the drawing's bounding box are one vertex
-  (:class:`SvgTolerances`). By default ``snap_rel`` depends on the file: ``1e-4`` for a
-  drawn file (0.1 mm on a 1 m sheet; 5× the largest drawing gap in the Origami
-  Simulator corpus, a crease that stops 0.029 px short of the border in
-  ``huffmanWaterbomb.svg``, 1.9e-5 of its diagonal), but ``1e-9`` (rounding only) for a
-  *lossless* file, one whose every line carries ``data-assignment`` as this module
-  writes it: its coordinates are exact, and a drawing-sized tolerance could merge the
-  fine features of a large design (a 1e-4 snap is 0.2 mm on a 1.5 m sheet). A vertex
-  takes the exact coordinates of one point of its cluster: a point on the border first
-  (a border end, a crossing with or T-junction on a border line), then a point on a line
-  (a crossing, or where a crease end that stops short of a line, or overshoots it, is
-  projected onto it), then a free crease end, in file order. So exact input stays exact
-  and straight lines, the border above all, stay straight. Any fixed tolerance
-  misbehaves on features of about its own size (three nearly concurrent lines whose
-  crossings chain into two clusters): two lines may then share a piece (merged, or an
-  error naming both if they differ), never a silent change of assignment.
-- **Overlaps and conflicts.** Collinear overlapping strokes are split and merged; two
-  strokes that draw the same piece of line with a different assignment or fold angle are
-  an error naming both elements (no later-wins rule).
+  (:class:`SvgTolerances`). By default ``snap_rel`` depends on the file: for a drawn
+  file it is chosen from the drawing (:func:`choose_snap`: ``1e-4``, 0.1 mm on a 1 m
+  sheet, moved into the clear gap between the distances of line ends meant to meet and
+  those of real features), but ``1e-9`` (rounding only) for a *lossless* file, one whose
+  every line carries ``data-assignment`` as this module writes it: its coordinates are
+  exact, and a drawing-sized tolerance could merge the fine features of a large design
+  (a 1e-4 snap is 0.2 mm on a 1.5 m sheet). A vertex takes the exact coordinates of one
+  point of its cluster: a point on the border first (a border end, a crossing with or
+  T-junction on a border line), then a point on a line (a crossing, or where a crease
+  end that stops short of a line, or overshoots it, is projected onto it), then a free
+  crease end, in file order. So exact input stays exact and straight lines, the border
+  above all, stay straight.
+- **Lines drawn twice.** Two strokes are the same line only when they are collinear
+  within the snapping distance along an overlap longer than it (the whole lines are
+  compared, :func:`_collinear_overlap`): merged with a note if they agree, an error
+  naming both elements if their assignment or fold angle differ (no later-wins rule).
+  Two different lines can still share a short piece after snapping (they meet within
+  the snapping distance of a third line, whose crossings with them snap together): that
+  piece is collapsed to a point with a note, at any snapping distance, never reported as
+  a line drawn twice.
+- **Slivers.** A panel (face of the drawing) whose inradius is far below the drawing's
+  (:func:`sliver_threshold`) is merged into its neighbours by collapsing its shortest
+  side (:func:`_merge_slivers`), with a note; one that cannot be merged is reported.
 - **Outside the border.** The sheet is the region enclosed by the border (a point is on
   the sheet if it is inside an odd number of border loops). Crease pieces outside it are
   dropped and reported in :attr:`SvgImport.warnings`; a crease that ends inside the sheet

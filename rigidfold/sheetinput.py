@@ -99,7 +99,14 @@ def read_drawing(path: str | Path, *, regularize_tol: float | bool | None = None
                                   imp.pattern.edges_assignment)
     if regularize_tol is False:
         return imp, imp.pattern, target, None
-    tol = None if regularize_tol is None or regularize_tol is True else float(regularize_tol)
+    if regularize_tol is None or regularize_tol is True:
+        # tied to the drawing: 1e-3 of its median crease, or the snapping distance the
+        # reader already merged line ends within, whichever is larger
+        from .regularize import default_tolerance
+
+        tol = max(default_tolerance(imp.pattern), float(imp.snap_mm))
+    else:
+        tol = float(regularize_tol)
     reg = regularize(imp.pattern, target, tol_mm=tol, name=name)
     return imp, reg.pattern, target, reg
 

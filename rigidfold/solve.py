@@ -206,13 +206,27 @@ def target_normals(pattern: Pattern) -> FloatArray:
 def fitness(pattern: Pattern, X: FloatArray, w: float, normals: FloatArray | None = None
             ) -> tuple[float, FloatArray]:
     """Fitness ``d`` (eq. 9, quadratic form) and its gradient (N, 3)."""
-    has = ~np.isnan(pattern.vertices_target).any(axis=1)
-    n = target_normals(pattern) if normals is None else normals
-    r = np.where(has[:, None], X - np.nan_to_num(pattern.vertices_target), 0.0)
-    rn = np.einsum("ij,ij->i", r, n)
-    grad = (1 - w) * rn[:, None] * n + w * r
-    d = 0.5 * float(np.einsum("ij,ij->", r, grad))
-    return d, grad
+    return _Fitness(pattern, w, normals)(X)
+
+
+class _Fitness:
+    """:func:`fitness` of one pattern, with what does not depend on ``X`` worked out
+    once (the solver evaluates it at every iteration)."""
+
+    def __init__(self, pattern: Pattern, w: float, normals: FloatArray | None = None
+                 ) -> None:
+        self.has = ~np.isnan(pattern.vertices_target).any(axis=1)
+        self.n = target_normals(pattern) if normals is None else normals
+        self.targets = np.nan_to_num(pattern.vertices_target)
+        self.w = w
+
+    def __call__(self, X: FloatArray) -> tuple[float, FloatArray]:
+        w, n = self.w, self.n
+        r = np.where(self.has[:, None], X - self.targets, 0.0)
+        rn = np.einsum("ij,ij->i", r, n)
+        grad = (1 - w) * rn[:, None] * n + w * r
+        d = 0.5 * float(np.einsum("ij,ij->", r, grad))
+        return d, grad
 
 
 def fit_metric_sqrt(pattern: Pattern, normals: FloatArray, w: float, mu: float = 1e-3,
@@ -248,6 +262,16 @@ def hausdorff_to_target(pattern: Pattern, X: FloatArray) -> float:
     from scipy.spatial import cKDTree
 
     A, B = X[has], pattern.vertices_target[has]
+    # every point's nearest neighbour in the other set is no further than its own
+    # partner, so the search may stop beyond the largest partner distance (the same
+    # nearest distances, found sooner; trees built for speed: the same distances too)
+    far = float(np.sqrt(np.square(A - B).sum(axis=1)).max())
+    if np.isfinite(far):
+        kw = {"distance_upper_bound": far * (1.0 + 1e-6) + 1e-300}
+        d1 = cKDTree(B, balanced_tree=False, compact_nodes=False).query(A, **kw)[0].max()
+        d2 = cKDTree(A, balanced_tree=False, compact_nodes=False).query(B, **kw)[0].max()
+        if np.isfinite(d1) and np.isfinite(d2):
+            return float(max(d1, d2))
     d1 = cKDTree(B).query(A)[0].max()
     d2 = cKDTree(A).query(B)[0].max()
     return float(max(d1, d2))
@@ -274,8 +298,11 @@ class _System:
     The fast path (issue 18): the developability Jacobian, the biggest family, is filled
     into a sparsity pattern worked out once (:class:`constraints.DevelopabilityAssembly`),
     the last evaluations are remembered (the solver evaluates the same state at the end of
-    one phase and the start of the next, and at the start of every fitting round), and
-    the activation tests share the fold angles, angle sums and unit spokes they all need.
+    one phase and the start of the next, and at the start of every fitting round), the
+    developability Jacobian is assembled only when a step needs it (not at the state a
+    phase ends on), and the activation tests and the verification share the fold angles,
+    angle sums, sector angles and unit spokes they all need, taken from the assembly's
+    own angles at that state (:meth:`shared`).
     ``reference=True`` keeps the original assembly (COO per evaluation, no cache): the
     slow path the tests compare the fast one against.
     """
@@ -294,6 +321,7 @@ class _System:
         self.reference = reference
         self.dev = None if reference else cons.DevelopabilityAssembly(pattern)
         self._cache: list[tuple] = []
+        self._shared: tuple | None = None
         #: seconds spent per part (residuals, Jacobian assembly, activation tests ...),
         #: for the benchmark's breakdown
         self.seconds: dict[str, float] = {}
@@ -301,12 +329,20 @@ class _System:
     def _tick(self, name: str, t0: float) -> None:
         self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
 
-    def families(self, X: FloatArray, act: _Active, equalities: bool = True
-                 ) -> list[cons.Residual]:
+    def families(self, X: FloatArray, act: _Active, equalities: bool = True,
+                 developability_jacobian: bool = True) -> list[cons.Residual]:
+        """The residual families at ``X``; with ``developability_jacobian`` off (fast
+        path only) the developability family comes without its Jacobian (``None``)."""
         p, o = self.p, self.opts
         fam = []
         if equalities:
-            fam.append(cons.developability(p, X) if self.dev is None else self.dev(X))
+            if self.dev is None:
+                fam.append(cons.developability(p, X))
+            elif developability_jacobian:
+                fam.append(self.dev(X))
+            else:
+                fam.append(cons.Residual("developability", self.dev.vertices,
+                                         self.dev.values(X), None))
             if self.joins.size:
                 fam.append(cons.flat_joins(p, X, self.joins))
         if act.fold.size:
@@ -326,23 +362,61 @@ class _System:
         return tuple((a.shape, a.tobytes()) for a in (act.fold, act.foldlines, act.runs,
                                                       act.separations))
 
-    def evaluate(self, X: FloatArray, act: _Active) -> tuple[FloatArray, sp.csr_matrix, list]:
+    def evaluate(self, X: FloatArray, act: _Active, jacobian: bool = True
+                 ) -> tuple[FloatArray, sp.csr_matrix | None, list]:
+        """Stacked residual ``g``, Jacobian ``C`` and the families at ``X``. With
+        ``jacobian`` off the fast path may return ``C = None`` (the developability
+        Jacobian not assembled yet: a state that turns out converged never needs it);
+        ``g`` and the families' values are the same either way."""
         t0 = time.perf_counter()
         key = None
         if not self.reference:
             key = self._key(act)
-            for Xc, kc, out in self._cache:
+            for n, (Xc, kc, out) in enumerate(self._cache):
                 if kc == key and np.array_equal(Xc, X):
+                    if out[1] is None and jacobian:
+                        out = self._with_jacobian(X, out)
+                        self._cache[n] = (Xc, kc, out)
                     self._tick("jacobian", t0)
                     return out
-        fam = self.families(X, act)
+        fam = self.families(X, act, developability_jacobian=jacobian or self.reference)
         g = np.concatenate([f.values for f in fam])
-        C = fam[0].jacobian if len(fam) == 1 else \
-            sp.vstack([f.jacobian for f in fam], format="csr")
-        out = (g, C, fam)
+        out = self._stack(g, fam)
         if key is not None:
             self._cache = [(X.copy(), key, out)] + self._cache[:self._CACHE - 1]
         self._tick("jacobian", t0)
+        return out
+
+    @staticmethod
+    def _stack(g: FloatArray, fam: list) -> tuple[FloatArray, sp.csr_matrix | None, list]:
+        if fam[0].jacobian is None:
+            return g, None, fam
+        C = fam[0].jacobian if len(fam) == 1 else \
+            sp.vstack([f.jacobian for f in fam], format="csr")
+        return g, C, fam
+
+    def _with_jacobian(self, X: FloatArray, out: tuple) -> tuple:
+        """``out`` (from ``evaluate(jacobian=False)`` at ``X``) with the developability
+        Jacobian assembled: the same values, the other families as they were."""
+        g, _, fam = out
+        return self._stack(g, [self.dev(X)] + list(fam[1:]))
+
+    def shared(self, X: FloatArray) -> dict[str, FloatArray]:
+        """What the activation tests and the verification all need at ``X`` (fast path):
+        fold angles (all edges), angle sums (all vertices), sector angles (all faces) and
+        the developability residual, computed once per state from the developability
+        assembly's angles and normals (bitwise what :mod:`geometry` computes)."""
+        last = self._shared
+        if last is not None and np.array_equal(last[0], X):
+            return last[1]
+        p = self.p
+        theta = self.dev.sector_angles(X)
+        out = {"fold_angles": cons.fold_angles_from_normals(p, X, self.dev.face_normals(X)),
+               "angle_sums": np.bincount(p.faces_vertices.ravel(), weights=theta.ravel(),
+                                         minlength=p.n_vertices),
+               "sector_angles": theta,
+               "developability": self.dev.values(X)}
+        self._shared = (np.array(X, dtype=np.float64, copy=True), out)
         return out
 
     def residual(self, X: FloatArray, act: _Active) -> FloatArray:
@@ -371,10 +445,12 @@ class _System:
         p, o = self.p, self.opts
         grew = False
         shared: dict[str, Any] = {}
+        theta = None
         if not self.reference:  # one evaluation of what every test needs
-            shared["fold_angles"] = geometry.fold_angles(
-                X, p.faces_vertices, p.edges_vertices, p.edges_faces)
-            shared["angle_sums"] = geometry.angle_sums(X, p.faces_vertices, p.n_vertices)
+            geo = self.shared(X)
+            shared["fold_angles"] = geo["fold_angles"]
+            shared["angle_sums"] = geo["angle_sums"]
+            theta = geo["sector_angles"]
         fold = cons.active_fold_limit(p, X, o.fold_limit, o.fold_margin,
                                       fold_angles=shared.get("fold_angles"))
         new = np.setdiff1d(fold, act.fold)
@@ -390,7 +466,7 @@ class _System:
             act.foldlines = np.union1d(act.foldlines, new)
             grew = True
         if p.boundary_loops:
-            runs = cons.active_boundary_runs(p, X, margin=-o.tol)
+            runs = cons.active_boundary_runs(p, X, margin=-o.tol, sector_angles=theta)
             if runs.size:
                 have = {tuple(r) for r in act.runs.tolist()}
                 add = [r for r in runs.tolist() if tuple(r) not in have]
@@ -533,6 +609,7 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference, *,
     act = _Active()
     X = np.array(pattern.vertices_coords, dtype=np.float64)
     normals = target_normals(pattern)
+    fit = _Fitness(pattern, o.fit_weight, normals)
     history: list[dict[str, Any]] = []
     nit = 0
     status: Status | None = None
@@ -547,7 +624,7 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference, *,
                "residual": _max_by_family(fam),
                "norm": float(np.sqrt(sum(float(f.values @ f.values) for f in fam))),
                "step": step, "alpha": alpha,
-               "fitness": fitness(pattern, X, o.fit_weight, normals)[0],
+               "fitness": fit(X)[0],
                "active": act.sizes(), "linear": linear_status,
                "seconds": time.perf_counter() - t0}
         history.append(rec)
@@ -580,14 +657,15 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference, *,
         stall = 0
         for _ in range(max_steps):
             t_step = time.perf_counter()
-            g, C, fam = sysm.evaluate(X, act)
+            # the Jacobian waits until a step needs it (C may be None until then)
+            g, C, fam = sysm.evaluate(X, act, jacobian=False)
             gmax = float(np.abs(g).max()) if g.size else 0.0
             # inequalities are judged only on nearly feasible states: the intermediate
             # states of a long step would activate constraints that hold at the solution
             judged = inequalities and gmax < o.activation_tol
             grew = judged and sysm.update_active(X, act)
             if grew:
-                g, C, fam = sysm.evaluate(X, act)
+                g, C, fam = sysm.evaluate(X, act, jacobian=False)
                 gmax = float(np.abs(g).max()) if g.size else 0.0
             if gmax < o.tol:
                 # converged for this active set, and nothing new is violated at X
@@ -603,6 +681,8 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference, *,
                 status = budget
                 log(phase, fam, 0.0, 0.0)
                 return False
+            if C is None:
+                g, C, fam = sysm.evaluate(X, act)
             factor = linalg.least_norm(C, previous=factor)
             lin = factor.solve(g)
             linear_status = lin.status.name
@@ -654,12 +734,12 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference, *,
     if feasible and o.fit:
         S = fit_metric_sqrt(pattern, normals, o.fit_weight)
         fit_factor = None
-        d_prev = fitness(pattern, X, o.fit_weight, normals)[0]
+        d_prev = fit(X)[0]
         for _ in range(o.max_fit_rounds):
             if out_of_budget() is not None:
                 break               # the cap ends the fitting: the outcome says so
             g, C, fam = sysm.evaluate(X, act)
-            _, grad = fitness(pattern, X, o.fit_weight, normals)
+            _, grad = fit(X)
             # Newton step of the fitness inside the tangent space of the constraints,
             # in the metric of its Hessian: dX = -S P_{CS} S grad (see fit_metric_sqrt)
             fit_factor = linalg.least_norm((C @ S).tocsr(), previous=fit_factor)
@@ -676,7 +756,7 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference, *,
                 X = X_before + eta * dX
                 act = replace(act_before)  # what a failed attempt activated goes too
                 if newton("fit", 50):
-                    d = fitness(pattern, X, o.fit_weight, normals)[0]
+                    d = fit(X)[0]
                     # a round must improve the fitness by a relative fit_rtol to count:
                     # "the fitness stops improving" ends the fitting, and the round that
                     # would not count is not kept (so re-solving a result changes nothing)
@@ -701,7 +781,8 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference, *,
     t1 = time.perf_counter()
     violations, intersections = verify(pattern, X, o, sysm.fans,
                                        contacts=None if not o.check_intersections
-                                       else contacts_at(X))
+                                       else contacts_at(X),
+                                       shared=None if reference_path else sysm.shared(X))
     sysm._tick("verification", t1)
     result_pattern = pattern.with_coords(X)
     if status is None or feasible:
@@ -724,24 +805,32 @@ def _solve(pattern: Pattern, o: SolveOptions, pins, progress, reference, *,
                      "for its answer)")
     return SolveResult(result_pattern, X, status is Status.CONVERGED, status, message, nit,
                        history, violations, intersections,
-                       fitness(pattern, X, o.fit_weight, normals)[0],
+                       fit(X)[0],
                        hausdorff_to_target(pattern, X), o)
 
 
-def verify(pattern: Pattern, X: FloatArray, o: SolveOptions, fans=None, contacts=None
+def verify(pattern: Pattern, X: FloatArray, o: SolveOptions, fans=None, contacts=None,
+           shared: dict[str, FloatArray] | None = None
            ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Re-check every constraint on ``X`` independently of the solver's active sets.
 
     ``contacts``: :func:`intersect.find_intersections` of ``(X, faces)`` when the caller
-    has just run it on this very state."""
+    has just run it on this very state. ``shared``: the fold angles, sector angles and
+    developability residual at ``X`` (``_System.shared``, bitwise what this function
+    would compute) when the caller has them."""
     v: list[dict[str, Any]] = []
-    dev_values = cons.developability_values(pattern, X)
+    shared = shared or {}
+    dev_values = shared["developability"] if "developability" in shared else \
+        cons.developability_values(pattern, X)
     bad = np.flatnonzero(np.abs(dev_values) > max(o.tol, 1e-10) * 10)
     if bad.size:
         v.append({"family": "developability",
                   "items": pattern.interior_vertices[bad].tolist(),
                   "values": dev_values[bad].tolist()})
-    rho = cons.cropped_fold_angles(pattern, X)
+    rho_all = shared["fold_angles"] if "fold_angles" in shared else \
+        geometry.fold_angles(X, pattern.faces_vertices, pattern.edges_vertices,
+                             pattern.edges_faces)
+    rho = cons.cropped_fold_angles(pattern, X, rho_all)
     a = pattern.edges_assignment
     slack = 1e-7
     out = np.flatnonzero(((a == "V") & ((rho < -slack) | (rho > o.fold_limit + slack))) |
@@ -751,14 +840,14 @@ def verify(pattern: Pattern, X: FloatArray, o: SolveOptions, fans=None, contacts
                   "values": np.degrees(rho[out]).tolist(), "unit": "deg"})
     joins = np.flatnonzero((a == "J") & (pattern.edges_faces[:, 1] >= 0))
     if joins.size:
-        jr = geometry.fold_angles(X, pattern.faces_vertices, pattern.edges_vertices,
-                                  pattern.edges_faces)[joins]
+        jr = rho_all[joins]
         jb = np.abs(jr) > 1e-7
         if jb.any():
             v.append({"family": "flat_joins", "items": joins[jb].tolist(),
                       "values": jr[jb].tolist()})
     if pattern.boundary_loops:
-        runs = cons.active_boundary_runs(pattern, X, margin=-1e-7)
+        runs = cons.active_boundary_runs(pattern, X, margin=-1e-7,
+                                         sector_angles=shared.get("sector_angles"))
         if runs.size:
             v.append({"family": "boundary", "items": runs.tolist()})
     inter: dict[str, Any] = {"checked": False, "penetrating": 0}

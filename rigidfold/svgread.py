@@ -140,8 +140,10 @@ class SvgImport:
         from ``data-foldAngle`` where given, else ``∓180° × opacity`` for M/V, 0 for the
         rest (and for the ``J`` diagonals added by the triangulation).
     warnings : tuple of str
-        What was skipped: strokes of unknown colour (only with ``ignore_unknown``),
-        crease pieces outside the border, degenerate (zero-length) strokes.
+        Notes on what the import did, none fatal: the snapping distance chosen, line ends
+        snapped or joined, lines drawn twice merged, slivers merged, strokes of unknown
+        colour skipped (only with ``ignore_unknown``), crease pieces outside the border,
+        degenerate strokes, separate pieces. Also in ``pattern.meta["svg"]["notes"]``.
     source : str or None
         The file name, if known.
     mm_per_user_unit : (float, float)
@@ -925,8 +927,10 @@ def _read(data: bytes | str, source: str | None, unit_mm: float | None,
     auto_snap = False
     from .planargraph import build_sheet, choose_snap, sheet_notes
 
+    # a lossless file (every line with data-assignment, as rigidfold writes them) is
+    # exact: no snapping beyond rounding, no gaps joined, no slivers merged
+    lossless = all(_data_attributes(n)[0] is not None for n in st.elements)
     if tol.snap_rel is None:
-        lossless = all(_data_attributes(n)[0] is not None for n in st.elements)
         auto_snap = not lossless
         if lossless:
             snap_rel = EXACT_SNAP_REL
@@ -937,18 +941,22 @@ def _read(data: bytes | str, source: str | None, unit_mm: float | None,
         tol = dataclasses.replace(tol, snap_rel=snap_rel)
 
     graph, result, joined = build_sheet(seg, rec, letters, np.array(st.angles), elements,
-                                        tol, join_gaps=auto_snap)
+                                        tol, join_gaps=auto_snap, merge_slivers=not lossless)
     warnings.extend(graph.warnings)
     warnings.extend(joined)
     warnings.extend(result.warnings)
-    meta = {"unit": "mm", "svg": {"mm_per_user_unit": [scale[0], scale[1]],
-                                  "snap_mm": graph.snap}}
+    svg_meta: dict = {"mm_per_user_unit": [scale[0], scale[1]], "snap_mm": graph.snap}
+    meta = {"unit": "mm", "svg": svg_meta}
     if source is not None:
         meta["source"] = source
     # triangle sides that are no line of the drawing are the triangulation's J diagonals
     pattern = Pattern.from_faces(result.coords, result.faces, assignment=result.assignment,
                                  default_assignment="J", meta=meta)
     warnings.extend(sheet_notes(pattern))
+    if warnings:
+        # what the import did to the drawing travels with the pattern: FOLD files written
+        # from it carry it (rigidfold:meta.svg.notes), and so do the results built on it
+        svg_meta["notes"] = list(warnings)
     angles = np.zeros(pattern.n_edges)
     idx = edge_index(pattern.edges_vertices, result.assignment[0], pattern.n_vertices)
     angles[idx] = result.angles

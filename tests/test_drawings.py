@@ -378,3 +378,79 @@ def test_choose_snap_finds_the_gap():
     tiny = seg * 0.005
     rel, note = choose_snap(tiny)
     assert rel * float(np.hypot(0.55, 0.5)) <= 0.05 / GAP_FEATURE_RATIO + 1e-12
+
+
+# ------------------------------------------------------------------ notes in the results
+def _gap_drawing(corpus, tmp_path):
+    """miura-ori.svg redrawn with one crease ending 0.2 mm short of its vertex."""
+    r0, lines = _lines_of(corpus / "origamisimulator" / "miura-ori.svg")
+    i, pt = _interior_end(lines, r0)[0]
+    x1, y1, x2, y2, k, op = lines[i]
+    L = math.hypot(x2 - x1, y2 - y1)
+    if (round(x2, 6), round(y2, 6)) == pt:
+        x2, y2 = x2 - 0.2 * (x2 - x1) / L, y2 - 0.2 * (y2 - y1) / L
+    else:
+        x1, y1 = x1 + 0.2 * (x2 - x1) / L, y1 + 0.2 * (y2 - y1) / L
+    pert = list(lines)
+    pert[i] = (x1, y1, x2, y2, k, op)
+    f = tmp_path / "gap.svg"
+    f.write_text(_svg(pert))
+    return f
+
+
+def test_import_notes_are_in_the_result_not_on_stderr(corpus, tmp_path, capsys):
+    """What the import did (here: a gap joined) is in the FOLD file it writes and on
+    stdout after the summary; stderr stays empty (it is for errors)."""
+    import json
+
+    from rigidfold.cli import main
+
+    f = _gap_drawing(corpus, tmp_path)
+    out = tmp_path / "cp.fold"
+    assert main(["import", str(f), "-o", str(out)]) == 0
+    stdout, stderr = capsys.readouterr()
+    assert stderr == ""
+    assert "  note: joined 1 line end(s)" in stdout or "  note: snapped 1 line end(s)" \
+        in stdout, stdout
+    notes = json.loads(out.read_text())["rigidfold:meta"]["svg"]["notes"]
+    assert any(n.startswith(("joined 1 line end", "snapped 1 line end")) for n in notes)
+    # the same notes reach the G-code job's sidecar
+    assert main(["gcode", str(f), "--machine", "laser-grbl", "-o",
+                 str(tmp_path / "job.gcode"), "-q"]) == 0
+    side = json.loads((tmp_path / "job.json").read_text())
+    assert side["import_notes"] == notes
+    assert capsys.readouterr().err == ""
+
+
+def test_pipeline_report_keeps_the_import_notes():
+    """report.json["input"]["notes"], lossless through from_json."""
+    from rigidfold.pipeline import PipelineParams
+    from rigidfold.report.result import PipelineResult
+
+    r = PipelineResult("incomplete", ("fold: not requested",), (), "a.svg",
+                       "crease pattern", PipelineParams(), "out", notes=("joined 1 end",))
+    doc = r.to_json()
+    assert doc["input"]["notes"] == ["joined 1 end"]
+    assert PipelineResult.from_json(doc).notes == ("joined 1 end",)
+
+
+def test_merged_sliver_gives_no_near_zero_mass_panel(corpus, tmp_path):
+    """The issue's MuJoCo failure ("mass and inertia of moving bodies must be larger than
+    mjMINVAL") came from 0.02 mm sliver panels left by an import. A crease drawn twice,
+    the copy's border end 0.02 mm off, at a snap below that gap: the sliver is merged,
+    and every MuJoCo panel of the 0.5 mm steel sheet weighs at least a tenth of the
+    median panel (without the merge: 6e-4 of the median, measured)."""
+    pytest.importorskip("mujoco")
+    from rigidfold.planargraph import SvgTolerances
+    from sim.materials import Sheet, material
+    from sim.model import build_model
+
+    r0, lines = _lines_of(corpus / "origamisimulator" / "singlesquaretwist.svg")
+    f = tmp_path / "sliver.svg"
+    f.write_text(_svg(lines + [_sliver_copy(lines)]))
+    r = read_svg(f, tolerances=SvgTolerances(snap_rel=2e-5))
+    assert any(w.startswith("merged 1 sliver panel") for w in r.warnings), r.warnings
+    assert _counts(r) == _counts(r0)
+    sm = build_model(r.pattern, Sheet(0.5, material("steel")))
+    mass = sm.model.body_mass[sm.panel_body]
+    assert mass.min() >= 0.1 * np.median(mass), mass

@@ -110,8 +110,9 @@ def add_regularize_argument(p: argparse.ArgumentParser) -> None:
     p.add_argument("--regularize-tol", type=_regularize_tol, default=None, metavar="MM|off",
                    help="SVG input: largest vertex move allowed when regularising the "
                         "drawing so that its fold exists with rigid panels, in mm (default "
-                        "1e-3 of the median crease; larger is refused, exit 2); inf accepts "
-                        "any move, off keeps the drawing as drawn")
+                        "1e-3 of the median crease or the snapping distance, whichever is "
+                        "larger; larger is refused, exit 2); inf accepts any move, off "
+                        "keeps the drawing as drawn")
 
 
 def _fraction(text: str) -> float:

@@ -123,6 +123,10 @@ def cmd_gcode(args: argparse.Namespace) -> int:
                         "estimated_seconds": seconds, "dropped_creases": job.dropped,
                         "vertex_relief_mm": args.vertex_relief,
                         "relief_holes": sum(p.kind == "relief" for p in job.paths)})
+        notes = cp.meta.get("svg", {}).get("notes") if isinstance(cp.meta.get("svg"),
+                                                                  dict) else None
+        if notes:
+            sidecar["import_notes"] = list(notes)   # what reading the drawing did
         if side is not None:
             sidecar.update({"side": side, "run_order": 1 if side == "front" else 2,
                             "mirrored": side == "back",

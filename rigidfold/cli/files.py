@@ -39,10 +39,10 @@ def cmd_import(args: Any) -> int:
     ["creasePattern"]``, 2D ``vertices_coords`` in mm and ``edges_foldAngle`` = the
     target angles from the SVG. Returns the exit code 0; raises
     :class:`~rigidfold.errors.InputError` for bad input (the CLI turns it into exit 2).
-    Warnings (pieces outside the border, ignored strokes) go to stderr unless quiet.
+    Notes on what the import did (snapping, joins, merges, pieces outside the border) are
+    in the FOLD file (``rigidfold:meta.svg.notes``) and, unless quiet, on stdout after
+    the summary: they are part of the result, not errors.
     """
-    import sys
-
     from ..planargraph import SvgTolerances
     from ..sheetinput import read_drawing
 
@@ -58,12 +58,12 @@ def cmd_import(args: Any) -> int:
     write_fold(args.output, pattern, frame_classes=("creasePattern",),
                fold_angles_deg=res.fold_angles_deg)
     if not getattr(args, "quiet", False):
-        for w in res.warnings:
-            print(f"rigidfold import: warning: {args.svg}: {w}", file=sys.stderr)
         c = pattern.counts()["edges_assignment"]
         print(f"{args.output}: {pattern.n_vertices} vertices, {pattern.n_edges} edges "
               f"({', '.join(f'{k} {v}' for k, v in sorted(c.items()))}), "
               f"{pattern.n_faces} triangles from {args.svg}")
+        for w in res.warnings:
+            print(f"  note: {w}")
         if reg is None:
             print("  not regularised (--regularize-tol off): the drawing as drawn")
         else:

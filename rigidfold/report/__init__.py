@@ -278,7 +278,8 @@ def load_run(out_dir: str | os.PathLike):
         files["path.glb"] = "path.glb"
     result = PipelineResult(verdict, reasons, ordered, source, kind, params, str(out),
                             files, float((previous or {}).get("seconds", 0.0)),
-                            __version__)
+                            __version__,
+                            tuple((previous or {}).get("input", {}).get("notes") or ()))
     return result, extras
 
 

@@ -199,6 +199,9 @@ class PipelineResult:
     seconds : float
     version : str
         rigidfold's version.
+    notes : tuple of str
+        What reading the input did, none fatal (an SVG drawing's snapping, joined gaps,
+        merged duplicates and slivers): ``report.json["input"]["notes"]``.
     """
 
     verdict: str
@@ -211,6 +214,7 @@ class PipelineResult:
     files: dict[str, str] = field(default_factory=dict)
     seconds: float = 0.0
     version: str = ""
+    notes: tuple[str, ...] = ()
 
     @property
     def feasible(self) -> bool:
@@ -229,7 +233,7 @@ class PipelineResult:
             "format": "rigidfold-report", "format_version": 1,
             "verdict": self.verdict, "reasons": list(self.reasons),
             "stages": {s.name: s.to_json() for s in self.stages},
-            "input": {"source": self.source, "kind": self.kind},
+            "input": {"source": self.source, "kind": self.kind, "notes": list(self.notes)},
             "params": self.params.to_json(), "out_dir": self.out_dir,
             "files": dict(self.files), "seconds": self.seconds,
             "rigidfold_version": self.version})
@@ -243,7 +247,8 @@ class PipelineResult:
         return cls(doc["verdict"], tuple(doc["reasons"]), stages, doc["input"]["source"],
                    doc["input"]["kind"], PipelineParams.from_json(doc["params"]),
                    doc["out_dir"], dict(doc.get("files") or {}),
-                   float(doc.get("seconds", 0.0)), doc.get("rigidfold_version", ""))
+                   float(doc.get("seconds", 0.0)), doc.get("rigidfold_version", ""),
+                   tuple(doc["input"].get("notes") or ()))
 
 
 def verdict_of(stages: tuple[StageReport, ...]) -> tuple[str, tuple[str, ...]]:
