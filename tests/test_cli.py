@@ -376,9 +376,11 @@ def test_design_time_cap_is_honest_and_bounds_the_command(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_design_max_seconds_bounds_the_wall_clock(tmp_path):
-    """A design that needs far longer than its budget (dome:n=24: about 30 s to converge on
-    a quiet machine) ends within the budget from a shell: 12 s plus 3 s of slack for
-    what the reserve does not cover."""
+    """A design that needs far longer than its budget (dome:n=30: about 55 s to converge
+    on an idle machine) ends near its budget from a shell: within 30 s plus 25 % for what
+    the reserve after the solve cannot foresee (measured before the reserve followed the
+    machine's load: 37 s at a load of 7.5 on 2 cores, the development and writing taking
+    9.7 s instead of 2.4 s). The solve itself never runs past its share."""
     import subprocess
     import sys
     import time
@@ -386,10 +388,12 @@ def test_design_max_seconds_bounds_the_wall_clock(tmp_path):
     out = tmp_path / "d"
     t0 = time.monotonic()
     proc = subprocess.run([sys.executable, "-m", "rigidfold", "design", "--example",
-                           "dome:n=24", "--max-seconds", "12", "-q", "-o", str(out)],
-                          capture_output=True, text=True, timeout=120)
+                           "dome:n=30", "--max-seconds", "30", "-q", "-o", str(out)],
+                          capture_output=True, text=True, timeout=300)
     wall = time.monotonic() - t0
     assert proc.returncode == 3, proc.stderr
     report = json.loads((out / "solve.json").read_text())
     assert report["status"] == "time limit"
-    assert wall < 12 + 3, (wall, report["seconds"])
+    sec = report["seconds"]
+    assert sec["solve"] <= sec["solve_budget"] + 2.0, sec       # one iteration's slack
+    assert wall < 30 * 1.25, (wall, sec)

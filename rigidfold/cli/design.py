@@ -50,8 +50,22 @@ def cmd_tessellate(args: argparse.Namespace) -> int:
 POST_SOLVE_SECONDS_PER_FACE = 2e-4
 """What ``design`` reserves of ``--max-seconds`` for the work after the solve's iterations
 (the solve's exact intersection check and verification, development, writing FOLD, SVG,
-DXF, PDF, OBJ, JSON), per face of the pattern: twice the 1.0e-4 s per face measured for
-those steps on ``dome:n=30`` (24,843 faces) with the writers' modules already imported."""
+DXF, PDF, OBJ, JSON), per face of the pattern on an idle machine (times
+:func:`_machine_load`): about twice the 1.1e-4 s per face measured for development and
+writing on ``dome:n=30`` (21,420 faces) with the writers' modules already imported."""
+
+
+def _machine_load() -> float:
+    """How many times slower than on an idle machine the work after the solve can be
+    expected to run: the 1-minute load average per core, at least 1 (measured: the
+    development and writing of dome:n=30 took 2.4 s idle and 9.7 s at a load of 7.5 on
+    2 cores, 4.0x for a ratio of 3.75)."""
+    import os
+
+    try:
+        return max(1.0, os.getloadavg()[0] / max(os.cpu_count() or 1, 1))
+    except (OSError, AttributeError):
+        return 1.0
 
 
 def _preload_writers() -> None:
@@ -91,7 +105,7 @@ def cmd_design(args: argparse.Namespace) -> int:
                          truncation=args.truncation, twist=args.twist)
     _preload_writers()
     t_ready = time.perf_counter()
-    reserve = POST_SOLVE_SECONDS_PER_FACE * initial.n_faces
+    reserve = POST_SOLVE_SECONDS_PER_FACE * initial.n_faces * _machine_load()
     solve_budget = args.max_seconds - (t_ready - t_start) - reserve
     options = SolveOptions(fold_limit=args.fold_limit, fit_weight=args.fit_weight,
                            max_iterations=args.max_iterations,
