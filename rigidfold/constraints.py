@@ -73,6 +73,14 @@ def _coo(rows: IntArray, verts: IntArray, grads: FloatArray, m: int, n_vertices:
     return sp.coo_matrix((grads.ravel(), (r, c)), shape=(m, 3 * n_vertices)).tocsr()
 
 
+def _cross_into(out: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
+    """:func:`geometry.cross` written into ``out`` (the same operations)."""
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
 def _rows(a: NDArray, index: NDArray) -> NDArray:
     """``a[index]`` along the first axis: the same copy, several times faster than fancy
     indexing for the (n, 3) arrays of a mesh (numpy's take has a simpler inner loop)."""
@@ -126,6 +134,9 @@ def developability(pattern: Pattern, X: FloatArray, vertices: IntArray | None = 
     return Residual("developability", vertices, values, _coo(rows, verts, grads, m, N))
 
 
+_ASSEMBLY_CHUNK = 65536
+
+
 class DevelopabilityAssembly:
     """:func:`developability` with its sparsity pattern worked out once (the solver's fast
     path, issue 18).
@@ -175,27 +186,32 @@ class DevelopabilityAssembly:
         # scipy's choice of index type for the reference's matrix
         idx = np.int32 if max(n_entries, 3 * N) <= np.iinfo(np.int32).max else np.int64
         cols = (3 * F[f][:, :, None] + j[None, None, :]).astype(idx).ravel()
-        # where each entry's value lives in __call__'s (face, corner, kind, coordinate)
-        # array, kind = (j - i) mod 3: 0 the corner's own vertex, 1 the next, 2 the previous
+        # where each entry's value lives in __call__'s (2, face, corner, coordinate)
+        # array: face vertex j of corner i is its own vertex (j = i: the own term at
+        # corner i, in the second half), the next one (j = i + 1: w at corner i) or the
+        # previous one (j = i - 1: w_{i-1}, that is w at corner j)
         kind = (j[None, :] - i[:, None]) % 3
-        src = ((((fc * 3)[:, None] + kind)[:, :, None] * 3) + j[None, None, :]).ravel()
+        at = np.where(kind == 0, 3 * (3 * F.shape[0] + fc)[:, None],
+                      np.where(kind == 1, 3 * fc[:, None], 3 * (fc - i)[:, None] + 3 * j))
+        src = (at[:, :, None] + j[None, None, :]).ravel()
         counts = 9 * np.bincount(self._corner_rows, minlength=m)
         indptr = np.zeros(m + 1, dtype=np.int64)
         np.cumsum(counts, out=indptr[1:])
-        probe = sp.csr_matrix((np.arange(n_entries, dtype=np.float64), cols,
+        probe = sp.csr_matrix((np.arange(n_entries, dtype=np.intp), cols,
                                indptr.astype(idx)), shape=self.shape)
-        probe.sort_indices()
-        perm = probe.data.astype(np.intp)
+        probe.sort_indices()                               # scipy's per-row sort
+        perm = probe.data
         scol = probe.indices
         # an entry starts a new nonzero where its column or its row changes
         first = np.ones(n_entries, dtype=bool)
         np.not_equal(scol[1:], scol[:-1], out=first[1:])
         first[indptr[:-1][counts > 0]] = True
-        nz_before = np.zeros(n_entries + 1, dtype=np.int64)  # nonzeros before each entry
-        np.cumsum(first, out=nz_before[1:])
+        nz_before = np.zeros(n_entries + 1, dtype=np.intp)  # nonzeros before each entry
+        nz_before[1:] = first
+        np.cumsum(nz_before, out=nz_before)
         self.nnz = int(nz_before[-1])
-        self._slot = (nz_before[1:] - 1).astype(np.intp, copy=False)
-        self._src = src[perm].astype(np.intp, copy=False)
+        self._slot = nz_before[1:] - 1
+        self._src = np.take(src, perm)
         self.indptr = nz_before[indptr].astype(idx)
         self.indices = scol[first].astype(idx, copy=False)
         self._last: tuple | None = None
@@ -205,8 +221,17 @@ class DevelopabilityAssembly:
         # allocated once (an assembly serves one solve at a time)
         self._faces_next = np.ascontiguousarray(F[:, [1, 2, 0]])
         self._faces_prev = np.ascontiguousarray(F[:, [2, 0, 1]])
-        self._contrib = np.empty((F.shape[0], 3, 3, 3))
-        self._weights = np.empty(self._src.size)
+        self._contrib = np.empty((2, F.shape[0], 3, 3))
+        # the gather and the sum run over runs of whole rows (a nonzero's contributions
+        # all lie in one run, summed in the same order): work arrays that stay in cache
+        bounds = indptr[::max(1, _ASSEMBLY_CHUNK // 54)]
+        bounds = np.unique(np.append(bounds, indptr[-1]))
+        self._runs = [(int(e0), int(e1), int(self._slot[e0]), int(self._slot[e1 - 1]) + 1)
+                      for e0, e1 in zip(bounds[:-1], bounds[1:]) if e1 > e0]
+        self._weights = np.empty(max([e1 - e0 for e0, e1, _, _ in self._runs], default=0))
+        self._run_slot = self._slot.copy()                 # slots counted from the run's
+        for e0, e1, s0, _ in self._runs:
+            self._run_slot[e0:e1] -= s0
 
     def _angles(self, X: FloatArray) -> tuple[FloatArray, ...]:
         """Per-corner edge vectors, their cross products and the sector angles, as
@@ -256,17 +281,21 @@ class DevelopabilityAssembly:
         # w_i = n x E_i / |E_i|^2; d theta_i / d p_{i+1} = -w_i, d/d p_{i-1} = -w_{i-1},
         # d/d p_i = w_i + w_{i-1}; the residual is 2 pi - sum theta, so its gradient
         # contributions are -(w_i + w_{i-1}), w_i and w_{i-1}
-        w = geometry.cross(n[:, None, :], e1)
+        # the contributions: w (face, corner, coordinate) for the next and the previous
+        # vertex, and the own vertex's -w_i + -w_{i-1} (bitwise the reference's gb + gc)
+        w, own = self._contrib
+        _cross_into(w, n[:, None, :], e1)
         w /= np.einsum("fij,fij->fi", e1, e1)[..., None]
-        contrib = self._contrib                   # (face, corner, kind, coordinate)
-        contrib[:, :, 1] = w
-        contrib[:, 1:, 2] = w[:, :2]              # w_{i-1} at corner i
-        contrib[:, 0, 2] = w[:, 2]
-        own = contrib[:, :, 0]                    # -w_i + -w_{i-1}: bitwise the
-        np.negative(w, out=own)                   # reference's gb + gc
-        np.subtract(own, contrib[:, :, 2], out=own)
-        np.take(contrib.ravel(), self._src, out=self._weights)
-        data = np.bincount(self._slot, weights=self._weights, minlength=self.nnz)
+        np.negative(w, out=own)
+        own[:, 1:] -= w[:, :2]                    # w_{i-1} at corner i
+        own[:, 0] -= w[:, 2]
+        flat = self._contrib.ravel()
+        data = np.empty(self.nnz)
+        for e0, e1, s0, s1 in self._runs:
+            wts = self._weights[:e1 - e0]
+            np.take(flat, self._src[e0:e1], out=wts)
+            data[s0:s1] = np.bincount(self._run_slot[e0:e1], weights=wts,
+                                      minlength=s1 - s0)
         J = sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
         J.has_sorted_indices = True
         J.has_canonical_format = True
@@ -622,7 +651,7 @@ def _arcs_cross(a: FloatArray, b: FloatArray, c: FloatArray, d: FloatArray,
     t = geometry.cross(n1, n2)
     tn = _norm3(t)
     ok = tn > 1e-15
-    t = t / np.where(ok, tn, 1.0)[:, None]
+    t /= np.where(ok, tn, 1.0)[:, None]
     # q = t lies between x and y along the minor arc x -> y iff (x × q)·n >= 0 and
     # (q × y)·n >= 0; for q = -t both products change sign. The second arc's two
     # products are computed only where the first arc's agree (a fifth of the arcs in

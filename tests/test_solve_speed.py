@@ -30,11 +30,17 @@ def _design(spec, scale=0.8, digons=None):
     return tessellate(example(spec), scale=scale, digons=digons)
 
 
-@pytest.mark.parametrize("spec, digons", [("saddle", None), ("quad-saddle", None),
-                                          ("tri-tiling", True)])
-def test_developability_assembly_is_bitwise_the_reference(spec, digons):
+@pytest.mark.parametrize("spec, digons, chunk", [("saddle", None, None),
+                                                 ("saddle", None, 500),
+                                                 ("quad-saddle", None, None),
+                                                 ("tri-tiling", True, 2000)])
+def test_developability_assembly_is_bitwise_the_reference(spec, digons, chunk, monkeypatch):
+    """(``chunk``: the assembly's runs of rows made small, so that there are many.)"""
+    if chunk is not None:
+        monkeypatch.setattr(cons, "_ASSEMBLY_CHUNK", chunk)
     p = _design(spec, digons=digons)
     fast = cons.DevelopabilityAssembly(p)
+    assert len(fast._runs) > (1 if chunk else 0)
     rng = np.random.default_rng(7)
     for X in (p.vertices_coords,
               p.vertices_coords + 0.05 * float(p.edge_lengths.mean()) * rng.standard_normal(
@@ -139,9 +145,21 @@ def test_developability_layout_is_the_probes(spec, digons):
     fast = cons.DevelopabilityAssembly(p)
     slot, src, indptr, indices, nnz = _assembly_layout_before(p)
     assert fast.nnz == nnz
-    for got, want in ((fast._slot, slot), (fast._src, src), (fast.indptr, indptr),
-                      (fast.indices, indices)):
+    for got, want in ((fast._slot, slot), (fast.indptr, indptr), (fast.indices, indices)):
         assert got.dtype == want.dtype and np.array_equal(got, want)
+    # the sources: the same numbers, in the same order, from the compact array
+    # (2, face, corner, coordinate) as from the first layout's (face, corner, kind,
+    # coordinate) one
+    nf = p.n_faces
+    w = np.random.default_rng(0).standard_normal((nf, 3, 3))
+    wp = np.roll(w, 1, axis=1)
+    before = np.empty((nf, 3, 3, 3))
+    np.add(-w, -wp, out=before[:, :, 0])
+    before[:, :, 1] = w
+    before[:, :, 2] = wp
+    now = np.stack([w, -w - wp])
+    assert fast._src.dtype == src.dtype
+    assert np.array_equal(now.ravel()[fast._src], before.ravel()[src])
 
 
 def test_activation_inputs_shared_give_the_same_sets():
@@ -362,10 +380,12 @@ def _states(p, seed=5):
 
 @pytest.mark.parametrize("spec, digons", [("saddle", None), ("tri-tiling", True),
                                           ("dome:n=2", None)])
-def test_foldlines_in_front_is_the_original_test(spec, digons):
+def test_foldlines_in_front_is_the_original_test(spec, digons, monkeypatch):
     """The fast path (one dot product per facet, b = a[next], no sub-selection for all
-    pairs) flags exactly what the original flags, on all pairs and on a subset, and the
-    dot product it reuses is bitwise the one the original computed."""
+    pairs, chunks of pairs: made small here) flags exactly what the original flags, on
+    all pairs and on a subset, and the dot product it reuses is bitwise the one the
+    original computed."""
+    monkeypatch.setattr(cons, "_FAN_CHUNK", 333)
     p = _design(spec, digons=digons)
     fans = cons.derived_fans(p)
     # the structure the fast path relies on
