@@ -185,14 +185,17 @@ class DevelopabilityAssembly:
         n_entries = 9 * fc.size
         # scipy's choice of index type for the reference's matrix
         idx = np.int32 if max(n_entries, 3 * N) <= np.iinfo(np.int32).max else np.int64
-        cols = (3 * F[f][:, :, None] + j[None, None, :]).astype(idx).ravel()
+        cols = (3 * _rows(F.astype(idx), f))[:, :, None] + j.astype(idx)
+        cols = cols.ravel()
         # where each entry's value lives in __call__'s (2, face, corner, coordinate)
         # array: face vertex j of corner i is its own vertex (j = i: the own term at
         # corner i, in the second half), the next one (j = i + 1: w at corner i) or the
-        # previous one (j = i - 1: w_{i-1}, that is w at corner j)
-        kind = (j[None, :] - i[:, None]) % 3
-        at = np.where(kind == 0, 3 * (3 * F.shape[0] + fc)[:, None],
-                      np.where(kind == 1, 3 * fc[:, None], 3 * (fc - i)[:, None] + 3 * j))
+        # previous one (j = i - 1: w_{i-1}, that is w at corner j = 3 f + j): entry
+        # (corner fc = 3 f + i, j, c) sits at 3 fc + offset[i, j] + c
+        offset = np.array([[(9 * F.shape[0] if jj == ii else 0 if jj == (ii + 1) % 3
+                             else 3 * (jj - ii)) for jj in range(3)] for ii in range(3)])
+        at = _rows(offset, i)
+        at += 3 * fc[:, None]
         src = (at[:, :, None] + j[None, None, :]).ravel()
         counts = 9 * np.bincount(self._corner_rows, minlength=m)
         indptr = np.zeros(m + 1, dtype=np.int64)
