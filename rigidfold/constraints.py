@@ -213,7 +213,7 @@ class DevelopabilityAssembly:
         nz_before[1:] = first
         np.cumsum(nz_before, out=nz_before)
         self.nnz = int(nz_before[-1])
-        self._slot = nz_before[1:] - 1
+        slot = nz_before[1:] - 1                           # each entry's nonzero
         self._src = np.take(src, perm)
         self.indptr = nz_before[indptr].astype(idx)
         self.indices = scol[first].astype(idx, copy=False)
@@ -229,12 +229,20 @@ class DevelopabilityAssembly:
         # all lie in one run, summed in the same order): work arrays that stay in cache
         bounds = indptr[::max(1, _ASSEMBLY_CHUNK // 54)]
         bounds = np.unique(np.append(bounds, indptr[-1]))
-        self._runs = [(int(e0), int(e1), int(self._slot[e0]), int(self._slot[e1 - 1]) + 1)
+        self._runs = [(int(e0), int(e1), int(slot[e0]), int(slot[e1 - 1]) + 1)
                       for e0, e1 in zip(bounds[:-1], bounds[1:]) if e1 > e0]
         self._weights = np.empty(max([e1 - e0 for e0, e1, _, _ in self._runs], default=0))
-        self._run_slot = self._slot.copy()                 # slots counted from the run's
+        for e0, e1, s0, _ in self._runs:                   # counted from the run's first
+            slot[e0:e1] -= s0
+        self._run_slot = slot
+
+    @property
+    def _slot(self) -> IntArray:
+        """Each entry's nonzero (the layout's, for the tests)."""
+        out = self._run_slot.copy()
         for e0, e1, s0, _ in self._runs:
-            self._run_slot[e0:e1] -= s0
+            out[e0:e1] += s0
+        return out
 
     def _angles(self, X: FloatArray) -> tuple[FloatArray, ...]:
         """Per-corner edge vectors, their cross products and the sector angles, as
