@@ -56,6 +56,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from .assignment import assigned_fold_angles
+from .branches import ConeDirection, cone_direction
 from .errors import InputError
 from .linalg import (LeastNorm, LeastNormTolerances, least_norm,
                      single_threaded_numpy_blas)
@@ -660,16 +661,21 @@ class _Integrator:
     def leave_flat(self) -> None:
         """First step out of the flat state onto a branch the assignment allows.
 
-        The flat state is a bifurcation: the first-order motions form a linear space,
-        the rigid motions out of it only a cone in it (second-order conditions). Each
-        candidate direction of that space is tried by a Newton solve from a state
-        folded by ``eps`` along it (``start_angle``, then smaller): the target drive
-        projected on the first-order motions, the assignment's signs projected, and
-        the projection alternated with clipping into the assignment's sign orthant.
-        A landing counts when the corrector converges, the rebuilt coordinates are
-        isometric, every crease keeps its sign, and it keeps the step's size (a
+        The flat state is a bifurcation: the first-order motions (``null J(0)``) form a
+        linear space, the rigid motions out of it only a cone in it, cut out by one
+        quadratic condition per vertex (:mod:`rigidfold.branches`). Start directions:
+        the target drive projected on the first-order motions, the assignment's signs
+        projected, and the projection alternated with clipping into the assignment's
+        sign orthant. They are carried onto the second-order cone with every sign kept
+        (:func:`rigidfold.branches.cone_direction`, creases against their sign held
+        flat; not with stiff panels, which are not rigid), in that order until one
+        succeeds (each costs a few factorisations). That cone direction and the raw
+        start directions are tried by a Newton solve from a state folded by ``eps``
+        along them (``start_angle``, then smaller). A landing counts when the corrector converges, the rebuilt coordinates
+        are isometric, every crease keeps its sign, and it keeps the step's size (a
         direction off the cone is pulled back towards flat). Of the landings, the one
-        whose motion points most towards the target is taken."""
+        whose motion points most towards the target is taken; creases its cone
+        direction held flat stay held (event ``"held"``)."""
         o, L = self.o, self.L
         free = L.free_edges
         d = (self.target - self.rho)[free]
@@ -682,22 +688,49 @@ class _Integrator:
         u = t_drive.copy()
         for _ in range(30):                      # alternate: sign orthant, motions
             u = self.project(np.where(want * u < 0.0, 0.0, u))
-        candidates = [("the target drive", t_drive),
-                      ("the assignment's signs", self.project(want * dmax)),
-                      ("the target drive kept in the assignment's signs", u)]
+        starts = [("the target drive", t_drive),
+                  ("the assignment's signs", self.project(want * dmax)),
+                  ("the target drive kept in the assignment's signs", u)]
+        candidates: list[tuple[str, FloatArray, IntArray]] = []
+        cones: dict[str, ConeDirection] = {}
+        for name, t in starts:
+            if float(np.abs(t).max(initial=0.0)) <= o.stationary_tol * max(dmax, 1e-300):
+                continue
+            if self.stiff.any():
+                # stiff panels (a drawing read as is) are not rigid: the second-order
+                # conditions of rigid panels do not apply (a cone branch there bends
+                # the panels, measured on Origami Simulator's square twist: 0.57°)
+                break
+            if candidates:
+                break             # one cone direction with every sign kept is enough:
+                                  # the first is from the target drive, the nearest start
+            cone = cone_direction(L, t, s, scale=self.scale)
+            cones[name] = cone
+            if cone.success:
+                candidates.append((f"the second-order cone from {name}", cone.direction,
+                                   cone.held))
+        candidates += [(name, t, np.zeros(0, dtype=np.int64)) for name, t in starts]
         landings = []
         failures: dict[str, list[tuple[float, str]]] = {}
         worst_vertices: list[int] = []
         wrong_edges: list[int] = []
-        for name, t in candidates:
+        saved = (self.L, self.scale, self.ln)
+        n_tried = 0
+        for i, (name, t, held) in enumerate(candidates):
+            n_tried = i + 1
             tn = float(np.abs(t).max(initial=0.0))
             if tn <= o.stationary_tol * max(dmax, 1e-300):
                 failures.setdefault(name, []).append((0.0, "no first-order motion"))
                 continue
+            if held.size:                        # the cone's flat creases stay flat
+                self.L, self.scale, self.ln = saved
+                self._relink(~self.L.free & (self.pattern.edges_faces[:, 1] >= 0)
+                             | np.isin(np.arange(self.pattern.n_edges), held))
             eps = o.start_angle
             for attempt in range(6):
                 trial = self.rho.copy()
                 trial[free] += eps * t / tn
+                trial[held] = 0.0
                 rho, ok, it, nfac, res = self.correct(trial)
                 wrong = np.flatnonzero((want * rho[free] < -1e-6 * eps) & (want != 0))
                 kept = float(np.abs(rho[free]).max(initial=0.0)) >= 0.5 * eps
@@ -706,7 +739,7 @@ class _Integrator:
                     step = (rho - self.rho)[free]
                     score = float(step @ d) / max(float(np.linalg.norm(step) *
                                                         np.linalg.norm(d)), 1e-300)
-                    landings.append((score, name, rho, eps, it, nfac, res))
+                    landings.append((score, name, rho, eps, it, nfac, res, held))
                     break
                 why = ("the corrector did not converge" if not ok else
                        f"isometry {iso:.2g}" if not iso_ok else
@@ -722,8 +755,12 @@ class _Integrator:
                     wrong_edges = [int(e) for e in free[wrong]]
                 self.rejected += 1
                 eps *= 0.25
+            if held.size:
+                self.L, self.scale, self.ln = saved
         if landings:
-            score, name, rho, eps, it, nfac, res = max(landings, key=lambda r: r[0])
+            score, name, rho, eps, it, nfac, res, held = max(landings, key=lambda r: r[0])
+            if held.size:
+                self.hold(held)
             self.rho = rho
             self.record(rho, res, {"step": 1, "h": eps, "alpha": 1.0,
                                    "limited_by": "start", "newton": it,
@@ -731,9 +768,13 @@ class _Integrator:
             folded = free[np.abs(rho[free]) > 1e-3 * eps]
             self.event("branch", f"left the flat state (singular) with max |rho| = "
                        f"{eps:.3g} rad along {name} ({len(landings)} of "
-                       f"{len(candidates)} candidate directions land on a branch; this one "
+                       f"{n_tried} candidate directions tried land on a branch; this one "
                        f"points most towards the target, cosine {score:.3f}); "
                        f"{folded.size} creases fold, all with their assigned sign", folded)
+            if held.size:
+                self.event("held", f"{held.size} crease(s) that this branch keeps flat (a "
+                           "simple fold, or creases its signs forbid) are held flat from "
+                           f"here on: {_edge_names(self.pattern, held)}", held)
             self.h = min(max(o.step, eps), o.max_step)
             return
         def summary(v: list[tuple[float, str]]) -> str:
@@ -743,13 +784,21 @@ class _Integrator:
                   else f" ({sizes[0]:.2g} rad)" if sizes else "")
             return " / ".join(whys) + at
         tried = "; ".join(f"{name}: {summary(v)}" for name, v in failures.items())
-        where = (f"; the loops fail most at vertices {worst_vertices}" if worst_vertices
-                 else "")
+        second = "; ".join(f"from {name}: {c.message}" for name, c in cones.items()
+                           if not c.success)
+        forbid = list(dict.fromkeys(v for c in cones.values() for v in c.worst_vertices))
+        where = ""
+        if forbid:
+            where += (f"; the second-order conditions (one quadratic per vertex) fail "
+                      f"most at vertices {forbid[:5]}")
+        if worst_vertices:
+            where += f"; the loops fail most at vertices {worst_vertices}"
         if wrong_edges:
             where += f"; creases folded against their assignment e.g. " \
                      f"{_edge_names(self.pattern, wrong_edges)}"
         raise _Stop(FoldStatus.BLOCKED, "no branch out of the flat state keeps every "
-                    f"crease's assigned sign: tried {tried}{where}", wrong_edges)
+                    f"crease's assigned sign: second-order analysis {second or 'found none'}"
+                    f"; tried {tried}{where}", wrong_edges)
 
     # ------------------------------------------------------------------ main loop
     def run(self) -> tuple[FoldStatus, str]:

@@ -34,42 +34,68 @@ def _signs(p: Pattern) -> np.ndarray:
 
 
 # ============================================================================ branches
+DEG4 = (math.radians(70), math.radians(50))     # sectors 70°, 50°, 110°, 130° (Kawasaki)
+
+
+def _kappas(alpha: float, beta: float) -> tuple[float, float]:
+    """The two modes of a flat-foldable degree-4 vertex with creases c1..c4 at 0, alpha,
+    alpha + beta, pi + beta (test_kinematics.test_degree4_vertex_follows_its_closed_form
+    derives mode A; mode B is the same with the creases renumbered from c2, sectors
+    beta, pi - alpha, ...):
+    A: c1 = c3 = rho, c2 = -c4 = sigma, tan(sigma/2) = kA tan(rho/2);
+    B: c2 = c4 = rho, c3 = -c1 = sigma, tan(sigma/2) = kB tan(rho/2)."""
+    kA = -math.cos((alpha + beta) / 2) / math.cos((alpha - beta) / 2)
+    a2, b2 = beta, math.pi - alpha
+    kB = -math.cos((a2 + b2) / 2) / math.cos((a2 - b2) / 2)
+    return kA, kB
+
+
 def test_degree4_flat_foldable_vertex_has_two_modes_and_the_assignment_picks_one():
-    """Sectors 70°, 50°, 110°, 130° (Kawasaki). Of the 8 assignments with Maekawa's
-    |M - V| = 2, exactly 4 fold rigidly: two modes and their mirror images (which crease
-    of an opposite pair is the lone one). The branch found keeps every sign, and in each
-    mode the known structure holds: one opposite pair folds equally with the same sign,
-    the other equally with opposite signs, and tan(rho_b/2) / tan(rho_a/2) is constant
-    along the motion."""
+    """Of the 8 assignments with Maekawa's |M - V| = 2, the closed form predicts which
+    fold rigidly: in mode A (kA < 0) c2 has the opposite sign of the rest, (s, -s, s, s);
+    in mode B (kB < 0) c3 does, (s, s, -s, s). Every one of those 4 folds, on its mode,
+    with tan(sigma/2) = k tan(rho/2) at every keyframe from the first one out of flat
+    (the branch found by the second-order analysis); the other 4 stop blocked at flat
+    and name the vertex."""
+    kA, kB = _kappas(*DEG4)
+    assert kA < 0 and kB < 0
+    expected = {"VMVV": "A", "MVMM": "A", "VVMV": "B", "MMVM": "B"}
     folded = {}
     for letters in itertools.product("MV", repeat=4):
         asg = "".join(letters)
         if abs(asg.count("M") - asg.count("V")) != 2:
             continue
-        p = degree4_vertex(math.radians(70), math.radians(50), asg)
+        p = degree4_vertex(*DEG4, asg)
         path = motion.fold_path(p, to=0.5, start="flat")
         e = _ring_edges(p, 4)
         if path.status is motion.FoldStatus.BLOCKED:
+            assert asg not in expected, path.message
             assert path.fraction[-1] == 0.0 and "no branch out of the flat state" in \
                 path.message and "vertices [0]" in path.message
             continue
         assert path.status is motion.FoldStatus.REACHED, (asg, path.message)
-        r = path.fold_angles[:, e]
-        assert np.all(_signs(p)[e] * r >= 0.0), asg          # every sign kept
-        last = r[-1]
-        same = [k for k in (0, 1) if abs(last[k] - last[k + 2]) < 1e-9]
-        opposite = [k for k in (0, 1) if abs(last[k] + last[k + 2]) < 1e-9]
-        assert len(same) == 1 and len(opposite) == 1, (asg, np.degrees(last))
-        ratio = np.tan(r[1:, 1] / 2) / np.tan(r[1:, 0] / 2)
-        assert np.ptp(ratio) < 1e-8 * np.abs(ratio).max()
-        folded[asg] = same[0]
-    assert len(folded) == 4
-    assert sorted(set(folded.values())) == [0, 1]            # both modes appear
+        assert path.events[1].kind == "branch" and "second-order cone" in \
+            path.events[1].message
+        r = path.fold_angles[1:, e]                  # every keyframe off flat
+        assert np.all(_signs(p)[e] * r >= 0.0), asg  # every sign kept
+        mode = "A" if abs(r[-1, 0] - r[-1, 2]) < 1e-9 else "B"
+        c1, c2, c3, c4 = r.T
+        if mode == "A":
+            np.testing.assert_allclose(c1, c3, atol=1e-9)
+            np.testing.assert_allclose(c2, -c4, atol=1e-9)
+            np.testing.assert_allclose(np.tan(c2 / 2), kA * np.tan(c1 / 2), atol=1e-8)
+        else:
+            np.testing.assert_allclose(c2, c4, atol=1e-9)
+            np.testing.assert_allclose(c3, -c1, atol=1e-9)
+            np.testing.assert_allclose(np.tan(c3 / 2), kB * np.tan(c2 / 2), atol=1e-8)
+        folded[asg] = mode
+    assert folded == expected
 
 
-def _waterbomb6(letters: str) -> Pattern:
-    """A degree-6 waterbomb vertex: creases at 0°, 45°, 135°, 180°, 225°, 315°."""
-    t = np.radians([0, 45, 135, 180, 225, 315])
+def _waterbomb6(letters: str, degrees=(0, 45, 135, 180, 225, 315)) -> Pattern:
+    """A degree-6 vertex (default the waterbomb: creases at 0°, 45°, 135°, 180°, 225°,
+    315°), unequal crease lengths."""
+    t = np.radians(degrees)
     r = np.array([1.0, 1.2, 1.1, 0.9, 1.3, 1.05])
     xy = np.vstack([[0, 0], r[:, None] * np.c_[np.cos(t), np.sin(t)]])
     faces = [[0, k + 1, (k + 1) % 6 + 1] for k in range(6)]
@@ -77,40 +103,85 @@ def _waterbomb6(letters: str) -> Pattern:
                                                      for k, a in enumerate(letters)})
 
 
+def _waterbomb_symmetric_state(p: Pattern, a: float) -> np.ndarray:
+    """Fold angles (E,) of the waterbomb's symmetric state with the line creases raised
+    by ``a``, built from coordinates (a second method, no loop closure involved). With
+    mirror symmetry in x = 0 and y = 0: line creases (±cos a, 0, sin a), diagonals
+    (±p, ±q, r). The 90° sectors between diagonals give -p² + q² + r² = 0, so p = 1/√2;
+    the 45° sectors give p cos a + r sin a = 1/√2, so r = tan(a/2)/√2, q = √(1/2 - r²)."""
+    r = math.tan(a / 2) / math.sqrt(2)
+    q = math.sqrt(0.5 - r * r)
+    pp = 1 / math.sqrt(2)
+    dirs = np.array([[math.cos(a), 0, math.sin(a)], [pp, q, r], [-pp, q, r],
+                     [-math.cos(a), 0, math.sin(a)], [-pp, -q, r], [pp, -q, r]])
+    lengths = np.linalg.norm(p.vertices_coords[1:], axis=1)
+    X = np.vstack([[0, 0, 0], lengths[:, None] * dirs])
+    return p.with_coords(X).fold_angles
+
+
 @pytest.mark.parametrize("letters", ["VMMVMM", "MVVMVV"])
-def test_degree6_waterbomb_vertex_folds_symmetrically_with_dof_3(letters):
+def test_degree6_waterbomb_vertex_folds_on_its_symmetric_branch(letters):
     """The waterbomb vertex (two valleys on a line, four mountain diagonals, or its
-    mirror): 6 - 3 = 3 degrees of freedom at a folded state; the branch found out of
-    flat keeps every sign and, the target being symmetric, is the symmetric one: both
-    line creases equal, all four diagonals equal."""
+    mirror): 6 - 3 = 3 degrees of freedom at a folded state. The target being symmetric,
+    the branch out of flat is the symmetric one, checked against the state built from
+    coordinates with the same line-crease angle (bisection on the elevation a)."""
     p = _waterbomb6(letters)
     path = motion.fold_path(p, to=0.5, start="flat")
     assert path.status is motion.FoldStatus.REACHED, path.message
     assert path.dof is not None and path.dof.dof == 3
     e = _ring_edges(p, 6)
-    r = path.fold_angles[-1][e]
     assert np.all(_signs(p)[e] * path.fold_angles[:, e] >= 0.0)
-    # symmetric to the path's accuracy (inexact least-norm steps, 1e-7 relative, over
-    # some 20 steps drift it by ~1e-4 rad; a wrong branch differs by tenths)
-    assert abs(r[0] - r[3]) < 1e-3
-    assert np.ptp(r[[1, 2, 4, 5]]) < 1e-3
     assert path.max_isometry_error <= 1e-9
+    for k, tol in ((1, 1e-7), (path.n_keyframes // 2, 1e-3), (path.n_keyframes - 1, 1e-3)):
+        rho = path.fold_angles[k, e]
+        lo, hi = 0.0, math.pi / 2 - 1e-9          # |line angle| grows with a
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if abs(_waterbomb_symmetric_state(p, mid)[e[0]]) < abs(rho[0]):
+                lo = mid
+            else:
+                hi = mid
+        ref = _waterbomb_symmetric_state(p, 0.5 * (lo + hi))[e]
+        ref *= np.sign(ref[0]) * np.sign(rho[0])
+        # the first keyframe is the landing along the cone direction (exact); later
+        # ones drift by the inexact least-norm steps (1e-7 relative), ~1e-4 rad
+        np.testing.assert_allclose(rho, ref, atol=tol * max(1.0, abs(rho).max()))
+
+
+def test_degree6_vertex_with_a_straight_line_and_one_sign_folds_the_line_only():
+    """All six creases valleys: the only motion keeping that is the simple fold of the
+    straight line (0°-180°), the diagonals staying flat (held)."""
+    p = _waterbomb6("VVVVVV")
+    path = motion.fold_path(p, to=0.5, start="flat")
+    assert path.status is motion.FoldStatus.FOLD_LIMIT, path.message
+    e = _ring_edges(p, 6)
+    r = path.fold_angles[:, e]
+    assert np.all(r[:, [1, 2, 4, 5]] == 0.0)
+    np.testing.assert_allclose(r[:, 0], r[:, 3], atol=1e-12)
+    assert r[-1, 0] > math.pi - 2e-3
+    assert any(ev.kind == "held" for ev in path.events)
 
 
 def test_degree6_vertex_without_a_branch_says_which_vertex_forbids_it():
-    p = _waterbomb6("VVVVVV")
+    """No two creases collinear and all valleys: no rigid motion keeps that."""
+    p = _waterbomb6("VVVVVV", degrees=(0, 50, 105, 170, 240, 300))
     path = motion.fold_path(p, to=0.5, start="flat")
     assert path.status is motion.FoldStatus.BLOCKED and path.fraction[-1] == 0.0
     assert "no branch out of the flat state keeps every crease's assigned sign" in \
         path.message
     # what was tried, and where
-    assert "the target drive" in path.message and "vertices [0]" in path.message
+    assert "second-order analysis" in path.message and "the target drive" in path.message
+    assert "vertices [0]" in path.message
 
 
-def test_miura_with_only_simple_folds_allowed_folds_its_straight_lines():
-    """A 4 × 4 Miura whose zigzag creases are assigned F (flat) and whose straight lines
-    carry one sign each: the only motion keeping that assignment is a simple fold of
-    each straight line, so dof = number of straight lines (3) and the zigzags stay at 0."""
+@pytest.mark.parametrize("zigzag", ["F", "miura"])
+def test_miura_with_only_simple_folds_allowed_folds_its_straight_lines(zigzag):
+    """A 4 × 4 Miura whose straight lines (rows) carry one sign each: at every vertex the
+    collinear pair then has one sign, which the Miura mode forbids (it folds them with
+    opposite signs), so the only motion is a simple fold of each straight line: dof =
+    number of straight lines (3), the zigzags stay at exactly 0, whether they are
+    assigned F (held) or keep their Miura signs (then the second-order analysis leaves
+    them flat)."""
     p = miura(4, 4)
     a = np.array(p.edges_assignment)
     ev, X = p.edges_vertices, p.vertices_coords
@@ -118,18 +189,21 @@ def test_miura_with_only_simple_folds_allowed_folds_its_straight_lines():
     straight = mv & np.isclose(X[ev[:, 0], 1], X[ev[:, 1], 1])
     row = np.round(X[ev[:, 0], 1]).astype(int)
     a[straight] = np.where(row[straight] % 2 == 0, "V", "M")
-    a[mv & ~straight] = "F"
+    if zigzag == "F":
+        a[mv & ~straight] = "F"
     q = p.replace(edges_assignment=a)
     lines = np.unique(row[straight]).size
-    path = motion.fold_path(q, to=0.5, start="flat")
+    path = motion.fold_path(q, to=0.1, start="flat")
     assert path.status is motion.FoldStatus.REACHED, path.message
     assert path.dof is not None and path.dof.dof == lines == 3
     assert np.all(path.fold_angles[:, mv & ~straight] == 0.0)
+    assert path.max_isometry_error <= 1e-9
     # each straight line folds as one hinge: its segments share one angle
     last = path.fold_angles[-1]
     for y in np.unique(row[straight]):
         seg = last[straight & (row == y)]
-        assert np.ptp(seg) < 1e-9 and abs(seg[0]) > 0.1
+        assert np.ptp(seg) < 1e-9 and abs(seg[0]) > 0.05
+        assert np.all(np.sign(seg) == (1 if y % 2 == 0 else -1))
 
 
 # ============================================================================ --to
