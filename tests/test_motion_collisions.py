@@ -222,3 +222,74 @@ def test_cli_bad_input_exits_2_and_writes_nothing(doc, tmp_path, monkeypatch, ca
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "error" in err
     assert not out.exists() or not any(out.iterdir())
+
+
+# ============================================================================ designs unfold
+# Issue 11's must-hold: every converged design from the tests' surfaces (scales 0.7-0.9
+# and the regular tilings at 1) unfolds to flat with `rigidfold fold` or stops at a
+# collision the exact test confirms; none stops at fraction 0; every written fold angle
+# agrees in sign with its assignment. The cases that still fail are strict xfails with
+# what was measured (see the reasons); they pass the day the integrator unfolds them.
+_QUAD_SADDLE = (
+    "measured: the design is a near-singular state of the linkage (quad-saddle at 0.8: "
+    "1215 loop rows for 1224 creases, 11 dependent rows and singular values down to 4e-10 "
+    "of the largest, which the regularised normal equations of the corrector cannot "
+    "resolve): the corrector stalls at a loop residual of 1.0e-10 > loop_tol ({how}); "
+    "with an exact dense SVD corrector the 0.8 design gets to 0.023 and stops at the fold "
+    "limit (tuck creases from -157 deg to -180 deg, the rest at a local minimum)")
+DESIGN_CASES = (
+    [(s, c, None) for s in ("saddle", "dome", "bell", "wavy") for c in (0.7, 0.8, 0.9)]
+    + [("tri-tiling", 1.0, None)]
+    + [pytest.param("quad-saddle", c, None, marks=pytest.mark.xfail(strict=True, reason=(
+        _QUAD_SADDLE.format(how=how))))
+       for c, how in ((0.7, "stalled at fraction 0.0023"), (0.8, "stalled at 0.0022"),
+                      (0.9, "here it first stops at the fold limit at 0.0144"))]
+    + [pytest.param("square-tiling", 1.0, None, marks=pytest.mark.xfail(strict=True, reason=(
+        "measured: stops at the fold limit at fraction 0.22: 12 creases held at 180 deg "
+        "and the rest at a local minimum of the distance to flat (the projected drive is "
+        "a descent method; an unfolding would have to move away from flat first)")))]
+    + [pytest.param("hex-tiling", 1.0, None, marks=pytest.mark.xfail(strict=True, reason=(
+        "measured: stops at the fold limit at fraction 0: 126 creases start at exactly "
+        "180 deg (the tucks closed), the Jacobian (288 rows, 282 creases) has 19 "
+        "dependent rows and 13 first-order motions that are no motions: a Newton landing "
+        "0.01 rad along the projected drive moves the 180 deg creases by 3e-7 only (they "
+        "move at second order), and from there the drive pushes 6 of them past 180 deg")))])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("surface, scale, extra", DESIGN_CASES)
+def test_every_converged_design_unfolds_or_stops_at_a_confirmed_collision(surface, scale,
+                                                                          extra, tmp_path):
+    from rigidfold import intersect
+    from rigidfold.foldfile import read_pattern
+    from rigidfold.linkage import fold_coords
+
+    d = tmp_path / "design"
+    assert cli.main(["design", "--example", surface, "--scale", str(scale), "-q", "-o",
+                     str(d)]) == 0
+    solved = read_pattern(d / "pattern.fold")
+    out = tmp_path / "fold"
+    rc = cli.main(["fold", str(d / "pattern.fold"), "-q", "-o", str(out)])
+    report = json.loads((out / "fold.json").read_text())
+    assert report["final_fraction"] > 1e-3, report["message"]          # left the design
+    # every written fold angle has its assignment's sign (path.fold, every frame)
+    doc = read_fold(out / "path.fold")
+    a = np.asarray(solved.edges_assignment)
+    for k in range(doc.n_frames):
+        ang = np.asarray(doc.frame(k)["edges_foldAngle"], dtype=float)
+        assert np.all(ang[a == "V"] >= 0.0) and np.all(ang[a == "M"] <= 0.0), k
+    if report["status"] == "reached":
+        assert rc == 0
+        last = read_pattern(out / "path.fold", frame=doc.n_frames - 1)
+        inner = last.edges_faces[:, 1] >= 0
+        assert np.abs(last.fold_angles[inner]).max() < 1e-9          # flat
+        return
+    assert report["status"] == "collision" and rc == 3, report["message"]
+    # the collision, confirmed by the exact intersection test on the rebuilt state
+    rep = fold_with_collisions(solved)
+    assert rep.status is FoldStatus.COLLISION
+    hit = rep.first_collision
+    assert hit["fraction"] == pytest.approx(report["first_collision"]["fraction"], abs=1e-9)
+    X = fold_coords(solved, np.radians(hit["fold_angles_deg"]))
+    c = intersect.find_intersections(solved.with_coords(X))
+    assert c.collides and hit["faces"][0] in c.pairs.tolist()

@@ -63,7 +63,12 @@ def cmd_fold(args: argparse.Namespace) -> int:
                        frame_classes=("creasePattern",) if target is not None
                        else ("foldedForm",))
     path = report.path
-    folding_up = bool(np.any(path.target[path.pattern.edges_faces[:, 1] >= 0]))
+    # over the M/V/U creases: held J/F edges keep their start angle in the target (a
+    # solved design's panels are flat only to rounding, 4.7e-16: an unfolding that
+    # stopped at the fold limit looked like folding up, exit 0 at fraction 0.014)
+    creases = (path.pattern.edges_faces[:, 1] >= 0) & np.isin(
+        path.pattern.edges_assignment, ["M", "V", "U"])
+    folding_up = bool(np.any(path.target[creases]))
     if not getattr(args, "quiet", False):
         print(f"{report.status.value}: {report.message}; fold fraction "
               f"{float(path.fold_fraction[-1]):.4f} (asked {to:g}), largest fold angle "
