@@ -454,3 +454,25 @@ def test_merged_sliver_gives_no_near_zero_mass_panel(corpus, tmp_path):
     sm = build_model(r.pattern, Sheet(0.5, material("steel")))
     mass = sm.model.body_mass[sm.panel_body]
     assert mass.min() >= 0.1 * np.median(mass), mass
+
+
+def test_pipeline_report_page_lists_the_import_notes(corpus, tmp_path):
+    """A drawing whose import joined a line end: the note is in report.json and on the
+    page a user reads, the same text, and it is not on stderr."""
+    import html as _html
+    import json
+    import re
+
+    from rigidfold.pipeline import PipelineParams, run_pipeline
+
+    f = _gap_drawing(corpus, tmp_path)
+    out = tmp_path / "run"
+    result = run_pipeline(f, PipelineParams(animation=False, stages=("fold",)), out)
+    notes = json.loads((out / "report.json").read_text())["input"]["notes"]
+    assert list(result.notes) == notes
+    assert any(n.startswith(("joined 1 line end", "snapped 1 line end")) for n in notes)
+    page = (out / "report.html").read_text()
+    block = re.search(r'<ul class="notes" id="input-notes">(.*?)</ul>', page, re.S)
+    assert block is not None
+    items = [_html.unescape(t) for t in re.findall(r"<li>(.*?)</li>", block.group(1))]
+    assert items == notes

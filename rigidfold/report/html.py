@@ -459,6 +459,10 @@ def write_html(result, path: str | Path, *, fold=None, crease_pattern=None, fold
                    f"<td>{html.escape(s['message'])}</td><td class='num'>"
                    f"{s['seconds']:.1f} s</td></tr>" for n, s in stages.items())
     parts.append(f'<table class="stages">{rows}</table>')
+    notes = doc["input"].get("notes") or []
+    if notes:      # what reading the drawing changed (joined ends, merged lines, slivers)
+        parts.append('<h2>Notes on the input</h2><ul class="notes" id="input-notes">' +
+                     "".join(f"<li>{html.escape(n)}</li>" for n in notes) + "</ul>")
     # ---- forms
     pics = []
     if surface is not None:
