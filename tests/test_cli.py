@@ -376,11 +376,12 @@ def test_design_time_cap_is_honest_and_bounds_the_command(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_design_max_seconds_bounds_the_wall_clock(tmp_path):
-    """A design that needs far longer than its budget (dome:n=30: about 55 s to converge
-    on an idle machine) ends near its budget from a shell: within 30 s plus 25 % for what
-    the reserve after the solve cannot foresee (measured before the reserve followed the
-    machine's load: 37 s at a load of 7.5 on 2 cores, the development and writing taking
-    9.7 s instead of 2.4 s). The solve itself never runs past its share."""
+    """A design that needs far longer than its budget ends near its budget from a shell:
+    within 20 s plus 25 % for what the reserve after the solve cannot foresee. The solve
+    itself never runs past its share. dome:n=45 with 20 s: the solve gets 8.6 s of them
+    and stops at "time limit", 14.2 s in all, on an idle machine (2 cores). The test used
+    dome:n=30 with 30 s until the solver's fast path (issue 18) made that design converge
+    in 11.5 s, so that it no longer needed longer than its budget."""
     import subprocess
     import sys
     import time
@@ -388,7 +389,7 @@ def test_design_max_seconds_bounds_the_wall_clock(tmp_path):
     out = tmp_path / "d"
     t0 = time.monotonic()
     proc = subprocess.run([sys.executable, "-m", "rigidfold", "design", "--example",
-                           "dome:n=30", "--max-seconds", "30", "-q", "-o", str(out)],
+                           "dome:n=45", "--max-seconds", "20", "-q", "-o", str(out)],
                           capture_output=True, text=True, timeout=300)
     wall = time.monotonic() - t0
     assert proc.returncode == 3, proc.stderr
@@ -396,4 +397,4 @@ def test_design_max_seconds_bounds_the_wall_clock(tmp_path):
     assert report["status"] == "time limit"
     sec = report["seconds"]
     assert sec["solve"] <= sec["solve_budget"] + 2.0, sec       # one iteration's slack
-    assert wall < 30 * 1.25, (wall, sec)
+    assert wall < 20 * 1.25, (wall, sec)
