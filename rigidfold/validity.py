@@ -144,11 +144,17 @@ def _result(name: str, bad: list[dict[str, Any]], worst: float | None, tol: floa
     return Check(name, "fail", bad_text, worst, tol, n, tuple(bad[:MAX_ITEMS]))
 
 
+def _against(a: NDArray, rho: FloatArray) -> FloatArray:
+    """How far (rad) each crease's cropped angle folds against its assignment: the wrong
+    sign, or beyond ±180° (folded through itself); 0 or less where it agrees, 0 on
+    edges that are not M/V."""
+    return np.where(a == "M", np.maximum(rho, -np.pi - rho),
+                    np.where(a == "V", np.maximum(-rho, rho - np.pi), 0.0))
+
+
 def _against_count(a: NDArray, rho: FloatArray, tol: float) -> int:
-    """M/V creases whose cropped angle has the wrong sign or is beyond ±180°."""
-    m, v = a == "M", a == "V"
-    return int(np.count_nonzero((m & ((rho > tol) | (rho < -np.pi - tol))) |
-                                (v & ((rho < -tol) | (rho > np.pi + tol)))))
+    """M/V creases that fold against their assignment by more than ``tol``."""
+    return int(np.count_nonzero(_against(a, rho) > tol))
 
 
 def _g(v: float) -> str:
@@ -288,10 +294,7 @@ def check_patterns(frames: Sequence[tuple[str, Pattern, FloatArray | None, bool]
                 flipped.append((label, n_against))
         for what, rho in readings:
             sources += 1
-            # a crease read beyond ±180° in its assignment's range has folded through
-            # itself: that is the opposite sign of the fold the assignment asks for
-            against = np.where(a == "M", np.maximum(rho, -np.pi - rho),
-                               np.where(a == "V", np.maximum(-rho, rho - np.pi), 0.0))
+            against = _against(a, rho)
             facet = np.where(np.isin(a, ("J", "F")) & (p.edges_faces[:, 1] >= 0),
                              np.abs(rho), 0.0)
             worst = max(worst, float(against.max(initial=0.0)))
