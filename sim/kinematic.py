@@ -262,7 +262,10 @@ def diagnose_clash(sm: SheetModel, panels: list[int], position_mm: Any, xpos: An
     panels penetrate by no more than ``tol_mm`` here and at every pose in ``later`` —
     the rest of the path, when the sweep gives it; None if no radius up to 4 × the
     distance + 2 t does), ``suggested_relief_mm`` (that × ``margin``, rounded up to two
-    digits) and ``relief_states`` (how many states the radius was measured on).
+    digits), ``relief_states`` (how many states the radius was measured on) and
+    ``confirmed``: False when the two panels alone, relieved by the model's own radius,
+    already penetrate by no more than ``tol_mm`` at every one of those states — the pair
+    re-test does not reproduce the clash, and no relief is suggested (never "about 0 mm").
     """
     a, b = int(panels[0]), int(panels[1])
     shared = sorted(_panel_vertices(sm, a) & _panel_vertices(sm, b))
@@ -289,10 +292,16 @@ def diagnose_clash(sm: SheetModel, panels: list[int], position_mm: Any, xpos: An
 
     def clear(r: float) -> bool:
         return pair_penetration_mm(sm, (a, b), r, xpos, xmat, later=later) <= tol_mm
-    clears = None
     if clear(lo):
-        clears = lo                     # the model's own relief already separates them
-    elif clear(hi):
+        # the two relieved panels alone, at this pose and every later one, are clear at
+        # the model's own relief: the re-test does not confirm the clash (a dynamic
+        # run's nearest recorded pose, a contact of pieces the pair model splits
+        # otherwise), so no relief is measured and none is suggested
+        out.update(confirmed=False, relief_clears_mm=None, relief_states=1 + len(later),
+                   suggested_relief_mm=None)
+        return out
+    clears = None
+    if clear(hi):
         for _ in range(steps):
             mid = 0.5 * (lo + hi)
             if clear(mid):
@@ -300,6 +309,6 @@ def diagnose_clash(sm: SheetModel, panels: list[int], position_mm: Any, xpos: An
             else:
                 lo = mid
         clears = hi
-    out.update(relief_clears_mm=clears, relief_states=1 + len(later),
+    out.update(confirmed=True, relief_clears_mm=clears, relief_states=1 + len(later),
                suggested_relief_mm=None if clears is None else _round_up(margin * clears))
     return out

@@ -112,7 +112,12 @@ def _clash_reason(c: dict[str, Any], t: float, relief: float = 0.0) -> str:
         text += (f"; they share only vertex {c['vertex']} and touch "
                  f"{c['vertex_distance_mm']:.3g} mm from it "
                  f"({c['vertex_radius_mm']:.3g} mm radially)")
-        if c.get("suggested_relief_mm") is not None:
+        if c.get("confirmed") is False:
+            text += (": the two panels alone, at this state"
+                     + (" and every later one" if c.get("relief_states", 1) > 1 else "")
+                     + ", do not penetrate (a two-panel re-test), so the clash is not "
+                     "confirmed there and no vertex relief can be measured from it")
+        elif c.get("suggested_relief_mm") is not None:
             rest = c.get("relief_states", 1) > 1
             text += (f": a vertex relief of about {c['suggested_relief_mm']:g} mm "
                      f"(--vertex-relief) would separate them "

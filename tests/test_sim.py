@@ -640,6 +640,34 @@ def test_the_clash_reason_names_the_vertex_and_the_relief(vertex_clash):
                                d.xpos, d.xmat) <= 0.01
 
 
+def test_a_clash_the_two_panel_re_test_does_not_reproduce_suggests_no_relief(vertex_clash):
+    """The diagnosis re-tests the clashing pair alone. At a pose where the two panels are
+    clear (the flat start of the same path) it says the clash is not confirmed, measures
+    no relief and suggests none; the reason says so, never "a relief of about 0 mm". At
+    the real clash state the same call confirms it and suggests a positive relief."""
+    from sim.simulate import _clash_reason
+
+    p, path, _, c = vertex_clash
+    sm = build_model(p, STEEL_1MM, rho_max=np.abs(path.fold_angles).max(axis=0))
+    d = mujoco.MjData(sm.model)
+    poses = {}
+    for name, k in (("flat", 0), ("clash", c["sample"])):
+        d.qpos[:] = sm.qpos(path.fold_angles[k])
+        mujoco.mj_kinematics(sm.model, d)
+        poses[name] = (np.array(d.xpos), np.array(d.xmat))
+    X, R = poses["flat"]
+    assert pair_penetration_mm(sm, c["panels"], 0.0, X, R) == 0.0       # clear there
+    flat = diagnose_clash(sm, c["panels"], c["position_mm"], X, R, 0.01)
+    assert flat["shared"] == "vertex" and flat["confirmed"] is False
+    assert flat["suggested_relief_mm"] is None and flat["relief_clears_mm"] is None
+    why = _clash_reason({**c, **flat}, 1.0)
+    assert "not confirmed" in why and "about" not in why and "--vertex-relief" not in why
+    X, R = poses["clash"]
+    real = diagnose_clash(sm, c["panels"], c["position_mm"], X, R, 0.01)
+    assert real["confirmed"] is True and real["suggested_relief_mm"] > 0
+    assert "--vertex-relief" in _clash_reason({**c, **real}, 1.0)
+
+
 def test_relief_cuts_the_mass_too():
     """The mass prisms carry the same chamfers: a relieved panel weighs density × its
     chamfered area × t; no relief gives exactly the unrelieved model."""
