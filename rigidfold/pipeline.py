@@ -52,8 +52,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import InputError, RigidfoldError
-from .report.result import (FAILED, NOT_APPLICABLE, NOT_RUN, PASSED, STAGES,
-                            PipelineParams, PipelineResult, StageReport, _clean,
+from .report.result import (FAILED, NEEDS, NOT_APPLICABLE, NOT_REQUESTED, NOT_RUN, PASSED,
+                            STAGES, PipelineParams, PipelineResult, StageReport, _clean,
                             not_applicable, verdict_of)
 
 __all__ = ["STAGES", "PipelineParams", "StageReport", "PipelineResult", "run_pipeline",
@@ -245,7 +245,7 @@ def run_pipeline(source: Any, params: PipelineParams, out_dir: str | os.PathLike
                                          f"{why_not}")
             return
         if stage not in params.stages:
-            reports[stage] = StageReport(stage, NOT_RUN, "not requested")
+            reports[stage] = StageReport(stage, NOT_RUN, NOT_REQUESTED)
             return
         for n in needs:
             if n in reports and reports[n].status != PASSED and not not_applicable(
@@ -253,7 +253,7 @@ def run_pipeline(source: Any, params: PipelineParams, out_dir: str | os.PathLike
                 why = ("failed" if reports[n].status == FAILED
                        else f"did not run ({reports[n].message})")
                 reports[stage] = StageReport(stage, NOT_RUN,
-                                             f"needs the {n} stage, which {why}")
+                                             f"{NEEDS}{n} stage, which {why}")
                 return
         emit({"stage": stage, "event": "start"})
         t0 = time.perf_counter()

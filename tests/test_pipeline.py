@@ -340,6 +340,28 @@ def test_stage_without_thickness_is_not_run_and_the_verdict_incomplete(tmp_path)
     assert r.stage("simulate").message.startswith("no sheet thickness")
     assert r.stage("gcode").status == "passed"
     assert r.verdict == "incomplete"
+    # the reason to act on comes first; the user's own "not requested" after it
+    assert r.reasons[:2] == (f"simulate: {r.stage('simulate').message}", "fold: not requested")
+
+
+def test_reasons_put_a_stage_that_could_not_run_before_its_consequences_and_skips():
+    """verdict_of: failed stages first; then stages that could not run for their own
+    reason, then those skipped because an earlier stage did not pass, then "not
+    requested"; passed stages last. Each group keeps the stages' order."""
+    from rigidfold.report.result import StageReport, verdict_of
+
+    st = (StageReport("design", "not run", "not requested"),
+          StageReport("develop", "not run", "needs the design stage, which did not run "
+                      "(not requested)"),
+          StageReport("fold", "failed", "stalled at 3 %"),
+          StageReport("simulate", "not run", "MuJoCo is not available (x)"),
+          StageReport("gcode", "passed", "ok"))
+    verdict, reasons = verdict_of(st)
+    assert verdict == "infeasible"
+    assert [r.split(":")[0] for r in reasons] == ["fold", "simulate", "develop", "design",
+                                                  "gcode"]
+    verdict, reasons = verdict_of(st[:2] + st[3:])
+    assert verdict == "incomplete" and reasons[0].startswith("simulate: MuJoCo")
 
 
 # ---------------------------------------------------------------------- command line

@@ -33,7 +33,10 @@ def add_pipeline_arguments(p: argparse.ArgumentParser, surface_args) -> None:
     p.add_argument("--fit-weight", type=_fraction, default=0.5, metavar="W")
     p.add_argument("--no-fit", action="store_true", help="skip the solver's fitting phase")
     p.add_argument("--max-iterations", type=int, default=300)
-    p.add_argument("--max-seconds", type=_positive, default=600.0)
+    p.add_argument("--max-seconds", type=_positive, default=600.0, metavar="S",
+                   help="time limit of the design stage's solve (default 600); a solve "
+                        "that reaches it reports 'time limit' and the verdict is not "
+                        "feasible. The other stages are not bounded by it")
     p.add_argument("--thickness", default=None, metavar="T",
                    help="sheet thickness (0.5mm, 1 mm, bare number = mm): runs the MuJoCo "
                         "simulation; without it `simulate` is not run")

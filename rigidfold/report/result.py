@@ -254,7 +254,12 @@ class PipelineResult:
 def verdict_of(stages: tuple[StageReport, ...]) -> tuple[str, tuple[str, ...]]:
     """The verdict and its reasons from the stages (module notes)."""
     failed = [s for s in stages if s.status == FAILED]
-    not_run = [s for s in stages if s.status == NOT_RUN and not not_applicable(s)]
+    # a stage that could not run for its own reason (no thickness given, MuJoCo missing)
+    # before one skipped because an earlier stage failed, and the user's own "not
+    # requested" last: the first reason is the one to act on
+    not_run = sorted((s for s in stages if s.status == NOT_RUN and not not_applicable(s)),
+                     key=lambda s: (s.message == NOT_REQUESTED,
+                                    s.message.startswith(NEEDS)))
     passed = [s for s in stages if s.status == PASSED]
     reasons = tuple(f"{s.name}: {s.message}" for s in (*failed, *not_run, *passed))
     if failed:
@@ -265,6 +270,8 @@ def verdict_of(stages: tuple[StageReport, ...]) -> tuple[str, tuple[str, ...]]:
 
 
 NOT_APPLICABLE = "does not apply"
+NOT_REQUESTED = "not requested"
+NEEDS = "needs the "
 
 
 def not_applicable(s: StageReport) -> bool:
