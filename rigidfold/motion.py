@@ -470,6 +470,7 @@ class _Integrator:
         self.stop_at: float | None = None
         self.stop_dir = 1.0
         self.at_limit = np.zeros(pattern.n_edges, dtype=bool)
+        self.was_folded = self.sign * rho_start > 0
         self._release: tuple[bytes, Linkage] | None = None
         self.dist0 = self._distance(rho_start)
         self.isometry_allowed = o.isometry_tol
@@ -1035,7 +1036,13 @@ class _Integrator:
         xmax = float(np.abs(x).max(initial=0.0))
         if xmax > o.snap_angle:
             s = self.sign[free]
-            done = (s != 0) & (s * x <= o.hold_rtol * xmax) & (s * self.start[free] > 0)
+            # creases that were folded at some accepted state (at the start, or on the
+            # way: a design can leave a crease at exactly 0 that the motion folds and
+            # brings back; the curly star on the saddle approached 0 geometrically, 0.9
+            # of the way per step, and stalled at fraction 0.105 without this)
+            was = self.was_folded[free]
+            done = (s != 0) & (s * x <= o.hold_rtol * xmax) & was
+            self.was_folded[free] |= s * x > o.hold_rtol * xmax
             if done.any():
                 edges = free[done]
                 self.hold(edges)

@@ -314,18 +314,11 @@ def test_bad_tuck_parameters_exit_2_with_one_line_and_no_output(args, words, tmp
     assert not out.exists()
 
 
-CURLY_SADDLE_FOLD = pytest.mark.xfail(strict=True, reason=(
-    "measured: the curly star's rigid unfolding on the saddle stalls near its start "
-    "(closest reachable state, no collision)"))
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("surface, tuck, extra", [
     (surface, tuck, extra) for surface in ("dome", "saddle")
     for tuck, extra in [("truncated", ["--truncation", "0.4"]), ("curly", ["--twist", "15deg"]),
-                        ("twist", ["--truncation", "0.3", "--twist", "20deg"])]
-    if (surface, tuck) != ("saddle", "curly")]
-    + [pytest.param("saddle", "curly", ["--twist", "15deg"], marks=CURLY_SADDLE_FOLD)])
+                        ("twist", ["--truncation", "0.3", "--twist", "20deg"])]])
 def test_every_variant_designs_and_folds_on_the_bundled_dome_and_saddle(surface, tuck, extra,
                                                                         tmp_path, capsys):
     """design converges with the star's validity and develops without overlap; the rigid
