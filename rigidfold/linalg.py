@@ -161,6 +161,8 @@ __all__ = [
     "LeastNormSolution",
     "LeastNorm",
     "least_norm",
+    "LeastSquares",
+    "least_squares",
     "single_threaded_numpy_blas",
 ]
 
@@ -836,3 +838,67 @@ def least_norm(C: sp.spmatrix | sp.sparray, *, regularization: float = 1e-12,
     seconds = time.perf_counter() - t0
     return LeastNorm(C, analysis, fac, lam=lam, lam_relative=rel, escalations=escalations,
                      reused=reused, factor_seconds=seconds, tolerances=tolerances)
+
+
+# ============================================================================ least squares
+class LeastSquares:
+    """Least-squares solves ``min ‖C x − g‖`` of a tall ``C`` (m × n, m ≥ n, full column
+    rank or nearly) through one factorisation of ``Cᵀ C + λ I`` (the normal equations of
+    the *first* kind). Build it with :func:`least_squares`.
+
+    Why beside :class:`LeastNorm`: for an overdetermined ``C`` the second kind factors the
+    singular ``C Cᵀ`` (m × m, rank n) and every right-hand side is inconsistent, so each
+    solve goes through deflation (about ten solves). The regulariser's fold-angle system
+    at 10k vertices (29403 × 19800): ``Cᵀ C`` factored in 0.064 s against 0.23 s for
+    ``C Cᵀ`` (594k against 2.0M entries in the factor) and solved in 7 ms against 18 ms
+    (measured on a loaded machine; the ratios are what matter). The price is the
+    squared condition number: a solve is accurate to about ``ε cond(C)²``, enough for
+    Gauss-Newton steps, not for an exact least-squares answer of an ill-conditioned ``C``.
+    A rank-deficient ``C`` (``λ`` keeps the factor definite) gets a least-squares
+    solution, not the minimum-norm one: the rounding of ``Cᵀ g`` along ``null C``,
+    ``ε ‖C‖ ‖g‖``, is blown up by ``1/λ`` to about ``ε/λ`` (1e-4) of the solution
+    (measured 7e-6 on a random 200 × 80 with one repeated column).
+
+    Attributes
+    ----------
+    C : (m, n) scipy.sparse.csr_matrix
+    normal : LeastNorm
+        The factorisation of ``Cᵀ C + λ I`` (as :func:`least_norm` of ``Cᵀ``).
+    """
+
+    def __init__(self, C: sp.csr_matrix, normal: LeastNorm) -> None:
+        self.C = C
+        self.normal = normal
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.C.shape
+
+    def solve(self, g: NDArray, refinements: int = 1) -> FloatArray:
+        """``x`` minimising ``‖C x − g‖`` (n,), with ``refinements`` rounds of iterative
+        refinement on the normal equations."""
+        m, n = self.shape
+        g = self.normal._check("g", g, m)
+        x = self.normal._solve_M(self.C.T @ g)
+        for _ in range(refinements):
+            x = x + self.normal._solve_M(self.C.T @ (g - self.C @ x))
+        return x
+
+
+def least_squares(C: sp.spmatrix | sp.sparray, *, regularization: float = 1e-12,
+                  backend: str = "auto", previous: LeastSquares | None = None,
+                  tolerances: LeastNormTolerances = DEFAULT_TOLERANCES) -> LeastSquares:
+    """Factorise ``Cᵀ C + λ I`` for least-squares solves (:class:`LeastSquares`).
+
+    The parameters are those of :func:`least_norm` (which does the work, on ``Cᵀ``: its
+    backends, λ escalation and reuse of the symbolic analysis from ``previous`` apply).
+    """
+    if not sp.issparse(C):
+        raise InputError(f"C must be a scipy sparse matrix, got {type(C).__name__}")
+    C = sp.csr_matrix(C, dtype=np.float64, copy=True)
+    if not C.has_canonical_format:
+        C.sum_duplicates()
+    normal = least_norm(C.T.tocsr(), regularization=regularization, backend=backend,
+                        previous=None if previous is None else previous.normal,
+                        tolerances=tolerances)
+    return LeastSquares(C, normal)
