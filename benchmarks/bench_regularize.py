@@ -7,6 +7,26 @@ the drawing (``regularize/factor`` is how many of those one whole regularisation
 Target (issue 11): a 10k-vertex drawing in under 2 s.
 
 Run: ``python -m benchmarks bench_regularize`` (about half a minute).
+
+Measured (2 cores; ``regularize/factor`` is the figure to compare, the seconds follow the
+load):
+
+==========================================  ========  ==========  ========  =========
+10201 vertices                              load      regularize  factor    reg/factor
+==========================================  ========  ==========  ========  =========
+before (three fresh joint factorisations,   quiet     4.49 s      0.72 s    6.2
+phase A by least_norm with deflation)
+after (two joint factorisations, chord      4.7       5.45 s      1.33 s    4.1
+steps through the second; phase A by the
+first-kind normal equations)
+==========================================  ========  ==========  ========  =========
+
+At 4.1 factorisation-times the 2 s target needs the joint factorisation at <= 0.49 s;
+quiet it is 0.72 s, so about 2.9 s is what this reaches there. Where the time goes
+(cProfile at 10k, load ~5): the two joint factorisations about half; the loop-closure
+evaluations and the Kawasaki Jacobians (numpy, ~0.07 s a phase-B step) a quarter; the
+triangular solves, the phase-0 and phase-A factorisations and the symbolic analyses
+the rest. Why not one joint factorisation: :mod:`rigidfold.regularize`'s notes.
 """
 
 from __future__ import annotations

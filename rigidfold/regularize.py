@@ -41,14 +41,15 @@ amount ``eps``. Equations:
 The start of ``rho`` is ``eps`` times the target (the drawing's fold angles, or +-180°
 by assignment) projected on the first-order motions of the flat state, ``null C(0)``
 (where only the in-plane rotation rows are left), scaled to ``max |rho| = eps``. The
-solve, all by least-norm Gauss-Newton through :func:`rigidfold.linalg.least_norm` (the
-solver's machinery):
+solve, all by Gauss-Newton through :mod:`rigidfold.linalg` (the solver's machinery):
 
-- phase 0: Kawasaki alone on the positions (``X <- X - C^+ k``) — cheap, and it removes
-  the per-vertex part of the misfit;
+- phase 0: Kawasaki alone on the positions (``X <- X - C^+ k``, least-norm) — cheap,
+  and it removes the per-vertex part of the misfit;
 - phase A: the fold angles alone, positions fixed (least squares on the loop rows and
   the amount row): the nearest folded state the drawing nearly has, so that the
-  positions are not moved to absorb the start's second-order error;
+  positions are not moved to absorb the start's second-order error. The system is tall
+  (3 rows a vertex, ~2 fold angles), so its steps go through the normal equations of the
+  first kind (:func:`rigidfold.linalg.least_squares`, one factorisation a step);
 - phase B: positions and fold angles together, every row. Each step is the least-norm
   correction *measured from the drawing* (``z <- z + a - C^+ (g + C a)``,
   ``a = (X_0 - X, 0)``), so the fixed point is, to first order, the closest point of the
@@ -56,7 +57,23 @@ solver's machinery):
   nearby one. The fold-angle columns are weighted by ``w = 0.01`` of the mean edge
   length (they are free to change: only the positions' change is minimised), and the
   normal-rotation rows are divided by ``eps`` (they are O(eps) smaller at a state folded
-  by eps).
+  by eps). Two factorisations of the joint Jacobian (at the start and after the first
+  step), then steps through the second while the residual contracts by 4 a step; with
+  a stale factor ``C_f`` the step is ``a - C_f^+ (g + C_f a)``, whose fixed point is
+  still exact.
+
+Cost (``python -m benchmarks bench_regularize``, 10k vertices): the two joint
+factorisations are the floor of this scheme, ~2 of the ~4 factorisation-times a
+regularisation costs. Stale steps through the *first* factor contracted only by ~0.45 a
+step (the first step's move changes the Jacobian by ~1e-4 relative, and the joint
+Jacobian's singular values reach down to ~1e-4 of the typical one); conjugate gradients
+on the new Jacobian preconditioned by the first factor needed 12 iterations at 1k
+vertices and 60-100 at 3.6k (measured), so neither replaces the second factorisation.
+A larger ``w`` let stale steps converge but moved the result: at 10k vertices ``w`` =
+0.003, 0.01, 0.03 gave a largest move of 8.49e-4, 7.80e-4, 7.13e-4 mm for total (l2)
+moves within 0.2 % of each other — the least-norm problem is flat along the solution
+set there, and the iteration stops at the residual tolerance, not at the exact closest
+point; the largest move of a large sheet is meaningful to ~10 %, its l2 norm to 0.2 %.
 
 It stops when every loop closes to ``max |Q_v - I| <= 1e-12`` and every Kawasaki row is
 below 1e-12 rad. Measured (2 cores, shared): the corpus ``miura-ori.svg`` (182 vertices)
@@ -102,7 +119,8 @@ import scipy.sparse as sp
 
 from . import geometry
 from .errors import InputError, RigidfoldError
-from .linalg import LeastNormTolerances, least_norm, single_threaded_numpy_blas
+from .linalg import (LeastNormTolerances, least_norm, least_squares,
+                     single_threaded_numpy_blas)
 from .linkage import Linkage, _rotations_in_plane, _vee_skew, linkage
 from .pattern import Pattern, edge_index
 
@@ -247,16 +265,34 @@ def kawasaki_rows(pattern: Pattern) -> tuple[np.ndarray, np.ndarray, np.ndarray,
     return owner[keep], ring[keep], sign, skipped
 
 
+class _Angles:
+    """The triangle corner angles (and, when asked, their gradients) of the last planar
+    positions asked for: the loops and the Kawasaki rows of one iterate share them (each
+    computed them afresh before, ~0.04 s a call at 10k vertices)."""
+
+    def __init__(self, faces: np.ndarray) -> None:
+        self.faces = faces
+        self.X2: np.ndarray | None = None
+        self.theta = self.grad = None
+
+    def __call__(self, X2: np.ndarray, gradients: bool = True):
+        if self.X2 is None or (gradients and self.grad is None) \
+                or not np.array_equal(X2, self.X2):
+            X = np.column_stack([X2, np.zeros(X2.shape[0])])
+            if gradients:
+                self.theta, self.grad = geometry.sector_angle_gradients(X, self.faces)
+            else:        # the same formula, so the same bits, as the gradients' angles
+                self.theta, self.grad = geometry.sector_angles(X, self.faces), None
+            self.X2 = X2.copy()
+        return self.theta, self.grad
+
+
 def _residual_and_jacobian(X2: np.ndarray, F: np.ndarray, row: np.ndarray,
                            corner: np.ndarray, sign: np.ndarray, m: int,
-                           jac: bool = True):
+                           jac: bool = True, angles: _Angles | None = None):
     """Kawasaki residuals (m,) and their Jacobian (m × 2N) at planar positions X2."""
     n = X2.shape[0]
-    X = np.column_stack([X2, np.zeros(n)])
-    if jac:
-        theta, grad = geometry.sector_angle_gradients(X, F)
-    else:
-        theta, grad = geometry.sector_angles(X, F), None
+    theta, grad = (angles or _Angles(F))(X2, jac)
     th = theta.ravel()[corner]
     g = np.bincount(row, weights=sign * th, minlength=m)
     if not jac:
@@ -287,9 +323,11 @@ class _Loops:
     x_inverse: np.ndarray
     x_indices: np.ndarray
     x_indptr: np.ndarray
+    angles: _Angles
 
     @classmethod
-    def build(cls, pattern: Pattern, held: str = HELD) -> "_Loops":
+    def build(cls, pattern: Pattern, held: str = HELD,
+              angles: _Angles | None = None) -> "_Loops":
         L = linkage(pattern, held=held)
         ptr, ring = pattern.vertex_rings
         iv = L.vertices
@@ -319,16 +357,13 @@ class _Loops:
         urow, ucol = uniq // n2, uniq % n2
         indptr = np.concatenate([[0], np.cumsum(np.bincount(urow, minlength=3 * Vi))])
         return cls(L, corners, on, rows, faces, pattern.n_vertices, inverse,
-                   ucol.astype(np.int32), indptr.astype(np.int32))
+                   ucol.astype(np.int32), indptr.astype(np.int32),
+                   angles if angles is not None else _Angles(faces))
 
     def at(self, X2: np.ndarray, gradients: bool = True):
         """The linkage with the sector angles of positions X2 and (``gradients``) the
         corner angles' gradients."""
-        X = np.column_stack([X2, np.zeros(X2.shape[0])])
-        if gradients:
-            theta, grad = geometry.sector_angle_gradients(X, self.faces)
-        else:
-            theta, grad = geometry.sector_angles(X, self.faces), None
+        theta, grad = self.angles(X2, gradients)
         c = np.maximum(self.corners, 0)
         th = np.where(self.on, theta.ravel()[c], 0.0)
         phi = np.cumsum(th, axis=1) - th
@@ -410,25 +445,32 @@ class _Chord:
         self.last = np.inf
         self.factorisations = 0
 
-    def step(self, C: sp.csr_matrix, g: np.ndarray, merit: float) -> np.ndarray:
-        fresh = self.ln is None or not merit <= self.contract * self.last \
+    def step(self, C: sp.csr_matrix, g: np.ndarray, merit: float,
+             a: np.ndarray | None = None, fresh: bool = False) -> np.ndarray:
+        """``C⁺ g`` through the kept factor (or a new one: ``fresh``, the first step, a
+        residual that did not contract, a new shape). With ``a``: the step measured from
+        ``a``, ``a - C_f⁺ (g + C_f a)`` with ``C_f`` the *factored* Jacobian, so that a
+        fixed point of stale steps is still an exact solution (``g = 0``) whose move lies
+        in the row space of ``C_f`` (with ``C @ a`` in place of ``C_f @ a`` the stale
+        steps stalled at ``g = (C - C_f) (X - X_0)``, measured 2.7e-7)."""
+        fresh = fresh or self.ln is None or not merit <= self.contract * self.last \
             or self.ln.shape != C.shape
         self.last = merit
         try:
             if fresh:
                 self.ln = least_norm(C, previous=self.ln, tolerances=_STEP_TOLERANCES)
                 self.factorisations += 1
-            sol = self.ln.solve(g)
+            rhs = g if a is None else g + self.ln.C @ a
+            sol = self.ln.solve(rhs)
         except RigidfoldError as err:
             raise InputError(f"regularisation failed: the {self.what} system is singular "
                              f"({err})", self.name) from None
         if not sol.success or not np.all(np.isfinite(sol.x)):
             if not fresh:           # a stale factor: try once more with a fresh one
-                self.ln = None
-                return self.step(C, g, merit)
+                return self.step(C, g, merit, a, fresh=True)
             raise InputError(f"regularisation failed: the {self.what} system is singular "
                              f"({sol.message})", self.name)
-        return sol.x
+        return sol.x if a is None else a - sol.x
 
 
 def _norm2(*parts) -> float:
@@ -484,22 +526,33 @@ def _phase_a(loops: _Loops, pattern: Pattern, X2: np.ndarray, target, eps: float
     s0 = float(dn @ rho)
     Cn = sp.csr_matrix(dn[None, :])
     err = np.inf
-    # least squares (the drawing need not have the state): chord steps, refactored only
-    # when the residual grows; stop at its floor (no 10 % gain) or at rounding
-    chord = _Chord(name, "fold-angle")
-    last, fresh = np.inf, False
+    # least squares (the drawing need not have the state): Gauss-Newton through the
+    # normal equations of the first kind (rigidfold.linalg.least_squares: the system is
+    # tall, its C Cᵀ singular, so least_norm's solves all went through deflation), one
+    # factorisation a step (the analysis reused); stop at the floor (a step gaining
+    # < 10 %) or at rounding
+    ls, last, at_rho = None, np.inf, False
     for _ in range(max_iterations):
         g, Cr, _, err = loops.evaluate(X2, _full(L, E, rho), positions=False)
+        at_rho = True
         gg = np.concatenate([g, [dn @ rho - s0]])
         merit = float(np.linalg.norm(gg))
-        if err <= 1e-15 or (fresh and merit > 0.9 * last):
-            break                       # a fresh Gauss-Newton step gained < 10 %
+        if err <= 1e-15 or merit > 0.9 * last:
+            break
         last = merit
         C = sp.vstack([Cr, Cn]).tocsr()
-        n_fac = chord.factorisations
-        rho = rho - chord.step(C, gg, merit)
-        fresh = chord.factorisations > n_fac
-    g, _, _, err = loops.evaluate(X2, _full(L, E, rho), positions=False)
+        try:
+            ls = least_squares(C, previous=ls)
+            step = ls.solve(gg)
+        except RigidfoldError as exc:
+            raise InputError(f"regularisation failed: the fold-angle system is singular "
+                             f"({exc})", name) from None
+        if not np.all(np.isfinite(step)):
+            raise InputError("regularisation failed: the fold-angle system is singular "
+                             "(a step is not finite)", name)
+        rho, at_rho = rho - step, False
+    if not at_rho:
+        _, err = loops.residual(X2, _full(L, E, rho))
     return _full(L, E, rho), float(err), (dn, s0)
 
 
@@ -515,11 +568,15 @@ def _phase_b(loops: _Loops, pattern: Pattern, X0: np.ndarray, X: np.ndarray,
     N = X.shape[0]
     w = _WEIGHT * float(np.mean(pattern.edge_lengths))
     zs = np.where(loops.rows % 3 == 2, 1.0 / eps, 1.0)
-    Dz = sp.diags(zs)
     Cn = sp.csr_matrix(w * dn[None, :])
     unit = str(pattern.meta.get("unit", "mm"))
     merits: list[float] = []
-    chord = _Chord(name, "folded-state", contract=1.0)
+    # two fresh factorisations (at the start and after the first step), then stale
+    # steps through the second while the residual contracts by 4 per step: the first
+    # step's move changes the Jacobian by ~1e-4 relative, against singular values down
+    # to ~1e-4 of the typical one, so stale steps through the first factor contracted
+    # only by ~0.45 per step (measured); through the second they converge at once
+    chord = _Chord(name, "folded-state")
     for n_b in range(max_iterations + 1):
         gl, Cr, CX, err = loops.evaluate(X, _full(L, E, rho))
         gk, Ck = kawasaki(X)
@@ -533,7 +590,11 @@ def _phase_b(loops: _Loops, pattern: Pattern, X0: np.ndarray, X: np.ndarray,
             return (f"no state folded by {eps:g} rad with rigid panels found near the "
                     f"drawing (loop residual {err:.2g}, Kawasaki {kmax:.2g} rad after "
                     f"{n_b} steps)")
-        rows = [[Dz @ CX, Dz @ Cr * w]]
+        # the rows scaled in place, not by a product (which drops the entries that are
+        # 0 at this state, so that the pattern, and with it the analysis, changed)
+        CX.data *= np.repeat(zs, np.diff(CX.indptr))
+        Cr.data *= np.repeat(zs * w, np.diff(Cr.indptr))
+        rows = [[CX, Cr]]
         res = [zs * gl]
         if mk:
             rows.append([Ck, None])
@@ -547,15 +608,19 @@ def _phase_b(loops: _Loops, pattern: Pattern, X0: np.ndarray, X: np.ndarray,
             a = np.zeros(2 * N + rho.size)
         else:
             a = np.concatenate([(X0 - X).ravel(), np.zeros(rho.size)])
-        y = chord.step(C, np.concatenate(res) + C @ a, math.sqrt(f0))
-        z = a - y
+        z = chord.step(C, np.concatenate(res), math.sqrt(f0), a, fresh=n_b < 2)
         # damped: the full step unless it raises the residual (then halved, up to
-        # 1/64); the projection from the drawing makes the full step the usual one
-        for _ in range(7):
+        # 1/64); the projection from the drawing makes the full step the usual one. A
+        # step that lands within the tolerances is taken whatever its residual's size
+        for k in range(7):
             Xt = X + z[:2 * N].reshape(-1, 2)
             rt = rho + w * z[2 * N:]
-            gl_t, _ = loops.residual(Xt, _full(L, E, rt))
-            if _norm2(zs * gl_t, kawasaki_value(Xt), dn @ rt - s0) <= f0:
+            if k == 0:
+                loops.angles(Xt, True)      # kept for the next step's Jacobians
+            gl_t, err_t = loops.residual(Xt, _full(L, E, rt))
+            gk_t = kawasaki_value(Xt)
+            done = err_t <= loop_tol and (not mk or np.max(np.abs(gk_t)) <= atol)
+            if done or _norm2(zs * gl_t, gk_t, dn @ rt - s0) <= f0:
                 break
             z = 0.5 * z
         X, rho = Xt, rt
@@ -564,6 +629,8 @@ def _phase_b(loops: _Loops, pattern: Pattern, X0: np.ndarray, X: np.ndarray,
             return (f"no state folded by {eps:g} rad with rigid panels found near the "
                     f"drawing (the solve moved a vertex by {move:.3g} {unit}, over 100 "
                     f"times the tolerance)")
+        if done:                # within the tolerances: no Jacobians needed here
+            return X, rho, float(err_t), n_b + 1
     raise AssertionError("unreachable")
 
 
@@ -618,11 +685,14 @@ def _regularize(pattern: Pattern, target: np.ndarray | None, tol_mm: float | Non
     X = X0[:, :2].copy()
     it = 0
 
+    angles = _Angles(F)
+
     def kawasaki(X2):
-        return _residual_and_jacobian(X2, F, krow, corner, sign, mk)
+        return _residual_and_jacobian(X2, F, krow, corner, sign, mk, angles=angles)
 
     def kawasaki_value(X2):
-        return _residual_and_jacobian(X2, F, krow, corner, sign, mk, jac=False)[0]
+        return _residual_and_jacobian(X2, F, krow, corner, sign, mk, jac=False,
+                                      angles=angles)[0]
 
     # phase 0: Kawasaki alone
     g, C = kawasaki(X)
@@ -642,7 +712,7 @@ def _regularize(pattern: Pattern, target: np.ndarray | None, tol_mm: float | Non
     loop_before = loop_after = 0.0
     missing = ""
     try:
-        loops = _Loops.build(pattern)
+        loops = _Loops.build(pattern, angles=angles)
     except InputError as err:       # not a disk, a degenerate face: nothing folds
         loops, missing = None, f"no folded state solved for: {err.message}"
     state = None if loops is None else _phase_a(loops, pattern, X, target, eps, name,
@@ -666,7 +736,7 @@ def _regularize(pattern: Pattern, target: np.ndarray | None, tol_mm: float | Non
                 missing = (f"the nearest state folded by {eps:g} rad with rigid panels "
                            f"folds {bad} crease(s) against their assignment")
                 X, fold, it = X_k, None, it_k
-    after = float(np.max(np.abs(kawasaki(X)[0]))) if mk else 0.0
+    after = float(np.max(np.abs(kawasaki_value(X)))) if mk else 0.0
     move = np.linalg.norm(X - X0[:, :2], axis=1)
     k = int(np.argmax(move)) if move.size and move.max() > 0 else -1
     mmax = float(move[k]) if k >= 0 else 0.0
