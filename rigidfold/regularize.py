@@ -386,7 +386,7 @@ class _Loops:
         # z_k = W_{<=k} e_z (module notes)
         W = np.broadcast_to(np.eye(3), (Vi, 3, 3)).copy()
         tw = np.zeros((Vi, D, 3))
-        zt = np.zeros((Vi, D, 3))
+        zt = np.zeros((Vi, D, 3)) if positions else None
         for k in range(D):
             e = L.ring_edges[:, k]
             on = e >= 0
@@ -395,7 +395,8 @@ class _Loops:
             tw[:, k] = np.einsum("vij,vj->vi", W, np.stack([c, sn, np.zeros(Vi)], 1)) \
                 * on[:, None]
             W = W @ _rotations_in_plane(c, sn, ang)
-            zt[:, k] = W[:, :, 2] * on[:, None]
+            if positions:
+                zt[:, k] = W[:, :, 2] * on[:, None]
         Cz, Sz = np.cos(L.closing), np.sin(L.closing)
         Rz = np.zeros((Vi, 3, 3))
         Rz[:, 0, 0], Rz[:, 0, 1], Rz[:, 1, 0], Rz[:, 1, 1], Rz[:, 2, 2] = Cz, -Sz, Sz, Cz, 1
@@ -411,12 +412,12 @@ class _Loops:
         g = g[self.rows]
         if not positions:
             return g, Cr, None, err
-        dr = np.einsum("vij,vkj->vki", M, zt)                 # (Vi, D, 3)
-        c = np.maximum(self.corners, 0)
-        gr = grad[c // 3, c % 3][..., :2]                     # (Vi, D, 3, 2)
-        vx = np.einsum("vkc,vkjx->vkcjx", dr, gr)
-        m = np.broadcast_to(self.on[:, :, None, None, None], vx.shape)
-        data = np.bincount(self.x_inverse, weights=vx[m], minlength=self.x_indices.size)
+        dr = np.einsum("vij,vkj->vki", M, zt)[self.on]         # (ring slots, 3)
+        c = self.corners[self.on]
+        gr = grad[c // 3, c % 3][..., :2]                     # (ring slots, 3, 2)
+        vx = dr[:, :, None, None] * gr[:, None, :, :]         # (slots, 3, 3, 2), C order
+        data = np.bincount(self.x_inverse, weights=vx.ravel(),
+                           minlength=self.x_indices.size)
         CX = sp.csr_matrix((data, self.x_indices, self.x_indptr),
                            shape=(3 * Vi, 2 * self.n_vertices))[self.rows]
         return g, Cr, CX, err
