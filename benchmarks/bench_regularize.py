@@ -8,25 +8,30 @@ Target (issue 11): a 10k-vertex drawing in under 2 s.
 
 Run: ``python -m benchmarks bench_regularize`` (about half a minute).
 
-Measured (2 cores; ``regularize/factor`` is the figure to compare, the seconds follow the
-load):
+Measured (2 cores, shared; ``regularize/factor`` is the figure to compare, the seconds
+follow the load). Before is main at 1f7419f, after is this module's present code; the
+two were run alternately in one session, the load average (1 min) at each start:
 
-==========================================  ========  ==========  ========  =========
-10201 vertices                              load      regularize  factor    reg/factor
-==========================================  ========  ==========  ========  =========
-before (three fresh joint factorisations,   quiet     4.49 s      0.72 s    6.2
-phase A by least_norm with deflation)
-after (two joint factorisations, chord      4.7       5.45 s      1.33 s    4.1
-steps through the second; phase A by the
-first-kind normal equations)
-==========================================  ========  ==========  ========  =========
+=============  =====  ==========  ========  ==========  ========  ==========  ========
+10201 vertices load   regularize  factor    reg/factor  1024: s   reg/factor  iters
+=============  =====  ==========  ========  ==========  ========  ==========  ========
+before         5.4    6.45 s      1.25 s    5.2         0.43 s    6.4         8
+after          5.6    5.34 s      1.28 s    4.2         0.35 s    3.9         7
+before         6.2    8.01 s      1.33 s    6.0         1.20 s    5.9         8
+after          7.8    5.09 s      1.30 s    3.9         0.32 s    4.9         7
+before, quiet  ~0     4.49 s      0.72 s    6.2         0.28 s    7.1         8
+=============  =====  ==========  ========  ==========  ========  ==========  ========
 
-At 4.1 factorisation-times the 2 s target needs the joint factorisation at <= 0.49 s;
-quiet it is 0.72 s, so about 2.9 s is what this reaches there. Where the time goes
-(cProfile at 10k, load ~5): the two joint factorisations about half; the loop-closure
-evaluations and the Kawasaki Jacobians (numpy, ~0.07 s a phase-B step) a quarter; the
-triangular solves, the phase-0 and phase-A factorisations and the symbolic analyses
-the rest. Why not one joint factorisation: :mod:`rigidfold.regularize`'s notes.
+Same max_move (0.00078 mm at 10k: 7.8023e-4 against 7.7996e-4; 0.000669 at 1k),
+loop_after (1.3e-14 / 6.3e-14) and kawasaki_after (2.5e-13 / 2.8e-13) to rounding.
+
+The 2 s target is not met: at ~4 factorisation-times and 0.72 s for the joint
+factorisation on a quiet machine this is about 2.9 s there. Where the time goes
+(cProfile at 10k, load 7, 5.4 s in all): the two joint factorisations 2.5 s (46 %); the
+phase-0, flat-state and phase-A factorisations 0.65 s; triangular solves 0.52 s; the
+loop-closure evaluations 0.67 s and the Kawasaki rows 0.43 s (numpy; the corner angles
+and their gradients shared between them, 0.29 s); symbolic analyses 0.17 s; building
+the loops 0.12 s. Why not one joint factorisation: :mod:`rigidfold.regularize`'s notes.
 """
 
 from __future__ import annotations
