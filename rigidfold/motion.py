@@ -63,6 +63,7 @@ from .linalg import (LeastNorm, LeastNormTolerances, least_norm,
 from .linkage import (DegreesOfFreedom, Linkage, _angles, _check_foldable, _dof_from,
                       _face_tree, _held_mask, _isometry_error, _place, fold_coords,
                       linkage)
+from .nearnull import NearNullLeastNorm
 from .pattern import Pattern
 
 __all__ = [
@@ -471,6 +472,7 @@ class _Integrator:
         self.stop_dir = 1.0
         self.at_limit = np.zeros(pattern.n_edges, dtype=bool)
         self.was_folded = self.sign * rho_start > 0
+        self.near_singular = False
         self._release: tuple[bytes, Linkage] | None = None
         self.dist0 = self._distance(rho_start)
         self.isometry_allowed = o.isometry_tol
@@ -609,17 +611,33 @@ class _Integrator:
         g, C, res = L.evaluate(rho)
         ln = self.factor(C)
         nfac, first, prev = 1, res, np.inf
+        # once a state needed it, the path stays near-singular: resolve the damped
+        # directions from the first iteration (while their residual is still small)
+        near = NearNullLeastNorm(ln) if self.near_singular else None
+        resolve, back = True, None
         for it in range(o.max_newton):
             if res <= o.newton_tol:
                 return rho, True, it, nfac, res
             if not np.isfinite(res) or res > 10.0 * max(first, o.loop_tol):
-                return rho, False, it, nfac, res          # diverging
+                if back is None:
+                    return rho, False, it, nfac, res      # diverging
+                # the near-null step left the linear range (a direction too close to
+                # singular to resolve from here): undo it, go on with the damped one
+                rho, g, C, res, prev = back
+                near, resolve, back = None, False, None
+                continue
             if it > 0 and res > 0.1 * prev:
                 if res <= o.loop_tol and res > 0.5 * prev:
                     return rho, True, it, nfac, res       # at the rounding floor
                 ln = self.factor(C)                       # chord too slow: refactor
                 nfac += 1
-            rho[L.free_edges] -= self.scale * ln.step(g)
+                if resolve and (near is not None or res > 0.5 * prev):
+                    # stuck above loop_tol: a nearly singular state, whose damped
+                    # directions the normal equations cannot resolve (rigidfold.nearnull)
+                    near = NearNullLeastNorm(ln)
+                    self.near_singular = True
+            back = (rho.copy(), g, C, res, prev) if near is not None else None
+            rho[L.free_edges] -= self.scale * (near or ln).step(g)
             prev = res
             g, C, res = L.evaluate(rho)
         return rho, bool(res <= o.loop_tol), o.max_newton, nfac, res

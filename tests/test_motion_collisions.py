@@ -232,18 +232,24 @@ def test_cli_bad_input_exits_2_and_writes_nothing(doc, tmp_path, monkeypatch, ca
 # what was measured (see the reasons); they pass the day the integrator unfolds them.
 _QUAD_SADDLE = (
     "measured: the design is a near-singular state of the linkage (quad-saddle at 0.8: "
-    "1215 loop rows for 1224 creases, 11 dependent rows and singular values down to 4e-10 "
-    "of the largest, which the regularised normal equations of the corrector cannot "
-    "resolve): the corrector stalls at a loop residual of 1.0e-10 > loop_tol ({how}); "
-    "with an exact dense SVD corrector the 0.8 design gets to 0.023 and stops at the fold "
-    "limit (tuck creases from -157 deg to -180 deg, the rest at a local minimum)")
+    "1215 loop rows for 1224 creases, 7 dependent rows and 4 singular values of 4e-10 to "
+    "2.5e-9 of the largest). Before rigidfold.nearnull the corrector's normal equations "
+    "damped those directions and stalled at a loop residual of 1e-10 > loop_tol near "
+    "fraction 0.002; with the near-null rows solved apart: {how}")
 DESIGN_CASES = (
     [(s, c, None) for s in ("saddle", "dome", "bell", "wavy") for c in (0.7, 0.8, 0.9)]
     + [("tri-tiling", 1.0, None)]
     + [pytest.param("quad-saddle", c, None, marks=pytest.mark.xfail(strict=True, reason=(
         _QUAD_SADDLE.format(how=how))))
-       for c, how in ((0.7, "stalled at fraction 0.0023"), (0.8, "stalled at 0.0022"),
-                      (0.9, "here it first stops at the fold limit at 0.0144"))]
+       for c, how in (
+           (0.7, "stalls at 0.0235 (the corrector fails at every step size from a state "
+                 "at loop residual 1.0e-10, just under loop_tol, as at 0.9)"),
+           (0.8, "stalls at 0.0106 (no progress over 20 steps of 1e-8 rad while the "
+                 "drive's first-order rigid component is 0.21 of it: the first-order "
+                 "motions there are not motions, a near-bifurcation)"),
+           (0.9, "stops at the fold limit at 0.0144 as before (2 creases held at "
+                 "-180 deg; the rest: the corrector fails from a state whose residual "
+                 "9e-11 lies along rows of singular value 1e-11 of the largest)"))]
     + [pytest.param("square-tiling", 1.0, None, marks=pytest.mark.xfail(strict=True, reason=(
         "measured: stops at the fold limit at fraction 0.22: 12 creases held at 180 deg "
         "and the rest at a local minimum of the distance to flat (the projected drive is "
@@ -253,7 +259,9 @@ DESIGN_CASES = (
         "180 deg (the tucks closed), the Jacobian (288 rows, 282 creases) has 19 "
         "dependent rows and 13 first-order motions that are no motions: a Newton landing "
         "0.01 rad along the projected drive moves the 180 deg creases by 3e-7 only (they "
-        "move at second order), and from there the drive pushes 6 of them past 180 deg")))])
+        "move at second order), and from there the drive pushes 6 of them past 180 deg; "
+        "holding all 126 at 180 deg from the start leaves the rest no motion (the path "
+        "releases them at once)")))])
 
 
 @pytest.mark.slow
