@@ -67,7 +67,8 @@ from numpy.typing import NDArray
 from .linalg import LeastNorm, LeastNormTolerances, least_norm
 from .linkage import Linkage
 
-__all__ = ["second_order_forms", "ConeDirection", "cone_direction"]
+__all__ = ["second_order_forms", "ConeDirection", "cone_direction",
+           "singular_cone_directions"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -280,3 +281,107 @@ def cone_direction(L: Linkage, start: FloatArray, signs: FloatArray, *,
                           f"{n_held} crease(s) held flat, {int(flat.sum()) - n_held} more flat")
         held |= against
     return result(False, f"no sign-keeping direction after {max_rounds} active-set rounds")
+
+
+def singular_cone_directions(L: Linkage, rho: FloatArray, inward: FloatArray,
+                             drive: FloatArray, *, rank_rtol: float = 1e-9,
+                             h: float = 1e-4, starts: int = 24, qtol: float = 1e-7,
+                             seed: int = 0) -> tuple[list[tuple[float, FloatArray]], str]:
+    """Directions out of a singular *folded* state on its second-order cone (dense; small
+    linkages).
+
+    The flat state is not the only bifurcation: a design whose tucks are folded closed
+    (creases at exactly ±180°) has a Jacobian with dependent rows and first-order
+    motions that are no motions (hex tiling at scale 1: 288 rows, 282 creases, 19
+    dependent rows, 13 first-order motions). As at the flat state, a tangent ``a`` of a
+    real motion satisfies ``J a = 0`` and, for every left null vector ``y`` of ``J``,
+    ``yᵀ D²r[a, a] = 0`` (the second-order term must lie in ``range J`` for a curve
+    ``rho + s a + s² b / 2`` to close). Here ``a = N c`` over a basis ``N`` of the
+    first-order motions (dense SVD), the forms ``Nᵀ D²r N`` along ``y`` by central
+    differences of the loop closures (polarisation, step ``h``), and ``c`` by SLSQP:
+    minimise ``Σ_y q_y(c)²`` on ``|c| = 1`` with ``inward · a >= 0`` (creases at the
+    fold limit may only open), from the projected drive and ``starts - 1`` pseudo-random
+    starts.
+
+    Parameters
+    ----------
+    L : Linkage
+    rho : (E,) float
+        The state (its loops closed).
+    inward : (n,) float
+        Per variable: the sign a crease at the fold limit must move with (0 elsewhere).
+    drive : (n,) float
+        The drive (target − rho over the variables); directions are ranked by their cosine
+        with it and only those with a positive one are returned.
+    rank_rtol, h, starts, qtol, seed
+        Singular values below ``rank_rtol`` of the largest count as zero; difference
+        step (radians); SLSQP starts; ``max |q_y| <= qtol`` (``|a| = 1``) accepted; seed.
+
+    Returns
+    -------
+    directions : list of (cosine, (n,) unit direction)
+        Best cosine first (may be empty).
+    message : str
+        What was found (or why none).
+    """
+    from scipy.optimize import minimize
+
+    free = L.free_edges
+    _, C, _ = L.evaluate(rho)
+    J = C.toarray()
+    U, s, Vt = np.linalg.svd(J)
+    r = int(np.count_nonzero(s > rank_rtol * s[0])) if s.size else 0
+    Y, N = U[:, r:], Vt[r:].T
+    if N.shape[1] == 0:
+        return [], "no first-order motion"
+    if Y.shape[1] == 0:
+        return [], "the Jacobian has full row rank: not a singular state"
+    d = N.shape[1]
+
+    def r_at(x: FloatArray) -> FloatArray:
+        out = np.array(rho, dtype=np.float64)
+        out[free] += x
+        return L.residual(out)
+
+    forms = np.zeros((Y.shape[1], d, d))
+    for i in range(d):
+        for j in range(i, d):
+            a, b = N[:, i], N[:, j]
+            v = (r_at(h * (a + b)) + r_at(-h * (a + b)) - r_at(h * (a - b))
+                 - r_at(-h * (a - b))) / (4.0 * h * h)
+            forms[:, i, j] = forms[:, j, i] = Y.T @ v
+    at = inward != 0
+
+    def objective(c: FloatArray) -> float:
+        q = np.einsum("yij,i,j->y", forms, c, c)
+        return float(q @ q)
+
+    cons = [{"type": "eq", "fun": lambda c: float(c @ c) - 1.0}]
+    if at.any():
+        cons.append({"type": "ineq", "fun": lambda c: (inward * (N @ c))[at]})
+    rng = np.random.default_rng(seed)
+    c_starts = [N.T @ drive] + [rng.standard_normal(d) for _ in range(starts - 1)]
+    dn = float(np.linalg.norm(drive))
+    found: list[tuple[float, FloatArray]] = []
+    best_q = np.inf
+    for c0 in c_starts:
+        n0 = float(np.linalg.norm(c0))
+        if not n0 > 0.0:
+            continue
+        res = minimize(objective, c0 / n0, constraints=cons, method="SLSQP",
+                       options={"maxiter": 300, "ftol": 1e-20})
+        c = res.x / max(float(np.linalg.norm(res.x)), 1e-300)
+        q = float(np.sqrt(objective(c)))
+        best_q = min(best_q, q)
+        a = N @ c
+        a /= float(np.linalg.norm(a))
+        if q > qtol or (at.any() and float((inward * a)[at].min()) < -1e-9):
+            continue
+        cos = float(a @ drive) / dn if dn > 0 else 0.0
+        if cos > 0.0:
+            found.append((cos, a))
+    found.sort(key=lambda t: -t[0])
+    msg = (f"{Y.shape[1]} dependent rows, {d} first-order motions; {len(found)} of "
+           f"{len(c_starts)} starts on the second-order cone leading nearer the target "
+           f"(smallest max |q| {best_q:.2g})")
+    return found, msg

@@ -56,7 +56,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from .assignment import assigned_fold_angles
-from .branches import ConeDirection, cone_direction
+from .branches import ConeDirection, cone_direction, singular_cone_directions
 from .errors import InputError
 from .linalg import (LeastNorm, LeastNormTolerances, least_norm,
                      single_threaded_numpy_blas)
@@ -473,6 +473,7 @@ class _Integrator:
         self.at_limit = np.zeros(pattern.n_edges, dtype=bool)
         self.was_folded = self.sign * rho_start > 0
         self.near_singular = False
+        self.singular_start = False
         self._release: tuple[bytes, Linkage] | None = None
         self.dist0 = self._distance(rho_start)
         self.isometry_allowed = o.isometry_tol
@@ -819,6 +820,50 @@ class _Integrator:
                     f"crease's assigned sign: second-order analysis {second or 'found none'}"
                     f"; tried {tried}{where}", wrong_edges)
 
+    def leave_singular(self) -> None:
+        """First step out of a singular folded start with creases at the fold limit
+        (tucks folded closed): along a direction on its second-order cone in which those
+        creases open (:func:`rigidfold.branches.singular_cone_directions`), landed by a
+        Newton solve from a state moved ``start_angle`` along it (then smaller), accepted
+        with the same checks as every step (loops, isometry, signs, limit) and when the
+        landing keeps the step's size; of the landings, the one whose direction points
+        most towards the target. None landing: the path starts as it would have (and
+        ends with its own reason)."""
+        o, L = self.o, self.L
+        free = L.free_edges
+        x = self.rho[free]
+        at = np.abs(x) >= o.fold_limit - o.sign_tol
+        d = (self.target - self.rho)[free]
+        dirs, msg = singular_cone_directions(L, self.rho, np.where(at, -np.sign(x), 0.0), d)
+        landings = []
+        for cos, a in dirs[:8]:
+            eps = o.start_angle
+            for _ in range(4):
+                trial = self.rho.copy()
+                trial[free] = np.clip(x + eps * a / float(np.abs(a).max()),
+                                      -o.fold_limit, o.fold_limit)
+                rho, ok, it, nfac, res = self.correct(trial)
+                if ok and float(np.abs(rho[free]).max()) <= o.fold_limit \
+                        and not self.wrong_signs(rho, self.rho).size \
+                        and float(np.abs(rho - self.rho)[free].max()) >= 0.5 * eps \
+                        and self.check(rho)[0]:
+                    landings.append((cos, rho, eps, it, nfac, res))
+                    break
+                self.rejected += 1
+                eps *= 0.25
+        if not landings:
+            self.event("branch", f"no landing out of the singular start state ({msg})")
+            return
+        cos, rho, eps, it, nfac, res = max(landings, key=lambda t: t[0])
+        self.rho = rho
+        self.record(rho, res, {"step": 1, "h": eps, "alpha": 1.0,
+                               "limited_by": "start", "newton": it,
+                               "factorisations": nfac})
+        self.event("branch", f"left the singular start state ({msg}) with max |d rho| = "
+                   f"{eps:.3g} rad along a second-order cone direction, cosine {cos:.3f} "
+                   f"with the drive ({len(landings)} of {min(len(dirs), 8)} directions "
+                   f"tried land)")
+
     # ------------------------------------------------------------------ main loop
     def run(self) -> tuple[FoldStatus, str]:
         o = self.o
@@ -832,6 +877,8 @@ class _Integrator:
             self.event("flat", "the start state is flat (singular: the Jacobian loses "
                        "its normal-rotation rank there)")
             self.leave_flat()
+        elif self.singular_start:
+            self.leave_singular()
         released_at = -1
         for step in range(len(self.frames), o.max_steps + 1):
             status = self.advance(step)
@@ -1072,6 +1119,40 @@ class _Integrator:
         return None
 
 
+#: Largest linkage (rows × variables) for which a start that got nowhere is retried from
+#: its second-order cone (a dense SVD and forms over its first-order motions).
+_SINGULAR_START_LIMIT = 250_000
+
+
+def _singular_start_retry(integ: _Integrator, status: FoldStatus, flat_start: bool
+                          ) -> tuple[_Integrator, FoldStatus, str] | None:
+    """A folded start with creases at the fold limit that did not get off it (fraction
+    below 1e-3, not reached): run again from the same start, leaving it along its
+    second-order cone (:meth:`_Integrator.leave_singular`). The retry is kept when it got
+    further; else the first run stands (None)."""
+    o = integ.o
+    x0 = integ.start[integ.free0]
+    if flat_start or status in (FoldStatus.REACHED, FoldStatus.COLLISION) \
+            or integ.fracs[-1] >= 1e-3 \
+            or not (np.abs(x0) >= o.fold_limit - o.sign_tol).any():
+        return None
+    L0 = linkage(integ.pattern, held=integ.held0)
+    if L0.n_constraints * L0.n_variables > _SINGULAR_START_LIMIT:
+        return None
+    again = _Integrator(integ.pattern, o, integ.start, integ.target, integ.progress)
+    again.full, again.stop_at, again.stop_dir = integ.full, integ.stop_at, integ.stop_dir
+    again.isometry_allowed = integ.isometry_allowed
+    again.singular_start = True
+    try:
+        status2, message2 = again.run()
+    except _Stop as stop:
+        status2, message2 = stop.status, stop.message
+        again.event(status2.name.lower(), message2, stop.edges)
+    if again.fracs[-1] <= integ.fracs[-1]:
+        return None
+    return again, status2, message2
+
+
 def _fold_fraction(rho: FloatArray, full: FloatArray, free: BoolArray) -> float:
     """``1 - |rho - full| / |full|`` over ``free`` (0 flat, 1 the full target; 1 when the
     full target is flat)."""
@@ -1254,6 +1335,9 @@ def fold_path(pattern: Pattern, *, to: float | ArrayLike = 0.0,
         except _Stop as stop:
             status, message = stop.status, stop.message
             integ.event(status.name.lower(), message, stop.edges)
+        retry = _singular_start_retry(integ, status, flat_start)
+        if retry is not None:
+            integ, status, message = retry
     if status in (FoldStatus.STALLED, FoldStatus.BLOCKED) and not any(
             e.kind == status.name.lower() for e in integ.events):
         integ.event(status.name.lower(), message)

@@ -91,3 +91,51 @@ def test_cone_direction_holds_creases_against_their_sign_or_says_where_it_fails(
     N = _first_order_basis(L)
     c = cone_direction(L, N @ (N.T @ signs), signs)
     assert not c.success and c.message and c.worst_vertices == (0,)
+
+
+def test_a_design_with_its_tucks_closed_leaves_its_singular_start_on_the_cone():
+    """hex-tiling at scale 1 (issue 11): 126 creases start at exactly 180° and the
+    Jacobian has dependent rows; the first-order motions are no motions (the path that
+    takes them stops at fraction 0). The cone directions are first-order motions that
+    open every closed crease or leave it, with a vanishing second-order term on every
+    dependent row (checked here on the residual itself, at two step sizes: O(s³)), and
+    fold_path leaves the start along one with every check of a step."""
+    from rigidfold.assignment import assigned_fold_angles
+    from rigidfold.branches import singular_cone_directions
+    from rigidfold.examples import example
+    from rigidfold.linkage import _held_mask
+    from rigidfold.motion import fold_path
+    from rigidfold.solve import solve
+    from rigidfold.tessellate import tessellate
+
+    result = solve(tessellate(example("hex-tiling"), scale=1.0))
+    assert result.success, result.message
+    p = result.pattern
+    L = linkage(p, held=_held_mask(p, "JF"))
+    rho = assigned_fold_angles(p.fold_angles, p.edges_assignment)
+    x = rho[L.free_edges]
+    at = np.abs(x) >= np.pi - 1e-12
+    assert at.sum() == 126
+    inward = np.where(at, -np.sign(x), 0.0)
+    dirs, msg = singular_cone_directions(L, rho, inward, -x)
+    assert dirs, msg
+    cos, a = dirs[0]
+    assert cos > 0 and np.linalg.norm(a) == pytest.approx(1.0)
+    _, C, _ = L.evaluate(rho)
+    assert np.abs(C @ a).max() < 1e-9                                # first order
+    assert (inward * a)[at].min() >= -1e-9                           # closed creases open
+    U, s, _ = np.linalg.svd(C.toarray())
+    Y = U[:, np.count_nonzero(s > 1e-9 * s[0]):]                     # dependent rows
+    for h in (1e-3, 1e-4):
+        r = rho.copy()
+        r[L.free_edges] += h * a
+        # along a dependent row the residual is second order in general; on the cone
+        # its second-order term vanishes (1e-7 is the forms' tolerance)
+        assert np.abs(Y.T @ L.residual(r)).max() <= 1e-7 * h ** 2 + 10 * h ** 3
+    path = fold_path(p, to=0.0)
+    assert any(e.kind == "branch" and "singular start" in e.message for e in path.events)
+    assert path.fraction[-1] > 1e-3
+    assert path.max_loop_residual <= 1e-10 and path.max_isometry_error <= 1e-9
+    signs = crease_signs(p)
+    assert np.all(signs * path.fold_angles >= -1e-12)
+    assert np.abs(path.fold_angles).max() <= np.pi

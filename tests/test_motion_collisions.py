@@ -255,13 +255,13 @@ DESIGN_CASES = (
         "and the rest at a local minimum of the distance to flat (the projected drive is "
         "a descent method; an unfolding would have to move away from flat first)")))]
     + [pytest.param("hex-tiling", 1.0, None, marks=pytest.mark.xfail(strict=True, reason=(
-        "measured: stops at the fold limit at fraction 0: 126 creases start at exactly "
-        "180 deg (the tucks closed), the Jacobian (288 rows, 282 creases) has 19 "
-        "dependent rows and 13 first-order motions that are no motions: a Newton landing "
-        "0.01 rad along the projected drive moves the 180 deg creases by 3e-7 only (they "
-        "move at second order), and from there the drive pushes 6 of them past 180 deg; "
-        "holding all 126 at 180 deg from the start leaves the rest no motion (the path "
-        "releases them at once)")))])
+        "measured: 126 creases start at exactly 180 deg (the tucks closed), the Jacobian "
+        "(288 rows, 282 creases) has 19 dependent rows and 13 first-order motions that "
+        "are no motions, so the projected drive stopped at fraction 0. It now leaves "
+        "along its second-order cone (rigidfold.branches.singular_cone_directions: the "
+        "closed creases open) but stops at the fold limit at fraction 0.0049: 6 creases "
+        "pushed to 180 deg and the rest at a local minimum of the distance to flat "
+        "(the projected drive is a descent method)")))])
 
 
 @pytest.mark.slow
