@@ -1,5 +1,6 @@
 """What a user gets when a drawing cannot be regularised (issue 11, scope 1), end to end
-through ``rigidfold import`` and ``rigidfold fold X.svg``.
+through ``rigidfold import`` and ``rigidfold fold X.svg`` (and ``simulate X.svg`` for the
+drawing beyond the tolerance).
 
 The drawings are single degree-4 vertices in a 100 mm square, written here as SVG the
 way Origami Simulator draws them (red mountain, blue valley, black border):
@@ -100,8 +101,11 @@ def test_a_vertex_drawn_off_kawasaki_is_refused_in_one_line_naming_file_vertex_a
     # changes by <= 16 d / r
     r = 50.0
     bound = defect * r / 16
-    for cmd, out in (("import", tmp_path / "off.fold"), ("fold", tmp_path / "out")):
-        code, stdout, err = _run(cmd, svg, "-o", out)
+    for cmd, out, *extra in (("import", tmp_path / "off.fold"),
+                             ("fold", tmp_path / "out"),
+                             ("simulate", tmp_path / "sim", "--thickness", "0.5mm",
+                              "--material", "steel")):
+        code, stdout, err = _run(cmd, svg, "-o", out, *extra)
         assert code == 2, (stdout, err)
         line = _one_line(err)
         assert str(svg) in line and "Traceback" not in err
