@@ -15,11 +15,12 @@ Run: ``python -m benchmarks bench_kinematics`` (about a minute).
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
 
-from rigidfold import linkage, motion
+from rigidfold import linkage, motion, motion_collisions
 from rigidfold import linalg
 from rigidfold.pattern import Pattern
 
@@ -62,36 +63,56 @@ def bench(m: int, n: int) -> dict:
     bare = motion.fold_path(p, to=1.0, options=motion.FoldOptions(
         max_steps=STEPS, compute_dof=False, monitor_rank=False, record_coords=False))
     without = time.perf_counter() - t0
+    # the same path with the global collision check (rigidfold fold's route)
+    t0 = time.perf_counter()
+    report = motion_collisions.fold_with_collisions(p, to=1.0, options=opts)
+    collisions = time.perf_counter() - t0
     L = linkage.linkage(p)
     rho = path.fold_angles[-1]
     _, C, _ = L.evaluate(rho)
     with linalg.single_threaded_numpy_blas():
         ln = linalg.least_norm(C)
         factor = best_time(lambda: linalg.least_norm(C, previous=ln))
+        lc = linalg.least_norm_columns(C)
+        factor_cols = best_time(lambda: linalg.least_norm_columns(C, previous=lc))
         evaluate = best_time(lambda: L.evaluate(rho))
+        closure = best_time(lambda: L.closure(rho))
         tree = linkage._face_tree(p, None)
         delta = rho - p.fold_angles
         place = best_time(lambda: linkage._place(p, tree, delta))
+        X = path.coords[-1]
+        contacts = best_time(lambda: motion_collisions._contacts(p, X, 1e-9), repeat=2)
     step = with_coords / path.nit
     facs = sum(r["factorisations"] for r in path.log) / path.nit
     return {"faces": p.n_faces, "rows": C.shape[0], "cols": C.shape[1],
             "steps": path.nit, "rejected": path.rejected,
             "final_max_deg": float(np.degrees(np.abs(rho).max())),
             "steps_per_s": 1.0 / step, "steps_per_s_no_coords": bare.nit / without,
+            "steps_per_s_collisions": report.path.nit / collisions,
+            "collision_checks": report.checks, "collision_status": report.status.value,
             "step_s": step, "factor_s": factor, "step/factor": step / factor,
-            "factorisations_per_step": facs, "evaluate_s": evaluate, "rebuild_s": place,
+            "factor_cols_s": factor_cols, "step/factor_cols": step / factor_cols,
+            "step_collisions/factor_cols": collisions / report.path.nit / factor_cols,
+            "factorisations_per_step": facs, "evaluate_s": evaluate, "closure_s": closure,
+            "rebuild_s": place, "contacts_s": contacts,
             "max_loop_residual": path.max_loop_residual,
             "max_isometry_error": path.max_isometry_error}
 
 
 def main() -> None:
+    print(f"load average before: {os.getloadavg()[0]:.2f}")
     rows = [bench(m, n) for m, n in SIZES]
     print_table(f"fold_path on Miura sheets from flat ({STEPS} steps at most)", rows,
                 ["faces", "rows", "cols", "steps", "rejected", "final_max_deg",
-                 "steps_per_s", "steps_per_s_no_coords", "step_s", "factor_s",
-                 "step/factor", "factorisations_per_step", "evaluate_s", "rebuild_s",
-                 "max_loop_residual", "max_isometry_error"])
-    out = write_results("kinematics", rows, {"steps_cap": STEPS,
+                 "steps_per_s", "steps_per_s_no_coords", "steps_per_s_collisions",
+                 "collision_checks", "collision_status", "step_s", "factor_s",
+                 "step/factor", "factor_cols_s", "step/factor_cols",
+                 "step_collisions/factor_cols", "factorisations_per_step", "evaluate_s",
+                 "closure_s", "rebuild_s", "contacts_s", "max_loop_residual",
+                 "max_isometry_error"])
+    load = os.getloadavg()[0]
+    print(f"load average after: {load:.2f}")
+    out = write_results("kinematics", rows, {"steps_cap": STEPS, "load_after": load,
                                              "backends": list(linalg.available_backends())})
     print(f"written {out}")
 

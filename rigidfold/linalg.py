@@ -163,6 +163,8 @@ __all__ = [
     "least_norm",
     "LeastSquares",
     "least_squares",
+    "ColumnLeastNorm",
+    "least_norm_columns",
     "single_threaded_numpy_blas",
 ]
 
@@ -706,6 +708,183 @@ def _row_norms_squared(C: sp.csr_matrix) -> FloatArray:
     m = C.shape[0]
     rows = np.repeat(np.arange(m), np.diff(C.indptr))
     return np.bincount(rows, weights=C.data ** 2, minlength=m)
+
+
+# ============================================================================ column form
+class ColumnLeastNorm:
+    """Least-norm Newton steps and null-space projections of a *tall* ``C`` (m > n)
+    through one factorisation of ``A = CᵀC + λI`` (n × n) instead of ``C Cᵀ + λI``
+    (m × m). Build it with :func:`least_norm_columns`.
+
+    The two are the same operators in exact arithmetic (``Cᵀ (C Cᵀ + λI)⁻¹ =
+    (CᵀC + λI)⁻¹ Cᵀ``, and ``I − Cᵀ (C Cᵀ + λI)⁻¹ C = λ (CᵀC + λI)⁻¹``), with the same
+    absolute λ (``regularization`` × the mean diagonal of ``C Cᵀ``). The loop closures of
+    a sheet with rigid panels are tall (3 rows per interior vertex, about 2 crease
+    columns per vertex on a Miura sheet): at 10k faces (14 700 × 9 940) CHOLMOD's factor
+    of ``CᵀC`` had 0.18 M entries against 0.90 M for ``C Cᵀ``, and a factorisation cost
+    0.029 s against about 0.1 s, a solve 1 ms against 9 ms (measured on a loaded machine;
+    benchmarks/bench_kinematics.py has the quiet figures). A redundant row (which makes a
+    Newton residual inconsistent) costs nothing here: ``Cᵀ g`` is formed first, so there
+    is no ``g₀/λ`` content to deflate.
+
+    Rounding: a solve with ``A`` (condition ``‖A‖/λ`` ≥ 1e12) is backward stable, not
+    accurate along null(C) where ``A`` is ``λ``: see :meth:`newton_step` and
+    :meth:`project` for what each does about it and the accuracy measured (1e-7 to 1e-6
+    relative against the SVD pseudo-inverse on small rank-deficient matrices; 2e-10 and
+    6e-9 against :class:`LeastNorm` on a 10k-face Miura). Every solve gets one round of
+    iterative refinement on the products ``Cᵀ (C x)`` (``A`` is never formed).
+
+    Attributes: ``C`` (the CSR Jacobian, read-only), ``shape``, ``backend``
+    (``"cholmod"`` or ``"superlu"``), ``regularization`` (absolute λ),
+    ``regularization_relative``, ``analysis_reused``, ``factor_seconds``.
+    """
+
+    def __init__(self, C: sp.csr_matrix, backend: str, symbolic: Any, solve: Callable,
+                 digest: bytes, *, lam: float, lam_relative: float, reused: bool,
+                 factor_seconds: float) -> None:
+        self.C = C
+        self.backend = backend
+        self._symbolic = symbolic
+        self._solve = solve
+        self._digest = digest
+        self.regularization = lam
+        self.regularization_relative = lam_relative
+        self.analysis_reused = reused
+        self.factor_seconds = factor_seconds
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.C.shape
+
+    def __repr__(self) -> str:
+        m, n = self.shape
+        return (f"ColumnLeastNorm({m}x{n}, backend={self.backend!r}, "
+                f"λ={self.regularization:.3g}, factor {self.factor_seconds:.3g} s)")
+
+    def _solve_A(self, b: FloatArray) -> FloatArray:
+        return np.asarray(self._solve(b), dtype=np.float64).reshape(-1)
+
+    def _apply_A(self, x: FloatArray) -> FloatArray:
+        return self.C.T @ (self.C @ x) + self.regularization * x
+
+    def _solve_refined(self, b: FloatArray, refinements: int) -> FloatArray:
+        x = self._solve_A(b)
+        for _ in range(refinements):
+            x = x + self._solve_A(b - self._apply_A(x))
+        return x
+
+    def newton_step(self, g: NDArray, *, refinements: int = 1) -> FloatArray:
+        """``dx = (CᵀC + λI)⁻¹ Cᵀ g`` (= ``C⁺ g`` up to the regularisation's bias, the
+        minimum-norm least-squares step, consistent ``g`` or not), ``2 + refinements``
+        solves.
+
+        The solve leaves an error along null(C) of about ``ε ‖A‖ / λ`` (measured 9e-5
+        relative on a 60 × 40 matrix of rank 37) that no refinement sees (``A`` is ``λ``
+        there); a least-norm step has no null(C) content, so it is removed by one filter
+        ``dx ← dx − λ A⁻¹ dx`` (the projection on null(C)), which left 6e-8 there."""
+        m, n = self.shape
+        g = np.asarray(g, dtype=np.float64)
+        if g.shape != (m,):
+            raise InputError(f"g must have shape ({m},), got {g.shape}")
+        x = self._solve_refined(self.C.T @ g, refinements)
+        return x - self.regularization * self._solve_A(x)
+
+    def step(self, g: NDArray) -> FloatArray:
+        """The same as :meth:`newton_step` (the interface of :class:`LeastNorm`)."""
+        return self.newton_step(g)
+
+    def project(self, v: NDArray, *, refinements: int = 1, passes: int = 2
+                ) -> FloatArray:
+        """Null-space projection ``(I − C⁺C) v`` of ``v`` (n,) as the filter
+        ``P = λ (CᵀC + λI)⁻¹`` (exactly ``I − Cᵀ (C Cᵀ + λI)⁻¹ C``) applied ``passes``
+        times, each solve refined: no cancellation (the null(C) content is kept at its
+        size), range(Cᵀ) scaled by ``(λ/(σ² + λ))^passes``. The second pass is what
+        :class:`LeastNorm`'s refinement round does (the bias ``λ/σ²`` squared): on a
+        10k-face Miura ``‖C p‖`` was 3.7e-10 after one pass and rounding level after two.
+        """
+        m, n = self.shape
+        v = np.asarray(v, dtype=np.float64)
+        if v.shape != (n,):
+            raise InputError(f"v must have shape ({n},), got {v.shape}")
+        if m == 0:
+            return v.copy()
+        p = v
+        for _ in range(passes):
+            p = self.regularization * self._solve_refined(p, refinements)
+        return p
+
+
+def least_norm_columns(C: sp.spmatrix | sp.sparray, *, regularization: float = 1e-12,
+                       previous: ColumnLeastNorm | None = None,
+                       tolerances: LeastNormTolerances = DEFAULT_TOLERANCES
+                       ) -> ColumnLeastNorm:
+    """Factorise ``CᵀC + λI`` for a tall ``C`` (see :class:`ColumnLeastNorm`).
+
+    ``regularization`` is relative to the mean diagonal of ``C Cᵀ`` (the same λ as
+    :func:`least_norm`), escalated by ``tolerances.escalation`` on a failed
+    factorisation up to ``tolerances.max_regularization``. ``previous``: its symbolic
+    analysis is reused when the sparsity pattern of ``C`` is the same. CHOLMOD when
+    installed (``cholesky_AAt`` of ``Cᵀ``, whose CSC arrays are ``C``'s CSR arrays,
+    so nothing is copied or transposed), else SuperLU on the formed matrix.
+    """
+    if not sp.issparse(C):
+        raise InputError(f"C must be a scipy sparse matrix, got {type(C).__name__}")
+    C = sp.csr_matrix(C, dtype=np.float64, copy=True)
+    if not C.has_canonical_format:
+        C.sum_duplicates()
+    for a in (C.data, C.indices, C.indptr):
+        a.flags.writeable = False
+    if not np.isfinite(C.data).all():
+        raise InputError(f"C has {np.count_nonzero(~np.isfinite(C.data))} non-finite "
+                         "values")
+    m, n = C.shape
+    backend = "cholmod" if _backend_importable("cholmod") else "superlu"
+    if previous is not None and previous.backend == backend and \
+            previous.C.shape == C.shape and \
+            np.array_equal(previous.C.indptr, C.indptr) and \
+            np.array_equal(previous.C.indices, C.indices):
+        digest, symbolic, reused = previous._digest, previous._symbolic, True
+    else:
+        digest, symbolic, reused = _pattern_digest(C), None, False
+    mean_diag = float(np.square(C.data).sum()) / m if m else 0.0
+    scale = mean_diag if mean_diag > 0 else 1.0
+    CT = sp.csc_matrix((C.data, C.indices, C.indptr), shape=(n, m))  # Cᵀ, no copy
+    if backend == "cholmod" and symbolic is None:
+        from sksparse.cholmod import analyze_AAt
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            symbolic = analyze_AAt(CT, ordering_method="amd")
+    rel = regularization
+    t0 = time.perf_counter()
+    while True:
+        lam = rel * scale
+        try:
+            if backend == "cholmod":
+                from sksparse.cholmod import CholmodNotPositiveDefiniteError
+                try:
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("error")
+                        solve = symbolic.cholesky_AAt(CT, beta=lam).solve_A
+                except CholmodNotPositiveDefiniteError as exc:
+                    raise _FactorisationFailed(str(exc)) from exc
+            else:
+                A = (CT @ CT.T + lam * sp.identity(n, format="csc")).tocsc()
+                try:
+                    solve = spla.splu(A, permc_spec="MMD_AT_PLUS_A",
+                                      diag_pivot_thresh=0.0,
+                                      options={"SymmetricMode": True}).solve
+                except RuntimeError as exc:
+                    raise _FactorisationFailed(str(exc)) from exc
+            break
+        except _FactorisationFailed as exc:
+            if rel * tolerances.escalation > tolerances.max_regularization * (1 + 1e-12):
+                raise RigidfoldError(
+                    f"factorisation of CᵀC + λI ({n}x{n}, backend {backend}) failed "
+                    f"at λ = {rel:.0e} × mean diagonal: {exc}") from exc
+            rel *= tolerances.escalation
+    return ColumnLeastNorm(C, backend, symbolic, solve, digest, lam=lam,
+                           lam_relative=rel, reused=reused,
+                           factor_seconds=time.perf_counter() - t0)
 
 
 # ============================================================================ threads

@@ -89,6 +89,7 @@ Decisions
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -270,9 +271,101 @@ class Linkage:
         Q, _ = self.loop_matrices(rho)
         return _vee_skew(Q).ravel()
 
+    @functools.cached_property
+    def _closure_tables(self) -> tuple[Any, ...]:
+        """Constant tables of the quaternion loop products (computed once per linkage):
+        the ring mask, its edges, the creases' developed directions, the half closing
+        rotation, and where each Jacobian entry of a (Vi, 3, D) stack goes in the CSR
+        data."""
+        on = self.ring_edges >= 0
+        take = np.flatnonzero(self._entry_mask.ravel())[self._csr_order]
+        return (on, np.where(on, self.ring_edges, 0), np.cos(self.phi), np.sin(self.phi),
+                np.cos(0.5 * self.closing), np.sin(0.5 * self.closing), take)
+
+    def _chain(self, rho: FloatArray, prefixes: bool
+               ) -> tuple[tuple[FloatArray, ...], tuple[FloatArray, ...] | None]:
+        """The loop product of every vertex as a unit quaternion ``(w, x, y, z)`` (each
+        (Vi,)), closing rotation included, and (``prefixes``) the products of the
+        rotations before each crease ((Vi, D) each). A rotation about the in-plane unit
+        vector ``(c, s, 0)`` by ``a`` is ``(cos a/2, sin a/2 (c, s, 0))``."""
+        on, ecl, cphi, sphi, hc, hs, _ = self._closure_tables
+        Vi, D = on.shape
+        a = 0.5 * np.where(on, rho[ecl], 0.0)
+        ca, sa = np.cos(a), np.sin(a)
+        bx, by = sa * cphi, sa * sphi
+        pre = tuple(np.empty((Vi, D)) for _ in range(4)) if prefixes else None
+        w, x, y, z = np.ones(Vi), np.zeros(Vi), np.zeros(Vi), np.zeros(Vi)
+        for k in range(D):   # (w, x, y, z) <- (w, x, y, z) * (ca, bx, by, 0)
+            if pre is not None:
+                pre[0][:, k], pre[1][:, k], pre[2][:, k], pre[3][:, k] = w, x, y, z
+            b0, b1, b2 = ca[:, k], bx[:, k], by[:, k]
+            w, x, y, z = (w * b0 - x * b1 - y * b2, w * b1 + x * b0 - z * b2,
+                          w * b2 + y * b0 + z * b1, z * b0 + x * b2 - y * b1)
+        # times the closing rotation about z, (cos, 0, 0, sin) of half the closing angle
+        return (w * hc - z * hs, x * hc + y * hs, y * hc - x * hs, z * hc + w * hs), pre
+
+    @staticmethod
+    def _matrix(q: tuple[FloatArray, ...]) -> tuple[tuple[FloatArray, ...], float]:
+        """Entries ``Q_ij`` (row-major, 9 arrays) of the rotations of unit quaternions
+        ``q``, and ``max |Q - I|`` (the diagonal's ``1 - Q_ii`` formed without
+        cancellation)."""
+        w, x, y, z = q
+        xx, yy, zz = x * x, y * y, z * z
+        xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
+        d0, d1, d2 = 2.0 * (yy + zz), 2.0 * (xx + zz), 2.0 * (xx + yy)
+        q01, q10, q02 = 2.0 * (xy - wz), 2.0 * (xy + wz), 2.0 * (xz + wy)
+        q20, q12, q21 = 2.0 * (xz - wy), 2.0 * (yz - wx), 2.0 * (yz + wx)
+        res = max((float(np.abs(v).max()) for v in (d0, d1, d2, q01, q10, q02, q20, q12,
+                                                      q21)), default=0.0)
+        return (1.0 - d0, q01, q02, q10, 1.0 - d1, q12, q20, q21, 1.0 - d2), res
+
+    def closure(self, rho: FloatArray) -> tuple[FloatArray, float]:
+        """Residual vector (3 Vi,) and loop residual ``max |Q - I|`` at full fold angles
+        ``rho``, without the Jacobian: what a chord (modified Newton) iteration needs.
+
+        The loop products are composed as unit quaternions and turned into ``Q`` once
+        at the end; the same ``g`` and residual as :meth:`loop_matrices` to rounding
+        (9e-16 at 10k faces) for a fifth of its cost (1.4 ms against 6.6 ms at 10k
+        faces, a tenth of :meth:`evaluate`'s old cost)."""
+        if self.vertices.size == 0:
+            return np.zeros(0), 0.0
+        q, _ = self._chain(rho, False)
+        Q, res = self._matrix(q)
+        g = 0.5 * np.stack([Q[7] - Q[5], Q[2] - Q[6], Q[3] - Q[1]], axis=1).ravel()
+        return g, res
+
     def evaluate(self, rho: FloatArray) -> tuple[FloatArray, sp.csr_matrix, float]:
         """Residual vector (3 Vi,), Jacobian (3 Vi × n, CSR, fixed pattern) and the loop
-        residual ``max |Q - I|`` at full fold angles ``rho``."""
+        residual ``max |Q - I|`` at full fold angles ``rho``.
+
+        ``d r / d rho_k = (tr Q I - Q) w_k / 2`` with ``w_k`` crease ``k``'s developed
+        direction carried by the rotations before it (:meth:`loop_matrices`' twists);
+        computed from quaternion products (:meth:`_chain`), the same values as the
+        rotation-matrix products to rounding at a third of their cost."""
+        if self.vertices.size == 0:
+            return (np.zeros(0), sp.csr_matrix((0, self.n_variables)), 0.0)
+        q, (pw, px, py, pz) = self._chain(rho, True)
+        Q, res = self._matrix(q)
+        g = 0.5 * np.stack([Q[7] - Q[5], Q[2] - Q[6], Q[3] - Q[1]], axis=1).ravel()
+        on, _, cphi, sphi, _, _, take = self._closure_tables
+        # twist w = P u P* for u = (c, s, 0): t = 2 (p × u), w = u + pw t + p × t
+        tx, ty, tz = -2.0 * pz * sphi, 2.0 * pz * cphi, 2.0 * (px * sphi - py * cphi)
+        ux = cphi + pw * tx + (py * tz - pz * ty)
+        uy = sphi + pw * ty + (pz * tx - px * tz)
+        uz = pw * tz + (px * ty - py * tx)
+        tr = (Q[0] + Q[4] + Q[8])[:, None]
+        Qc = [c[:, None] for c in Q]
+        T = np.empty((self.vertices.size, 3, on.shape[1]))
+        T[:, 0] = 0.5 * (tr * ux - (Qc[0] * ux + Qc[1] * uy + Qc[2] * uz))
+        T[:, 1] = 0.5 * (tr * uy - (Qc[3] * ux + Qc[4] * uy + Qc[5] * uz))
+        T[:, 2] = 0.5 * (tr * uz - (Qc[6] * ux + Qc[7] * uy + Qc[8] * uz))
+        C = sp.csr_matrix((T.ravel()[take], self._csr_indices, self._csr_indptr),
+                          shape=(self.n_constraints, self.n_variables))
+        return g, C, res
+
+    def _evaluate_matrices(self, rho: FloatArray) -> tuple[FloatArray, sp.csr_matrix, float]:
+        """:meth:`evaluate` from the rotation-matrix products (:meth:`loop_matrices`):
+        the reference the quaternion form is tested against."""
         Q, tw = self.loop_matrices(rho)
         g = _vee_skew(Q).ravel()
         tr = np.trace(Q, axis1=1, axis2=2)
@@ -476,42 +569,56 @@ def _face_tree(pattern: Pattern, root: int | None) -> _FaceTree:
     return _FaceTree(root, parent, edge, sign, p, axis, depth)
 
 
-def _rotations_about(axis: FloatArray, ang: FloatArray) -> FloatArray:
-    """Rotations (F, 3, 3) about unit ``axis`` (F, 3) by ``ang`` (F,) (Rodrigues)."""
-    ca, sa = np.cos(ang), np.sin(ang)
-    x, y, z = axis[:, 0], axis[:, 1], axis[:, 2]
-    t = 1.0 - ca
-    R = np.empty((axis.shape[0], 3, 3))
-    R[:, 0, 0] = ca + t * x * x
-    R[:, 0, 1] = t * x * y - sa * z
-    R[:, 0, 2] = t * x * z + sa * y
-    R[:, 1, 0] = t * x * y + sa * z
-    R[:, 1, 1] = ca + t * y * y
-    R[:, 1, 2] = t * y * z - sa * x
-    R[:, 2, 0] = t * x * z - sa * y
-    R[:, 2, 1] = t * y * z + sa * x
-    R[:, 2, 2] = ca + t * z * z
-    return R
+def _qmul(a: tuple[FloatArray, ...], b: tuple[FloatArray, ...]) -> tuple[FloatArray, ...]:
+    """Hamilton product of quaternions given as ``(w, x, y, z)`` component arrays."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+
+
+def _qrot(q: tuple[FloatArray, ...], v: tuple[FloatArray, ...]) -> tuple[FloatArray, ...]:
+    """Vectors ``v`` (3 component arrays) rotated by unit quaternions ``q``:
+    ``t = 2 (q × v)``, ``v + w t + q × t``."""
+    w, x, y, z = q
+    vx, vy, vz = v
+    tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
+    return (vx + w * tx + (y * tz - z * ty), vy + w * ty + (z * tx - x * tz),
+            vz + w * tz + (x * ty - y * tx))
 
 
 def _place(pattern: Pattern, tree: _FaceTree, delta: FloatArray
            ) -> tuple[FloatArray, float]:
     """Coordinates (N, 3) for fold-angle changes ``delta`` (E,) from the reference state,
-    and the largest spread between the positions a vertex gets from its faces."""
+    and the largest spread between the positions a vertex gets from its faces.
+
+    Each face's transform (a unit quaternion and a translation, ``x -> R (x - p) + p``
+    for its hinge) is composed with its ancestors' by pointer doubling; quaternions
+    instead of (F, 3, 3) matrix products: the same coordinates to rounding (3e-13 on a
+    10k-face Miura of size 70) in 0.4 of the time."""
     F = pattern.n_faces
     ang = np.where(tree.edge >= 0, tree.sign * delta[np.maximum(tree.edge, 0)], 0.0)
-    R = _rotations_about(tree.axis, ang)
-    t = tree.point - np.einsum("fij,fj->fi", R, tree.point)   # x -> R (x - p) + p
+    h = 0.5 * ang
+    s = np.sin(h)
+    q = (np.cos(h), s * tree.axis[:, 0], s * tree.axis[:, 1], s * tree.axis[:, 2])
+    P = (tree.point[:, 0], tree.point[:, 1], tree.point[:, 2])
+    RP = _qrot(q, P)
+    t = (P[0] - RP[0], P[1] - RP[1], P[2] - RP[2])
     anc = tree.parent.copy()
     # A_f = T_anc^-1 o T_f; jump: A_f <- A_anc o A_f, anc <- anc(anc)
     while (anc != tree.root).any():
-        Ra, ta = R[anc], t[anc]
-        t = np.einsum("fij,fj->fi", Ra, t) + ta
-        R = Ra @ R
+        qa = tuple(c[anc] for c in q)
+        ta = tuple(c[anc] for c in t)
+        r = _qrot(qa, t)
+        t = (r[0] + ta[0], r[1] + ta[1], r[2] + ta[2])
+        q = _qmul(qa, q)
         anc = anc[anc]
     X = pattern.vertices_coords
     fv = pattern.faces_vertices
-    pos = np.einsum("fij,fkj->fki", R, X[fv]) + t[:, None, :]     # (F, 3, 3)
+    V = X[fv]                                                      # (F, 3 corners, xyz)
+    r = _qrot(tuple(c[:, None] for c in q), (V[..., 0], V[..., 1], V[..., 2]))
+    pos = np.stack([r[0] + t[0][:, None], r[1] + t[1][:, None], r[2] + t[2][:, None]],
+                   axis=2)                                         # (F, 3, 3)
     N = pattern.n_vertices
     count = np.bincount(fv.ravel(), minlength=N).astype(np.float64)
     acc = np.stack([np.bincount(fv.ravel(), weights=pos[..., c].ravel(), minlength=N)

@@ -58,8 +58,8 @@ from numpy.typing import ArrayLike, NDArray
 from .assignment import assigned_fold_angles
 from .branches import ConeDirection, cone_direction, singular_cone_directions
 from .errors import InputError
-from .linalg import (LeastNorm, LeastNormTolerances, least_norm,
-                     single_threaded_numpy_blas)
+from .linalg import (ColumnLeastNorm, LeastNorm, LeastNormTolerances, least_norm,
+                     least_norm_columns, single_threaded_numpy_blas)
 from .linkage import (DegreesOfFreedom, Linkage, _angles, _check_foldable, _dof_from,
                       _face_tree, _held_mask, _isometry_error, _place, fold_coords,
                       linkage)
@@ -415,6 +415,28 @@ level and sent it through deflation: 12 triangular solves per step instead of 2 
 10k-face Miura step went from 0.43 s to 0.17 s; benchmarks/bench_kinematics.py)."""
 
 
+#: The path factorises ``CᵀC + λI`` when the loop Jacobian has at least this many rows
+#: per column (a 10k-face Miura with its J diagonals held: 1.48, factor 0.18 M entries
+#: against 0.90 M for ``C Cᵀ``). Near square (Origami Simulator's Huffman waterbomb:
+#: 1080 × 1077) the two factors are alike and the row form is kept: it is the more
+#: accurate along null(C) (1e-10 against 1e-7 relative), and with the column form that
+#: stalled path took another branch out of flat and stalled at 0.07 % instead of 0.10 %.
+_COLUMN_FORM_RATIO = 1.2
+
+
+def _least_norm_for(C: sp.csr_matrix, previous: LeastNorm | ColumnLeastNorm | None,
+                    columns: bool = True) -> LeastNorm | ColumnLeastNorm:
+    """The path's factorisation of ``C``: through ``CᵀC + λI`` when ``C`` is tall (see
+    ``_COLUMN_FORM_RATIO``; :func:`rigidfold.linalg.least_norm_columns`, the same steps)
+    and ``columns``, else ``C Cᵀ + λI``; the analysis of ``previous`` reused when it is
+    of the same kind and pattern."""
+    if columns and C.shape[0] >= _COLUMN_FORM_RATIO * C.shape[1]:
+        prev = previous if isinstance(previous, ColumnLeastNorm) else None
+        return least_norm_columns(C, previous=prev, tolerances=_STEP_TOLERANCES)
+    prev = previous if isinstance(previous, LeastNorm) else None
+    return least_norm(C, previous=prev, tolerances=_STEP_TOLERANCES)
+
+
 class _Stop(Exception):
     def __init__(self, status: FoldStatus, message: str, edges: Sequence[int] = ()) -> None:
         super().__init__(message)
@@ -448,7 +470,11 @@ class _Integrator:
         self.sign = np.where(a == "V", 1.0, np.where(a == "M", -1.0, 0.0))
         self.rho = rho_start.copy()
         self.start = rho_start.copy()
-        self.ln: LeastNorm | None = None
+        self.ln: LeastNorm | ColumnLeastNorm | None = None
+        # the column form (see _least_norm_for) except while leaving the flat state,
+        # where the branch is chosen by projections on a large null space (the row form
+        # is the more accurate there)
+        self.columns = True
         self.h = o.step
         self.rejected = 0
         self.frames: list[FloatArray] = []
@@ -507,13 +533,13 @@ class _Integrator:
         """(n,) column scale: ``1 / stiffness`` for stiff edges, else 1 (the metric)."""
         return np.where(self.stiff[self.L.free_edges], 1.0 / self.o.stiffness, 1.0)
 
-    def factor(self, C: sp.csr_matrix) -> LeastNorm:
+    def factor(self, C: sp.csr_matrix) -> LeastNorm | ColumnLeastNorm:
         """Factorise ``C S`` (S the column scale) for steps ``S (C S)⁺ g`` and
         projections ``S P(C S) S⁻¹ d``: least norm in the metric ``S⁻²``."""
         if self.stiff.any():
             C = C.copy()
             C.data *= self.scale[C.indices]
-        self.ln = least_norm(C, previous=self.ln, tolerances=_STEP_TOLERANCES)
+        self.ln = _least_norm_for(C, self.ln, self.columns and not self.near_singular)
         return self.ln
 
     def changed_recently(self, window: int) -> bool:
@@ -603,14 +629,22 @@ class _Integrator:
 
     # ------------------------------------------------------------------ corrector
     def correct(self, rho: FloatArray) -> tuple[FloatArray, bool, int, int, float]:
-        """Least-norm Newton onto the loop closures from ``rho``; a chord iteration
-        (the factor reused) while it contracts by 10 per iteration, else a refactor.
+        """Least-norm Newton onto the loop closures from ``rho``: chord iterations (the
+        factor reused, the residual alone evaluated,
+        :meth:`~rigidfold.linkage.Linkage.closure`) while they contract by 10 per
+        iteration, else a refactorisation at the current point; below ``loop_tol`` a
+        contraction by less than 2 is the rounding floor (success). Refactorising
+        between 2 and 10 below ``loop_tol`` matters: polishing there by the chord alone
+        stopped Origami Simulator's square twist (no rigid branch) at a residual of
+        6e-12 with max |rho| = 7e-6, a "landing" the full Newton pulls back to flat.
+        A nearly singular state is stepped by :class:`rigidfold.nearnull.
+        NearNullLeastNorm` (on the row form of the factorisation).
 
         Returns the corrected angles, success, iterations, factorisations, residual."""
         o, L = self.o, self.L
         rho = rho.copy()
-        g, C, res = L.evaluate(rho)
-        ln = self.factor(C)
+        g, res = L.closure(rho)
+        ln = self._factor_at(rho)
         nfac, first, prev = 1, res, np.inf
         # once a state needed it, the path stays near-singular: resolve the damped
         # directions from the first iteration (while their residual is still small)
@@ -624,24 +658,37 @@ class _Integrator:
                     return rho, False, it, nfac, res      # diverging
                 # the near-null step left the linear range (a direction too close to
                 # singular to resolve from here): undo it, go on with the damped one
-                rho, g, C, res, prev = back
+                rho, g, res, prev = back
                 near, resolve, back = None, False, None
                 continue
             if it > 0 and res > 0.1 * prev:
                 if res <= o.loop_tol and res > 0.5 * prev:
                     return rho, True, it, nfac, res       # at the rounding floor
-                ln = self.factor(C)                       # chord too slow: refactor
-                nfac += 1
-                if resolve and (near is not None or res > 0.5 * prev):
+                wants_near = resolve and (near is not None or res > 0.5 * prev)
+                if wants_near:
                     # stuck above loop_tol: a nearly singular state, whose damped
                     # directions the normal equations cannot resolve (rigidfold.nearnull)
+                    self.near_singular = True            # (on the row form from now)
+                ln = self._factor_at(rho)                 # chord too slow: refactor
+                nfac += 1
+                if wants_near:
                     near = NearNullLeastNorm(ln)
-                    self.near_singular = True
-            back = (rho.copy(), g, C, res, prev) if near is not None else None
-            rho[L.free_edges] -= self.scale * (near or ln).step(g)
+            back = (rho.copy(), g, res, prev) if near is not None else None
+            if near is not None:
+                step = near.step(g)
+            elif isinstance(ln, ColumnLeastNorm):
+                step = ln.newton_step(g)
+            else:
+                step = ln.step(g)
+            rho[L.free_edges] -= self.scale * step
             prev = res
-            g, C, res = L.evaluate(rho)
+            g, res = L.closure(rho)
         return rho, bool(res <= o.loop_tol), o.max_newton, nfac, res
+
+    def _factor_at(self, rho: FloatArray) -> LeastNorm | ColumnLeastNorm:
+        """:meth:`factor` of the Jacobian at ``rho``."""
+        _, C, _ = self.L.evaluate(rho)
+        return self.factor(C)
 
     # ------------------------------------------------------------------ keyframes
     def record(self, rho: FloatArray, res: float, info: dict[str, Any]) -> None:
@@ -696,6 +743,13 @@ class _Integrator:
         direction off the cone is pulled back towards flat). Of the landings, the one
         whose motion points most towards the target is taken; creases its cone
         direction held flat stay held (event ``"held"``)."""
+        self.columns = False
+        try:
+            self._leave_flat()
+        finally:
+            self.columns = True
+
+    def _leave_flat(self) -> None:
         o, L = self.o, self.L
         free = L.free_edges
         d = (self.target - self.rho)[free]
@@ -1094,7 +1148,7 @@ class _Integrator:
         self.record(rho, res, {"step": step, "h": float(alpha * tmax),
                                "alpha": float(alpha), "limited_by": why, "newton": it,
                                "factorisations": nfac})
-        if why in ("trust", "target", "damping") and nfac == 1:
+        if why in ("trust", "target", "damping") and nfac <= 1:
             self.h = min(self.h * o.grow, o.max_step)   # easy: the chord sufficed
         # creases that arrived at zero while the rest is folded are held flat
         x = rho[free]

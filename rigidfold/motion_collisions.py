@@ -19,9 +19,9 @@ Decisions
 - **No tunnelling**: between consecutive keyframes whose fold angles differ by more than
   ``max_check_step`` (default 5°) in any crease, intermediate states are checked too.
   Intermediate states are the linear interpolation of the fold angles, pulled back onto
-  the loop closures by a few least-norm Newton steps (``scipy.sparse.linalg.lsqr`` on the
-  loop Jacobian, the same minimum-change correction as the path's corrector), then rebuilt
-  with :func:`rigidfold.linkage.fold_coords`. A state whose polish fails is still
+  the loop closures by a few least-norm Newton steps (the path corrector's factorisation
+  of the loop Jacobian, the same minimum-change correction), then rebuilt as
+  :func:`rigidfold.linkage.fold_coords` does (on one face tree per path). A state whose polish fails is still
   checked (its isometry error is at most the chord error of a ≤ 5° step) but never kept
   as a keyframe.
 - **Bisection** between the last clean and the first colliding state, in the
@@ -58,7 +58,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
 
 from . import linkage, motion
@@ -66,6 +65,7 @@ from .motion import FoldStatus
 from .errors import InputError
 from .clearance import Clashes, thick_clashes
 from .intersect import ContactKind, Contacts, find_intersections
+from .linalg import ColumnLeastNorm, single_threaded_numpy_blas
 from .pattern import Pattern
 
 __all__ = ["CollisionOptions", "FoldReport", "fold_with_collisions",
@@ -206,15 +206,39 @@ def _isometry(pattern: Pattern, X: FloatArray) -> float:
     return float(np.max(np.abs(L - L0) / L0)) if L0.size else 0.0
 
 
+class _States:
+    """What the intermediate states of one path share: the face tree their coordinates
+    are rebuilt on (the path's own: central root face, the pattern as reference), and
+    the linkages by set of moving creases (one per distinct set, not one per gap)."""
+
+    def __init__(self, pattern: Pattern) -> None:
+        self.pattern = pattern
+        self.tree = linkage._face_tree(pattern, None)
+        self._linkages: dict[bytes, linkage.Linkage] = {}
+
+    def linkage_of(self, moving: NDArray[np.bool_]) -> linkage.Linkage:
+        key = moving.tobytes()
+        if key not in self._linkages:
+            self._linkages[key] = linkage.linkage(self.pattern, held=~moving)
+        return self._linkages[key]
+
+    def coords(self, rho: FloatArray) -> FloatArray:
+        """:func:`rigidfold.linkage.fold_coords` on the cached tree."""
+        X, _ = linkage._place(self.pattern, self.tree, rho - self.pattern.fold_angles)
+        return X
+
+
 class _Interpolator:
     """States between two keyframes: linear in fold angles, polished onto the loops."""
 
     def __init__(self, pattern: Pattern, rho_a: FloatArray, rho_b: FloatArray,
-                 frac_a: float, frac_b: float, o: CollisionOptions) -> None:
+                 frac_a: float, frac_b: float, o: CollisionOptions,
+                 states: _States | None = None) -> None:
         self.pattern, self.a, self.b, self.fa, self.fb, self.o = (
             pattern, rho_a, rho_b, frac_a, frac_b, o)
+        self.states = states or _States(pattern)
         moving = (pattern.edges_faces[:, 1] >= 0) & (rho_a != rho_b)
-        self.L = linkage.linkage(pattern, held=~moving) if moving.any() else None
+        self.L = self.states.linkage_of(moving) if moving.any() else None
 
     def fraction(self, t: float) -> float:
         return self.fa + t * (self.fb - self.fa)
@@ -224,21 +248,25 @@ class _Interpolator:
         rho = (1.0 - t) * self.a + t * self.b
         res = 0.0
         if self.L is not None and self.L.n_constraints:
-            # least-norm Newton; a step that does not lower the residual is refused (a
+            # least-norm Newton (the path's factorisation, motion._least_norm_for, one
+            # per iteration: it replaced LSQR from zero, 5 s of a 6 s check of a 1k-face
+            # Miura path); a step that does not lower the residual is refused (a
             # diverging polish near a singular state once produced a "fold-through" at
             # -1212°, a collision that no state of the path has)
             g, C, res = self.L.evaluate(rho)
+            ln = None
             for _ in range(self.o.polish_iterations):
                 if res <= self.o.polish_tol or not np.isfinite(res):
                     break
-                dx = spla.lsqr(C, g, atol=1e-15, btol=1e-15, iter_lim=10 * C.shape[1])[0]
+                ln = motion._least_norm_for(C, ln)
+                dx = ln.newton_step(g) if isinstance(ln, ColumnLeastNorm) else ln.step(g)
                 trial = rho.copy()
                 trial[self.L.free_edges] -= dx
                 g2, C2, res2 = self.L.evaluate(trial)
                 if not res2 < res:
                     break
                 rho, g, C, res = trial, g2, C2, res2
-        X = linkage.fold_coords(self.pattern, rho)
+        X = self.states.coords(rho)
         return rho, X, float(res), _isometry(self.pattern, X)
 
 
@@ -294,7 +322,8 @@ def fold_with_collisions(pattern: Pattern, *, to: float | ArrayLike = 0.0,
                       thick_clashes(X, pattern.faces_vertices, thickness)
                       if thickness > 0.0 else None)
     path = motion.fold_path(pattern, to=to, target=target, start=start, options=options)
-    report = _fold_report(pattern, path, o, check, options)
+    with single_threaded_numpy_blas():      # the polish factorises (linalg's notes)
+        report = _fold_report(pattern, path, o, check, options)
     return dataclasses.replace(report, dof_flat_first_order=_dof_flat(path, options))
 
 
@@ -337,11 +366,12 @@ def _fold_report(pattern: Pattern, path: motion.FoldPath, o: "CollisionOptions",
         return FoldReport(cut, FoldStatus.COLLISION, msg, fc, touching, coplanar, checks,
                           _dof(cut, path, options))
     tally(c0)
+    states = _States(pattern)
     for k in range(path.n_keyframes - 1):
         gap = float(np.abs(rho_all[k + 1] - rho_all[k]).max(initial=0.0))
         n_sub = max(1, int(math.ceil(gap / o.max_check_step)))
         interp = _Interpolator(pattern, rho_all[k], rho_all[k + 1], float(frac_all[k]),
-                               float(frac_all[k + 1]), o)
+                               float(frac_all[k + 1]), o, states)
         t_clean = 0.0
         for j in range(1, n_sub + 1):
             t = j / n_sub

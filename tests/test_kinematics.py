@@ -442,3 +442,26 @@ def test_a_non_developable_start_cannot_be_flat():
     path = motion.fold_path(p, to=0.0)
     assert path.status is not motion.FoldStatus.REACHED
     assert path.max_loop_residual <= LOOP and path.max_isometry_error <= ISOMETRY
+
+
+def test_quaternion_loop_products_match_the_rotation_matrices(design):
+    """Linkage.evaluate and Linkage.closure (unit quaternions) against the rotation-matrix
+    products of Linkage.loop_matrices: the same residual, Jacobian pattern and values,
+    and loop residual, on a solved design and a Miura sheet at random (off-manifold)
+    angles, with and without held edges."""
+    rng = np.random.default_rng(5)
+    for p in (design, miura(4, 5)):
+        for held in ("J", ""):
+            L = linkage.linkage(p, held=held)
+            rho = np.where(p.edges_faces[:, 1] >= 0, rng.uniform(-3, 3, p.n_edges), 0.0)
+            g0, C0, r0 = L._evaluate_matrices(rho)
+            g1, C1, r1 = L.evaluate(rho)
+            g2, r2 = L.closure(rho)
+            assert np.array_equal(C0.indptr, C1.indptr)
+            assert np.array_equal(C0.indices, C1.indices)
+            np.testing.assert_allclose(C1.data, C0.data, rtol=0, atol=1e-13)
+            np.testing.assert_allclose(g1, g0, rtol=0, atol=1e-13)
+            np.testing.assert_array_equal(g2, g1)
+            assert abs(r1 - r0) < 1e-13 and r2 == r1 and r0 > 0.1
+            Q, _ = L.loop_matrices(rho)
+            np.testing.assert_allclose(g1, linkage._vee_skew(Q).ravel(), atol=1e-13)

@@ -382,3 +382,74 @@ def test_single_threaded_numpy_blas_restores_thread_counts():
         x = least_norm(random_full_rank(5, 12, 0)).step(np.ones(5))
         assert np.isfinite(x).all()
     assert counts() == before
+
+
+# ============================================================================ column form
+def _tall_rank_deficient(m: int, n: int, rank: int, seed: int) -> sp.csr_matrix:
+    """A tall sparse matrix of known rank < n (a product of random sparse factors) with
+    its first rows duplicated: redundant rows, like a Miura sheet's loop closures."""
+    rng = np.random.default_rng(seed)
+    B = sp.random(m - 5, rank, density=0.3, random_state=rng) + sp.eye(m - 5, rank)
+    D = sp.random(rank, n, density=0.3, random_state=rng) + sp.eye(rank, n)
+    A = (B @ D).tocsr()
+    return sp.vstack([A, A[:5]]).tocsr()
+
+
+@pytest.mark.parametrize("cholmod", [True, False], ids=["cholmod", "superlu"])
+@pytest.mark.parametrize("m,n,rank,seed", [(60, 40, 37, 1), (90, 50, 50, 2)])
+def test_column_form_is_the_pseudo_inverse_of_a_tall_redundant_matrix(monkeypatch, cholmod,
+                                                                      m, n, rank, seed):
+    """least_norm_columns (CᵀC + λI) against the dense SVD pseudo-inverse: Newton steps
+    of consistent and inconsistent right-hand sides (the minimum-norm least-squares
+    step), projections (C p = 0, idempotent, the orthogonal one); and against the row
+    form (least_norm) on the same matrix."""
+    if cholmod and not linalg._backend_importable("cholmod"):
+        pytest.skip("scikit-sparse not installed")
+    if not cholmod:
+        monkeypatch.setattr(linalg, "_backend_importable", lambda name: False)
+    C = _tall_rank_deficient(m, n, rank, seed)
+    A = C.toarray()
+    assert np.linalg.matrix_rank(A) == rank
+    pinv = np.linalg.pinv(A)
+    ln = linalg.least_norm_columns(C)
+    assert ln.backend == ("cholmod" if cholmod else "superlu") and ln.shape == (m, n)
+    rng = np.random.default_rng(seed)
+    consistent = A @ rng.standard_normal(n)
+    inconsistent = consistent + rng.standard_normal(m)     # mostly outside range(C)
+    for g in (consistent, inconsistent):
+        dx = ln.newton_step(g)
+        assert rel(dx, pinv @ g) < 1e-7
+        assert np.array_equal(ln.step(g), dx)
+    v = rng.standard_normal(n)
+    p = ln.project(v)
+    exact = v - pinv @ (A @ v)
+    if rank < n:
+        assert rel(p, exact) < 1e-6
+        assert rel(ln.project(p), p) < 1e-6
+    else:                                       # no null space: the projection is 0
+        assert np.linalg.norm(p) < 1e-8 * np.linalg.norm(v)
+    assert np.linalg.norm(A @ p) < 1e-10 * np.linalg.norm(A) * np.linalg.norm(v)
+    if cholmod:
+        row = least_norm(C)
+        assert np.linalg.norm(ln.project(v) - row.project(v)) < 1e-6 * np.linalg.norm(v)
+        assert rel(ln.newton_step(inconsistent), row.solve(inconsistent).x) < 1e-7
+    # the analysis is reused for the same pattern, the values are the new ones
+    C2 = C.copy()
+    C2.data *= 2.0
+    ln2 = linalg.least_norm_columns(C2, previous=ln)
+    assert ln2.analysis_reused and not ln.analysis_reused
+    assert rel(ln2.newton_step(consistent), 0.5 * (pinv @ consistent)) < 1e-7
+
+
+def test_column_form_rejects_bad_input():
+    with pytest.raises(InputError, match="sparse"):
+        linalg.least_norm_columns(np.ones((3, 2)))
+    C = sp.csr_matrix(np.array([[1.0, 0.0], [0.0, np.nan], [1.0, 1.0]]))
+    with pytest.raises(InputError, match="non-finite"):
+        linalg.least_norm_columns(C)
+    ln = linalg.least_norm_columns(sp.csr_matrix(np.array([[1.0, 0.0], [0.0, 1.0],
+                                                            [1.0, 1.0]])))
+    with pytest.raises(InputError, match="shape"):
+        ln.newton_step(np.ones(2))
+    with pytest.raises(InputError, match="shape"):
+        ln.project(np.ones(3))
