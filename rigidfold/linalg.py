@@ -480,6 +480,9 @@ class LeastNorm:
         self.analyse_seconds = 0.0 if reused else analysis.seconds
         self.factor_seconds = factor_seconds
         self.tolerances = tolerances
+        # Cᵀ built once (a CSC view of C's arrays): scipy's ``C.T`` re-validates a new
+        # matrix at every product (16 s of a 78 s waterbomb path of 1500 steps)
+        self._CT = C.T
         absC = abs(C)
         m = C.shape[0]
         self.norm_estimate = float(np.sqrt((absC @ (absC.T @ np.ones(m))).max())) if m else 0.0
@@ -545,7 +548,7 @@ class LeastNorm:
         t, nC = self.tolerances, self.norm_estimate
         rn, xn = _norm(r), _norm(x)
         denom = nC * (nC * xn + gnorm)
-        normal = _norm(self.C.T @ r) / denom if denom > 0 else 0.0
+        normal = _norm(self._CT @ r) / denom if denom > 0 else 0.0
         if rn <= t.btol * gnorm + t.atol * nC * xn:
             status = LeastNormStatus.CONSISTENT
         elif normal <= t.lstsq_tol:
@@ -559,12 +562,12 @@ class LeastNorm:
         """``x = Cᵀ y`` (``y = M⁻¹ b``) refined on ``C x = b``; returns x, ``b − C x``, rounds."""
         t, nC = self.tolerances, self.norm_estimate
         bn = _norm(b)
-        x = self.C.T @ y
+        x = self._CT @ y
         r = b - self.C @ x
         k = 0
         while k < t.min_refinements or (
                 k < t.max_refinements and _norm(r) > t.btol * bn + t.atol * nC * _norm(x)):
-            x = x + self.C.T @ self._solve_M(r)
+            x = x + self._CT @ self._solve_M(r)
             r = b - self.C @ x
             k += 1
         return x, r, k
@@ -686,14 +689,14 @@ class LeastNorm:
         if m == 0 or vn == 0.0:
             self.last_projection_residual = 0.0
             return v.copy()
-        p = v - self.C.T @ self._solve_M(self.C @ v)
+        p = v - self._CT @ self._solve_M(self.C @ v)
         scale = self.norm_estimate * vn
         cp = self.C @ p
         t = self.tolerances
         for k in range(t.max_refinements):
             if k >= t.min_refinements and _norm(cp) <= t.btol * scale:
                 break
-            p = p - self.C.T @ self._solve_M(cp)
+            p = p - self._CT @ self._solve_M(cp)
             cp = self.C @ p
         self.last_projection_residual = _norm(cp) / scale if scale else 0.0
         return p
@@ -743,6 +746,7 @@ class ColumnLeastNorm:
                  digest: bytes, *, lam: float, lam_relative: float, reused: bool,
                  factor_seconds: float) -> None:
         self.C = C
+        self._CT = C.T
         self.backend = backend
         self._symbolic = symbolic
         self._solve = solve
@@ -765,7 +769,7 @@ class ColumnLeastNorm:
         return np.asarray(self._solve(b), dtype=np.float64).reshape(-1)
 
     def _apply_A(self, x: FloatArray) -> FloatArray:
-        return self.C.T @ (self.C @ x) + self.regularization * x
+        return self._CT @ (self.C @ x) + self.regularization * x
 
     def _solve_refined(self, b: FloatArray, refinements: int) -> FloatArray:
         x = self._solve_A(b)
@@ -786,7 +790,7 @@ class ColumnLeastNorm:
         g = np.asarray(g, dtype=np.float64)
         if g.shape != (m,):
             raise InputError(f"g must have shape ({m},), got {g.shape}")
-        x = self._solve_refined(self.C.T @ g, refinements)
+        x = self._solve_refined(self._CT @ g, refinements)
         return x - self.regularization * self._solve_A(x)
 
     def step(self, g: NDArray) -> FloatArray:

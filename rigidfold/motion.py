@@ -81,6 +81,12 @@ IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
 
+#: ``stop(k, fold_angles, coords, fraction)`` of :func:`fold_path`: called with every
+#: keyframe as it is recorded (coords None without ``record_coords``); a message ends the
+#: path there (status COLLISION).
+StopCheck = Callable[[int, FloatArray, "FloatArray | None", float], "str | None"]
+
+
 # ============================================================================ path
 class FoldStatus(enum.Enum):
     """How a :func:`fold_path` ended. Every keyframe of the path is a valid rigid state
@@ -103,7 +109,8 @@ class FoldStatus(enum.Enum):
     #: ``max_steps`` accepted steps.
     STEP_LIMIT = "step limit"
     #: Facets penetrate (or a crease folded through): the path is cut before it. Set by
-    #: :func:`rigidfold.motion_collisions.fold_with_collisions`, never by :func:`fold_path` itself.
+    #: :func:`rigidfold.motion_collisions.fold_with_collisions`; :func:`fold_path` ends
+    #: with it only when its ``stop`` check (the collision check) says so.
     COLLISION = "collision"
 
 
@@ -456,9 +463,11 @@ class _Integrator:
     """The state of one :func:`fold_path` run (internal)."""
 
     def __init__(self, pattern: Pattern, o: FoldOptions, rho_start: FloatArray,
-                 target: FloatArray, progress: Callable[[dict[str, Any]], None] | None
-                 ) -> None:
+                 target: FloatArray, progress: Callable[[dict[str, Any]], None] | None,
+                 stop: StopCheck | None = None) -> None:
         self.pattern, self.o, self.progress = pattern, o, progress
+        self.stop_check = stop
+        self.stop_message: str | None = None
         self.held0 = _held_mask(pattern, o.held)
         self.stiff = _held_mask(pattern, o.stiff) & ~self.held0
         self.L = linkage(pattern, held=self.held0)
@@ -714,6 +723,10 @@ class _Integrator:
             self.log.append(info)
             if self.progress is not None:
                 self.progress(dict(info))
+        if self.stop_check is not None and self.stop_message is None:
+            self.stop_message = self.stop_check(
+                len(self.frames) - 1, self.frames[-1],
+                self.coords[-1] if self.o.record_coords else None, self.fracs[-1])
 
     def check(self, rho: FloatArray) -> tuple[bool, float]:
         """Isometry of the rebuilt state (without recording it)."""
@@ -924,6 +937,8 @@ class _Integrator:
         start_x = np.abs(self.x).max(initial=0.0)
         g, C, res = self.L.evaluate(self.rho)
         self.record(self.rho, res, {})
+        if self.stop_message is not None:
+            return FoldStatus.COLLISION, self.stop_message
         target_flat = not np.any(self.target[self.L.free_edges])
         if start_x <= o.snap_angle and not target_flat:
             if start_x > 0.0:
@@ -932,10 +947,18 @@ class _Integrator:
                        "its normal-rotation rank there)")
             self.leave_flat()
         elif self.singular_start:
-            self.leave_singular()
+            self.columns = False         # as leaving flat: the row form at the branch
+            try:
+                self.leave_singular()
+            finally:
+                self.columns = True
         released_at = -1
         for step in range(len(self.frames), o.max_steps + 1):
+            if self.stop_message is not None:      # the caller's check (collisions)
+                return FoldStatus.COLLISION, self.stop_message
             status = self.advance(step)
+            if self.stop_message is not None:
+                return FoldStatus.COLLISION, self.stop_message
             if status is not None and status[0] in (FoldStatus.CLOSEST,
                                                     FoldStatus.STALLED) \
                     and self.at_limit.any() and len(self.frames) > released_at:
@@ -1230,7 +1253,8 @@ def _default_target(pattern: Pattern, o: FoldOptions, free: BoolArray) -> FloatA
 def fold_path(pattern: Pattern, *, to: float | ArrayLike = 0.0,
               target: ArrayLike | None = None, start: str | ArrayLike | None = None,
               options: FoldOptions | None = None,
-              progress: Callable[[dict[str, Any]], None] | None = None) -> FoldPath:
+              progress: Callable[[dict[str, Any]], None] | None = None,
+              stop: StopCheck | None = None) -> FoldPath:
     """Follow a continuous rigid folding motion towards target fold angles.
 
     Parameters
@@ -1256,6 +1280,13 @@ def fold_path(pattern: Pattern, *, to: float | ArrayLike = 0.0,
     options : FoldOptions, optional
     progress : callable, optional
         Called with each step's log record (a dict).
+    stop : callable, optional
+        ``stop(k, fold_angles, coords, fraction)`` is called with every keyframe as it
+        is recorded (``coords`` None without ``record_coords``); when it returns a
+        message the path ends there with status COLLISION and that message.
+        :func:`rigidfold.motion_collisions.fold_with_collisions` checks each new stretch
+        of the path for contact this way, so the motion is not followed past its first
+        collision.
 
     Returns
     -------
@@ -1352,7 +1383,7 @@ def fold_path(pattern: Pattern, *, to: float | ArrayLike = 0.0,
                          f"{np.degrees(goal[e]):.6g}°, against its assignment "
                          f"({against.size} such edges)")
 
-    integ = _Integrator(pattern, o, rho0, goal, progress)
+    integ = _Integrator(pattern, o, rho0, goal, progress, stop)
     integ.full = full
     if stop_at is not None:
         integ.stop_at = stop_at

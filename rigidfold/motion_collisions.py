@@ -65,7 +65,7 @@ from .motion import FoldStatus
 from .errors import InputError
 from .clearance import Clashes, thick_clashes
 from .intersect import ContactKind, Contacts, find_intersections
-from .linalg import ColumnLeastNorm, single_threaded_numpy_blas
+from .linalg import ColumnLeastNorm
 from .pattern import Pattern
 
 __all__ = ["CollisionOptions", "FoldReport", "fold_with_collisions",
@@ -321,9 +321,16 @@ def fold_with_collisions(pattern: Pattern, *, to: float | ArrayLike = 0.0,
         return _Check(_contacts(pattern, X, o.eps),
                       thick_clashes(X, pattern.faces_vertices, thickness)
                       if thickness > 0.0 else None)
-    path = motion.fold_path(pattern, to=to, target=target, start=start, options=options)
-    with single_threaded_numpy_blas():      # the polish factorises (linalg's notes)
-        report = _fold_report(pattern, path, o, check, options)
+    if options is not None and not options.record_coords:
+        raise InputError("options.record_coords must be True: collisions are checked on "
+                         "the keyframes' coordinates")
+    # each new stretch of the path is checked as fold_path records it, and the path
+    # ends at the first collision (Origami Simulator's waterbomb: collision at keyframe
+    # 13; the path used to be followed on for ~1500 more steps, 85 s, then cut)
+    checker = _Checker(pattern, o, check)
+    path = motion.fold_path(pattern, to=to, target=target, start=start, options=options,
+                            stop=checker)
+    report = checker.report(path, options)
     return dataclasses.replace(report, dof_flat_first_order=_dof_flat(path, options))
 
 
@@ -339,86 +346,118 @@ def _dof_flat(path: motion.FoldPath, options: motion.FoldOptions | None) -> int 
     return linkage.degrees_of_freedom(path.pattern, np.zeros_like(rho0), held=o.held).dof
 
 
-def _fold_report(pattern: Pattern, path: motion.FoldPath, o: "CollisionOptions", check,
-                 options: motion.FoldOptions | None) -> FoldReport:
-    """The collision check of a computed path (the body of :func:`fold_with_collisions`)."""
-    if path.coords is None:
-        raise InputError("options.record_coords must be True: collisions are checked on "
-                         "the keyframes' coordinates")
-    rho_all, X_all, frac_all = path.fold_angles, path.coords, path.fraction
-    touching: list[int] = []
-    coplanar: list[int] = []
-    checks = 0
+class _Checker:
+    """The collision check of a path, one stretch at a time: ``fold_path``'s ``stop``
+    check (called with every keyframe as it is recorded), then :meth:`report`.
 
-    def tally(c: _Check) -> None:
-        touching.append(int((c.contacts.kind == ContactKind.TOUCHING).sum()))
-        coplanar.append(int((c.contacts.kind == ContactKind.COPLANAR_OVERLAP).sum()))
+    Every keyframe is checked; a gap above ``max_check_step`` between two keyframes is
+    subdivided; the first clean → colliding transition is bisected (module notes)."""
 
-    c0 = check(X_all[0])
-    checks += 1
-    if c0.collides:
-        tally(c0)
-        fc = _collision_record(pattern, c0, X_all[0], rho_all[0], float(frac_all[0]),
-                               (float(frac_all[0]), float(frac_all[0])), 0)
-        cut = _cut(path, 1, None)
-        msg = (f"the start state already collides: faces {fc['faces'][0]} "
-               f"({fc['kind'][0].lower()})")
-        return FoldReport(cut, FoldStatus.COLLISION, msg, fc, touching, coplanar, checks,
-                          _dof(cut, path, options))
-    tally(c0)
-    states = _States(pattern)
-    for k in range(path.n_keyframes - 1):
-        gap = float(np.abs(rho_all[k + 1] - rho_all[k]).max(initial=0.0))
+    def __init__(self, pattern: Pattern, o: "CollisionOptions", check) -> None:
+        self.pattern, self.o, self.check = pattern, o, check
+        self.states = _States(pattern)
+        self.touching: list[int] = []
+        self.coplanar: list[int] = []
+        self.checks = 0
+        self.rho: list[FloatArray] = []
+        self.frac: list[float] = []
+        self.X0: FloatArray | None = None
+        self.found: tuple | None = None     # where the first collision is (see __call__)
+
+    def tally(self, c: _Check) -> None:
+        self.touching.append(int((c.contacts.kind == ContactKind.TOUCHING).sum()))
+        self.coplanar.append(int((c.contacts.kind == ContactKind.COPLANAR_OVERLAP).sum()))
+
+    def __call__(self, k: int, rho: FloatArray, X: FloatArray | None, frac: float
+                 ) -> str | None:
+        """Check keyframe ``k`` and the stretch from keyframe ``k - 1``; a message when
+        they collide (the path stops there)."""
+        o = self.o
+        self.rho.append(np.array(rho))
+        self.frac.append(float(frac))
+        if k == 0:
+            self.X0 = X
+            c0 = self.check(X)
+            self.checks += 1
+            self.tally(c0)
+            if c0.collides:
+                self.found = ("start", c0)
+                return "the start state already collides"
+            return None
+        rho_a, rho_b = self.rho[k - 1], self.rho[k]
+        gap = float(np.abs(rho_b - rho_a).max(initial=0.0))
         n_sub = max(1, int(math.ceil(gap / o.max_check_step)))
-        interp = _Interpolator(pattern, rho_all[k], rho_all[k + 1], float(frac_all[k]),
-                               float(frac_all[k + 1]), o, states)
+        interp = _Interpolator(self.pattern, rho_a, rho_b, self.frac[k - 1], self.frac[k],
+                               o, self.states)
         t_clean = 0.0
         for j in range(1, n_sub + 1):
             t = j / n_sub
             if j == n_sub:
-                X = X_all[k + 1]
+                Xt = X
             else:
-                _, X, _, _ = interp.state(t)
-            c = check(X)
-            checks += 1
+                _, Xt, _, _ = interp.state(t)
+            c = self.check(Xt)
+            self.checks += 1
             if not c.collides:
                 t_clean = t
                 continue
-            lo, hi, c_hi, X_hi = t_clean, t, c, X
+            lo, hi, c_hi, X_hi = t_clean, t, c, Xt
             for _ in range(o.bisect_steps):
                 if abs(interp.fraction(hi) - interp.fraction(lo)) < o.bisect_tol:
                     break
                 mid = 0.5 * (lo + hi)
                 _, Xm, _, _ = interp.state(mid)
-                cm = check(Xm)
-                checks += 1
+                cm = self.check(Xm)
+                self.checks += 1
                 if cm.collides:
                     hi, c_hi, X_hi = mid, cm, Xm
                 else:
                     lo = mid
-            rho_hi = interp.state(hi)[0] if hi < 1.0 else rho_all[k + 1]
-            extra = None
-            if lo > 0.0:
-                rho_lo, X_lo, res_lo, iso_lo = interp.state(lo)
-                if iso_lo <= o.isometry_tol:
-                    extra = (rho_lo, X_lo, interp.fraction(lo), res_lo, iso_lo)
-                    tally(check(X_lo))
-                    checks += 1
-            cut = _cut(path, k + 1, extra)
-            fc = _collision_record(pattern, c_hi, X_hi, rho_hi, interp.fraction(hi),
-                                   (interp.fraction(lo), interp.fraction(hi)),
-                                   cut.n_keyframes - 1)
-            msg = (f"collision at fraction {fc['fraction']:.4f}: faces "
-                   f"{fc['faces'][0]} ({fc['kind'][0].lower()}"
-                   + (f", and {len(fc['faces']) - 1} more pairs" if len(fc['faces']) > 1
-                      else "") + f") at {np.round(fc['position'], 6).tolist()}; the "
-                   f"path stops at fraction {float(cut.fraction[-1]):.4f}")
+            self.found = ("stretch", k - 1, interp, lo, hi, c_hi, X_hi)
+            return (f"collision between keyframes {k - 1} and {k} (fraction "
+                    f"{interp.fraction(hi):.4f})")
+        self.tally(c)
+        return None
+
+    def report(self, path: motion.FoldPath, options: motion.FoldOptions | None
+               ) -> FoldReport:
+        """The :class:`FoldReport` of the checked path (cut before its first collision)."""
+        pattern, o = self.pattern, self.o
+        touching, coplanar = self.touching, self.coplanar
+        rho_all, frac_all = path.fold_angles, path.fraction
+        if self.found is None:
+            return FoldReport(path, path.status, path.message + "; no collision", None,
+                              touching, coplanar, self.checks,
+                              None if path.dof is None else path.dof.dof)
+        if self.found[0] == "start":
+            c0 = self.found[1]
+            fc = _collision_record(pattern, c0, self.X0, rho_all[0], float(frac_all[0]),
+                                   (float(frac_all[0]), float(frac_all[0])), 0)
+            cut = _cut(path, 1, None)
+            msg = (f"the start state already collides: faces {fc['faces'][0]} "
+                   f"({fc['kind'][0].lower()})")
             return FoldReport(cut, FoldStatus.COLLISION, msg, fc, touching, coplanar,
-                              checks, _dof(cut, path, options))
-        tally(c)
-    status = path.status
-    return FoldReport(path, status, path.message + "; no collision", None, touching,
-                      coplanar, checks, None if path.dof is None else path.dof.dof)
+                              self.checks, _dof(cut, path, options))
+        _, k, interp, lo, hi, c_hi, X_hi = self.found
+        rho_hi = interp.state(hi)[0] if hi < 1.0 else rho_all[k + 1]
+        extra = None
+        if lo > 0.0:
+            rho_lo, X_lo, res_lo, iso_lo = interp.state(lo)
+            if iso_lo <= o.isometry_tol:
+                extra = (rho_lo, X_lo, interp.fraction(lo), res_lo, iso_lo)
+                self.tally(self.check(X_lo))
+                self.checks += 1
+        cut = _cut(path, k + 1, extra)
+        fc = _collision_record(pattern, c_hi, X_hi, rho_hi, interp.fraction(hi),
+                               (interp.fraction(lo), interp.fraction(hi)),
+                               cut.n_keyframes - 1)
+        msg = (f"collision at fraction {fc['fraction']:.4f}: faces "
+               f"{fc['faces'][0]} ({fc['kind'][0].lower()}"
+               + (f", and {len(fc['faces']) - 1} more pairs" if len(fc['faces']) > 1
+                  else "") + f") at {np.round(fc['position'], 6).tolist()}; the "
+               f"path stops at fraction {float(cut.fraction[-1]):.4f}")
+        return FoldReport(cut, FoldStatus.COLLISION, msg, fc, touching, coplanar,
+                          self.checks, _dof(cut, path, options))
 
 
 def _collision_record(pattern: Pattern, c: _Check, X: FloatArray, rho: FloatArray,

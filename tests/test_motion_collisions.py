@@ -93,6 +93,60 @@ def test_a_designed_collision_is_found_at_the_right_faces_and_fraction():
     assert rep.to_json()["first_collision"]["faces"] == fc["faces"]
 
 
+def test_the_path_stops_at_its_first_collision_and_the_report_is_the_full_checks():
+    """fold_with_collisions checks each stretch as fold_path records it and ends the
+    path there (status COLLISION): the same first collision, bracket, cut path and
+    contact counts as checking the whole path afterwards (the path followed to its end,
+    every keyframe checked by the same checker), and no keyframe past the collision."""
+    from rigidfold import motion
+    from rigidfold.motion_collisions import CollisionOptions, _Checker, _contacts, _Check
+
+    p = strip_of_three_squares()
+    target = np.where(p.edges_assignment == "V", np.radians(175.0), 0.0)
+    o = CollisionOptions()
+    full = motion.fold_path(p, to=1.0, target=target)
+    assert full.status is FoldStatus.REACHED          # the path alone goes through
+    checker = _Checker(p, o, lambda X: _Check(_contacts(p, X, o.eps), None))
+    for k in range(full.n_keyframes):
+        if checker(k, full.fold_angles[k], full.coords[k], float(full.fraction[k])):
+            break
+    after = checker.report(full, None)
+    rep = fold_with_collisions(p, to=1.0, target=target)
+    assert rep.status is after.status is FoldStatus.COLLISION
+    assert rep.first_collision == after.first_collision
+    assert rep.checks == after.checks
+    np.testing.assert_array_equal(rep.touching, after.touching)
+    np.testing.assert_array_equal(rep.path.fold_angles, after.path.fold_angles)
+    assert rep.path.status is FoldStatus.COLLISION and "collision" in rep.path.message
+    # the stopped path ends at the first keyframe at or past the collision
+    stopped = motion.fold_path(p, to=1.0, target=target, stop=_Checker(
+        p, o, lambda X: _Check(_contacts(p, X, o.eps), None)))
+    assert stopped.status is FoldStatus.COLLISION
+    assert stopped.n_keyframes < full.n_keyframes
+    assert stopped.fraction[-2] <= rep.first_collision["bracket"][0]
+    assert stopped.fraction[-1] >= rep.first_collision["fraction"]
+
+
+def test_fold_path_stop_check_ends_the_path_where_it_says():
+    from rigidfold import motion
+
+    p = strip_of_three_squares()
+    target = np.where(p.edges_assignment == "V", np.radians(175.0), 0.0)
+    seen = []
+
+    def stop(k, rho, X, frac):
+        seen.append((k, float(frac), X is not None))
+        return "enough" if k == 3 else None
+    path = motion.fold_path(p, to=1.0, target=target, stop=stop)
+    assert path.status is FoldStatus.COLLISION and path.message == "enough"
+    assert path.nit == 3 and [s[0] for s in seen] == [0, 1, 2, 3]
+    assert all(s[2] for s in seen)
+    assert [s[1] for s in seen] == pytest.approx(path.fraction.tolist())
+    with pytest.raises(InputError, match="record_coords"):
+        fold_with_collisions(p, to=1.0, target=target,
+                             options=motion.FoldOptions(record_coords=False))
+
+
 def test_a_thick_sheet_clashes_before_the_zero_thickness_sheet_penetrates():
     """Folding the strip toward 175°/175°: square 3 reaches square 1's plane at 120°
     (zero thickness); panels 0.05 thick come within 0.05 of each other earlier."""
