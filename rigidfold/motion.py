@@ -429,15 +429,23 @@ level and sent it through deflation: 12 triangular solves per step instead of 2 
 #: accurate along null(C) (1e-10 against 1e-7 relative), and with the column form that
 #: stalled path took another branch out of flat and stalled at 0.07 % instead of 0.10 %.
 _COLUMN_FORM_RATIO = 1.2
+#: ... and at least this many columns: below it a factorisation costs little either way,
+#: and the row form keeps small paths as they were. A rounded 6 × 5 Miura drawing (60 ×
+#: 49) went near-singular at keyframe 17 by either form, and from the state the column
+#: form's steps had reached, the near-null corrector (rigidfold.nearnull) cycled and the
+#: path stalled at fold fraction 0.43 instead of reaching 0.95 (not understood yet).
+_COLUMN_FORM_MIN_COLUMNS = 2000
 
 
 def _least_norm_for(C: sp.csr_matrix, previous: LeastNorm | ColumnLeastNorm | None,
                     columns: bool = True) -> LeastNorm | ColumnLeastNorm:
-    """The path's factorisation of ``C``: through ``CᵀC + λI`` when ``C`` is tall (see
-    ``_COLUMN_FORM_RATIO``; :func:`rigidfold.linalg.least_norm_columns`, the same steps)
+    """The path's factorisation of ``C``: through ``CᵀC + λI`` when ``C`` is tall and
+    large (see ``_COLUMN_FORM_RATIO``, ``_COLUMN_FORM_MIN_COLUMNS``;
+    :func:`rigidfold.linalg.least_norm_columns`, the same steps)
     and ``columns``, else ``C Cᵀ + λI``; the analysis of ``previous`` reused when it is
     of the same kind and pattern."""
-    if columns and C.shape[0] >= _COLUMN_FORM_RATIO * C.shape[1]:
+    if columns and C.shape[0] >= _COLUMN_FORM_RATIO * C.shape[1] \
+            and C.shape[1] >= _COLUMN_FORM_MIN_COLUMNS:
         prev = previous if isinstance(previous, ColumnLeastNorm) else None
         return least_norm_columns(C, previous=prev, tolerances=_STEP_TOLERANCES)
     prev = previous if isinstance(previous, LeastNorm) else None
