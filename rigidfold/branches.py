@@ -286,7 +286,8 @@ def cone_direction(L: Linkage, start: FloatArray, signs: FloatArray, *,
 def singular_cone_directions(L: Linkage, rho: FloatArray, inward: FloatArray,
                              drive: FloatArray, *, rank_rtol: float = 1e-9,
                              h: float = 1e-4, starts: int = 24, qtol: float = 1e-7,
-                             seed: int = 0) -> tuple[list[tuple[float, FloatArray]], str]:
+                             seed: int = 0, max_motions: int = 40
+                             ) -> tuple[list[tuple[float, FloatArray]], str]:
     """Directions out of a singular *folded* state on its second-order cone (dense; small
     linkages).
 
@@ -316,6 +317,10 @@ def singular_cone_directions(L: Linkage, rho: FloatArray, inward: FloatArray,
     rank_rtol, h, starts, qtol, seed
         Singular values below ``rank_rtol`` of the largest count as zero; difference
         step (radians); SLSQP starts; ``max |q_y| <= qtol`` (``|a| = 1``) accepted; seed.
+    max_motions : int
+        More first-order motions than this: no search (the forms cost ``2 d²``
+        residual evaluations and SLSQP works on ``d`` unknowns), an empty answer that
+        says so.
 
     Returns
     -------
@@ -327,6 +332,8 @@ def singular_cone_directions(L: Linkage, rho: FloatArray, inward: FloatArray,
     from scipy.optimize import minimize
 
     free = L.free_edges
+    if L.n_constraints == 0 or L.n_variables == 0:
+        return [], "no loop closures or no variables"
     _, C, _ = L.evaluate(rho)
     J = C.toarray()
     U, s, Vt = np.linalg.svd(J)
@@ -337,6 +344,9 @@ def singular_cone_directions(L: Linkage, rho: FloatArray, inward: FloatArray,
     if Y.shape[1] == 0:
         return [], "the Jacobian has full row rank: not a singular state"
     d = N.shape[1]
+    if d > max_motions:
+        return [], (f"{d} first-order motions: more than the {max_motions} whose "
+                    "second-order forms are worth forming here")
 
     def r_at(x: FloatArray) -> FloatArray:
         out = np.array(rho, dtype=np.float64)
