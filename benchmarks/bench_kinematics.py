@@ -10,7 +10,22 @@ analysis reused): ``step/factor`` is how many factorisations one step costs. Als
 pieces: one Jacobian evaluation (loop products, twists, CSR assembly) and one position
 rebuild (spanning tree, pointer doubling).
 
-Run: ``python -m benchmarks bench_kinematics`` (about a minute).
+Since issue 11's performance work the path factorises ``CᵀC + λI`` for these tall
+Jacobians from 2000 columns (:func:`rigidfold.linalg.least_norm_columns`), so a second
+baseline is that factorisation (``factor_cols_s``, ``step/factor_cols``); ``closure_s``
+is one residual-only evaluation (the corrector's chord iterations). The same path with
+the global collision check (:func:`rigidfold.motion_collisions.fold_with_collisions`,
+``rigidfold fold``'s route): ``steps_per_s_collisions``, ``collision_checks`` and
+``contacts_s`` (one :func:`rigidfold.intersect.find_intersections` of a folded state).
+The load average is printed before and after: quote it with every figure.
+
+Measured before that work (quiet machine, results in the coordinator's notes):
+968 faces 38.2 steps/s (step/factor 8.9), 10082 faces 3.15 steps/s (step/factor 7.3,
+1.84 factorisations per step), 49928 faces 0.50 steps/s (step/factor 5.2), all without
+the collision check.
+
+Run: ``python -m benchmarks bench_kinematics`` (several minutes: the 50k-face collision
+check dominates).
 """
 
 from __future__ import annotations
