@@ -516,6 +516,7 @@ class _Integrator:
         self.at_limit = np.zeros(pattern.n_edges, dtype=bool)
         self.was_folded = self.sign * rho_start > 0
         self.near_singular = False
+        self.near_unresolvable = False
         self.singular_start = False
         self._release: tuple[bytes, Linkage] | None = None
         self.dist0 = self._distance(rho_start)
@@ -663,9 +664,7 @@ class _Integrator:
         g, res = L.closure(rho)
         ln = self._factor_at(rho)
         nfac, first, prev = 1, res, np.inf
-        # once a state needed it, the path stays near-singular: resolve the damped
-        # directions from the first iteration (while their residual is still small)
-        near = NearNullLeastNorm(ln) if self.near_singular else None
+        near: NearNullLeastNorm | None = None
         resolve, back = True, None
         for it in range(o.max_newton):
             if res <= o.newton_tol:
@@ -681,7 +680,8 @@ class _Integrator:
             if it > 0 and res > 0.1 * prev:
                 if res <= o.loop_tol and res > 0.5 * prev:
                     return rho, True, it, nfac, res       # at the rounding floor
-                wants_near = resolve and (near is not None or res > 0.5 * prev)
+                wants_near = resolve and not self.near_unresolvable and (
+                    near is not None or res > 0.5 * prev)
                 if wants_near:
                     # stuck above loop_tol: a nearly singular state, whose damped
                     # directions the normal equations cannot resolve (rigidfold.nearnull)
@@ -690,6 +690,10 @@ class _Integrator:
                 nfac += 1
                 if wants_near:
                     near = NearNullLeastNorm(ln)
+                    if not near.complete:    # too many damped directions: stay
+                        near, resolve = None, False     # damped, and do not search
+                        self.near_unresolvable = True   # again on this path
+                        self.near_singular = False      # (nor keep the row form)
             back = (rho.copy(), g, res, prev) if near is not None else None
             if near is not None:
                 step = near.step(g)

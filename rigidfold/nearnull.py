@@ -34,19 +34,20 @@ Decisions
 - Used only where the normal equations floor (:meth:`rigidfold.motion._Integrator.correct`
   switches to it when an iteration stops contracting above ``loop_tol``): on a regular
   sheet (a Miura's redundant rows are *exactly* dependent and the normal equations
-  handle them) it is never built, so it costs the fast path nothing. Once a path needed
-  it, every later correction of that path uses it from its first iteration (the residual
-  along the near-null rows is removed while it is small, instead of piling up at the
-  floor). A step along them that leaves the linear range (the corrector's residual grows
-  tenfold: a direction too close to singular to resolve from there) is undone and the
-  correction goes on damped, as before; the state is accepted only below ``loop_tol``
-  either way. Measured on quad-saddle (issue 11): at scale 0.7 the unfolding went from
-  fraction 0.0023 to 0.023, at 0.8 from 0.0022 to 0.011 (where they stall again, see
-  tests/test_motion_collisions.py); at 0.9 no change (0.014: its state keeps a residual
-  of 9e-11 along rows of singular value 1e-11, which no small correction removes).
-- The block grows (16, 32, …) until its largest Ritz value is above the split, so every
-  damped direction is in it; at most ``max_block`` (then the split is what fits, said in
-  :attr:`NearNullLeastNorm.complete`).
+  handle them) it is never built, so it costs the fast path nothing. A step along them
+  that leaves the linear range (the corrector's residual grows tenfold: a direction too
+  close to singular to resolve from there) is undone and the correction goes on damped,
+  as before; the state is accepted only below ``loop_tol`` either way. Measured on
+  quad-saddle (issue 11): at scale 0.8 the unfolding went from fraction 0.0022 to 0.0089
+  before stalling again; at 0.7 (0.0023) and 0.9 (0.014) no change. Using it for every
+  later correction of a path once it was needed took 0.7 to 0.0235 and 0.8 to 0.0106,
+  but made a fuzzed drawing's fold 3x slower (a build per correction) for the same end:
+  not done.
+- The block grows (16, 32) until its largest Ritz value is above the split, so every
+  damped direction is in it; past ``max_block`` there is no split
+  (:attr:`NearNullLeastNorm.complete` False) and the corrector stays damped: near the
+  flat state every normal row is damped, and blocks of 256 cost a fuzzed drawing's fold
+  1.1 s per correction (126 s against 16 s).
 - The start block is pseudo-random with a fixed seed: a step is reproducible.
 
 >>> import numpy as np, scipy.sparse as sp
@@ -113,7 +114,7 @@ class NearNullLeastNorm:
     """
 
     def __init__(self, ln: LeastNorm, *, split_rtol: float = 1e-5,
-                 drop_rtol: float = 1e-12, block: int = 16, max_block: int = 256,
+                 drop_rtol: float = 1e-12, block: int = 16, max_block: int = 32,
                  iterations: int = 6) -> None:
         self.ln = ln
         C = ln.C
@@ -136,6 +137,12 @@ class NearNullLeastNorm:
             if self.complete or 2 * p > min(max_block, m):
                 break
             p = min(2 * p, m)
+        if not self.complete:
+            # more damped directions than the block (near the flat state every normal
+            # row is one): no split, the caller keeps the damped solve
+            self.U, self.sigma, self.V = np.zeros((m, 0)), np.zeros(0), np.zeros((n, 0))
+            self.n_small = self.n_dropped = 0
+            return
         small = s < split
         self.U = U @ Z[:, small]
         self.sigma = s[small]

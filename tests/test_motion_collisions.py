@@ -296,11 +296,10 @@ DESIGN_CASES = (
     + [pytest.param("quad-saddle", c, None, marks=pytest.mark.xfail(strict=True, reason=(
         _QUAD_SADDLE.format(how=how))))
        for c, how in (
-           (0.7, "stalls at 0.0235 (the corrector fails at every step size from a state "
-                 "at loop residual 1.0e-10, just under loop_tol, as at 0.9)"),
-           (0.8, "stalls at 0.0106 (no progress over 20 steps of 1e-8 rad while the "
-                 "drive's first-order rigid component is 0.21 of it: the first-order "
-                 "motions there are not motions, a near-bifurcation)"),
+           (0.7, "stalls at 0.0023 as before (the corrector fails at every step size "
+                 "from a state at loop residual 1.0e-10, just under loop_tol)"),
+           (0.8, "stalls at 0.0089 (from a state at loop residual 1e-10 whose near-null "
+                 "step leaves the linear range: rows of singular value ~6e-10)"),
            (0.9, "stops at the fold limit at 0.0144 as before (2 creases held at "
                  "-180 deg; the rest: the corrector fails from a state whose residual "
                  "9e-11 lies along rows of singular value 1e-11 of the largest)"))]
