@@ -582,6 +582,30 @@ class _Integrator:
             self.rho[edges] = 0.0
         self._relink(held)
 
+    def hold_flat(self, edges: IntArray, near: float) -> IntArray:
+        """Hold ``edges`` flat and re-correct the state with them held; returns the
+        creases held. The re-corrected state must keep every sign: a crease within
+        ``near`` of 0 that the correction takes across 0 is held flat as well and the
+        correction repeated (measured on the square tiling at scale 1: creases at 3e-7
+        were corrected to -5e-9 once their neighbours were held, and, no longer having
+        their sign, were never flagged by a later step). When the correction fails or
+        still flips a sign, the state stays as it was, with ``edges`` set to 0 (they
+        were within ``near`` of it), for the next step's checks."""
+        before, held = self.rho.copy(), np.asarray(edges)
+        for _ in range(8):
+            self.hold(held)
+            rho2, ok, *_ = self.correct(self.rho)
+            if not ok:
+                return held
+            flips = self.wrong_signs(rho2, before)
+            more = flips[np.abs(before[flips]) <= near]
+            if not flips.size or not more.size:
+                break
+            held = np.union1d(held, more)
+        if not self.wrong_signs(rho2, before).size:
+            self.rho = rho2
+        return held
+
     def release(self, edges: IntArray) -> None:
         """Make creases held at the fold limit variables again."""
         held = ~self.L.free & (self.pattern.edges_faces[:, 1] >= 0)
@@ -1134,13 +1158,10 @@ class _Integrator:
                 flat_now = wrong[np.abs(self.rho[wrong]) <= max(o.hold_rtol * xmax,
                                                                  o.sign_tol)]
                 if flat_now.size == wrong.size:
-                    self.hold(flat_now)
-                    rho2, ok2, *_ = self.correct(self.rho)
-                    if ok2:
-                        self.rho = rho2
-                    self.event("held", f"{flat_now.size} flat crease(s) would fold "
+                    held = self.hold_flat(flat_now, max(o.hold_rtol * xmax, o.sign_tol))
+                    self.event("held", f"{held.size} flat crease(s) would fold "
                                "against their assignment and are held flat from here "
-                               f"on: {_edge_names(pattern, flat_now)}", flat_now)
+                               f"on: {_edge_names(pattern, held)}", held)
                     return None
             last_reason = ("sign" if wrong.size else "limit" if len(over) else
                            "overshoot" if ok and not descent else
@@ -1198,11 +1219,7 @@ class _Integrator:
             done = (s != 0) & (s * x <= o.hold_rtol * xmax) & was
             self.was_folded[free] |= s * x > o.hold_rtol * xmax
             if done.any():
-                edges = free[done]
-                self.hold(edges)
-                rho2, ok, it, nfac, res = self.correct(self.rho)
-                if ok:
-                    self.rho = rho2
+                edges = self.hold_flat(free[done], o.hold_rtol * xmax)
                 self.event("held", f"{edges.size} crease(s) became flat and are held flat "
                            f"from here on: {_edge_names(pattern, edges)}", edges)
         return None
