@@ -503,6 +503,14 @@ class _FaceTree:
     point: FloatArray      # (F, 3) a point of the hinge (reference coords)
     axis: FloatArray       # (F, 3) unit hinge direction along edges_vertices
     depth: int
+    #: the ancestors of every face in each round of pointer doubling (constant for the
+    #: tree: the rounds end when every ancestor is the root)
+    schedule: tuple[IntArray, ...] = ()
+    #: (3, F, 3) reference coordinates of the faces' corners, by component
+    corners: FloatArray | None = None
+    #: (N, 3F) sums the corner positions of each vertex (CSR, ones, in corner order)
+    gather: sp.csr_matrix | None = None
+    count: FloatArray | None = None       # (N,) faces per vertex
 
 
 def _face_graph(pattern: Pattern) -> sp.csr_matrix:
@@ -566,7 +574,21 @@ def _face_tree(pattern: Pattern, root: int | None) -> _FaceTree:
     axis /= np.linalg.norm(axis, axis=1, keepdims=True)
     sign = np.where(pattern.edges_faces[np.maximum(edge, 0), 0] == faces, 1.0, -1.0)
     depth = int(_depths(pred, root).max())
-    return _FaceTree(root, parent, edge, sign, p, axis, depth)
+    schedule = []
+    anc = parent.copy()
+    while (anc != root).any():
+        schedule.append(anc)
+        anc = anc[anc]
+    fv = pattern.faces_vertices
+    N = pattern.n_vertices
+    corners = np.ascontiguousarray(np.moveaxis(X[fv], 2, 0))
+    flat = fv.ravel()
+    order = np.argsort(flat, kind="stable")          # each vertex's corners in order
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(flat, minlength=N))])
+    gather = sp.csr_matrix((np.ones(flat.size), order, indptr), shape=(N, flat.size))
+    count = np.diff(indptr).astype(np.float64)
+    return _FaceTree(root, parent, edge, sign, p, axis, depth, tuple(schedule), corners,
+                     gather, count)
 
 
 def _qmul(a: tuple[FloatArray, ...], b: tuple[FloatArray, ...]) -> tuple[FloatArray, ...]:
@@ -587,10 +609,11 @@ def _qrot(q: tuple[FloatArray, ...], v: tuple[FloatArray, ...]) -> tuple[FloatAr
             vz + w * tz + (x * ty - y * tx))
 
 
-def _place(pattern: Pattern, tree: _FaceTree, delta: FloatArray
+def _place(pattern: Pattern, tree: _FaceTree, delta: FloatArray, *, spread: bool = True
            ) -> tuple[FloatArray, float]:
     """Coordinates (N, 3) for fold-angle changes ``delta`` (E,) from the reference state,
-    and the largest spread between the positions a vertex gets from its faces.
+    and the largest spread between the positions a vertex gets from its faces (NaN with
+    ``spread=False``: the path's isometry check measures the edges instead).
 
     Each face's transform (a unit quaternion and a translation, ``x -> R (x - p) + p``
     for its hinge) is composed with its ancestors' by pointer doubling; quaternions
@@ -604,30 +627,29 @@ def _place(pattern: Pattern, tree: _FaceTree, delta: FloatArray
     P = (tree.point[:, 0], tree.point[:, 1], tree.point[:, 2])
     RP = _qrot(q, P)
     t = (P[0] - RP[0], P[1] - RP[1], P[2] - RP[2])
-    anc = tree.parent.copy()
-    # A_f = T_anc^-1 o T_f; jump: A_f <- A_anc o A_f, anc <- anc(anc)
-    while (anc != tree.root).any():
+    # A_f = T_anc^-1 o T_f; jump: A_f <- A_anc o A_f, anc <- anc(anc) (the ancestors of
+    # each round are the tree's)
+    for anc in tree.schedule:
         qa = tuple(c[anc] for c in q)
         ta = tuple(c[anc] for c in t)
         r = _qrot(qa, t)
         t = (r[0] + ta[0], r[1] + ta[1], r[2] + ta[2])
         q = _qmul(qa, q)
-        anc = anc[anc]
     X = pattern.vertices_coords
     fv = pattern.faces_vertices
-    V = X[fv]                                                      # (F, 3 corners, xyz)
-    r = _qrot(tuple(c[:, None] for c in q), (V[..., 0], V[..., 1], V[..., 2]))
-    pos = np.stack([r[0] + t[0][:, None], r[1] + t[1][:, None], r[2] + t[2][:, None]],
-                   axis=2)                                         # (F, 3, 3)
-    N = pattern.n_vertices
-    count = np.bincount(fv.ravel(), minlength=N).astype(np.float64)
-    acc = np.stack([np.bincount(fv.ravel(), weights=pos[..., c].ravel(), minlength=N)
-                    for c in range(3)], axis=1)
+    r = _qrot(tuple(c[:, None] for c in q), tuple(tree.corners))
+    pos = np.stack([r[0] + t[0][:, None], r[1] + t[1][:, None], r[2] + t[2][:, None]])
+    # (3, F, 3 corners); each vertex the mean of its faces' positions (summed in corner
+    # order, as bincount would)
+    count = tree.count
+    acc = np.stack([tree.gather @ pos[c].ravel() for c in range(3)], axis=1)   # (N, 3)
     used = count > 0
     out = X.copy()
     out[used] = acc[used] / count[used, None]
-    spread = float(np.linalg.norm(pos - out[fv], axis=2).max()) if F else 0.0
-    return out, spread
+    if not F or not spread:
+        return out, (0.0 if not F else np.nan)
+    d = pos - np.moveaxis(out[fv], 2, 0)
+    return out, float(np.sqrt((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).max()))
 
 
 def fold_coords(pattern: Pattern, fold_angles: ArrayLike, *,

@@ -452,6 +452,16 @@ def _least_norm_for(C: sp.csr_matrix, previous: LeastNorm | ColumnLeastNorm | No
     return least_norm(C, previous=prev, tolerances=_STEP_TOLERANCES)
 
 
+#: The near-null corrector (rigidfold.nearnull) is for a *floor*: a residual the
+#: normal equations cannot remove once the rest has converged (9e-11 to 1e-10 measured on
+#: the quad-saddle designs). An iteration that stops contracting above this residual is
+#: in the nonlinear range instead: on a 10k-face Miura at a trust step of 0.2 rad the
+#: first Newton step went from 1.1e-2 to 1.7e-2 and then converged; taking that for a
+#: near-singular state cost a row-form factorisation and a near-null block search of
+#: 0.5 s that found nothing to split (and marked the path near-unresolvable).
+_NEAR_NULL_FLOOR_MAX = 1e-6
+
+
 class _Stop(Exception):
     def __init__(self, status: FoldStatus, message: str, edges: Sequence[int] = ()) -> None:
         super().__init__(message)
@@ -488,9 +498,12 @@ class _Integrator:
         self.rho = rho_start.copy()
         self.start = rho_start.copy()
         self.ln: LeastNorm | ColumnLeastNorm | None = None
-        # the column form (see _least_norm_for) except while leaving the flat state,
-        # where the branch is chosen by projections on a large null space (the row form
-        # is the more accurate there)
+        # the column form (see _least_norm_for) except while leaving a singular folded
+        # start (leave_singular), where the branch is chosen by projections on a large
+        # null space (the row form is the more accurate there). Leaving the flat state
+        # uses it too: the 10k-face Miura lands on the same state (4e-14 rad) by either
+        # form, its 11 factorisations cost 6.5 ms each instead of 49 ms, and below
+        # _COLUMN_FORM_MIN_COLUMNS (every drawing of the corpus) nothing changes
         self.columns = True
         self.h = o.step
         self.rejected = 0
@@ -685,8 +698,8 @@ class _Integrator:
         Returns the corrected angles, success, iterations, factorisations, residual."""
         o, L = self.o, self.L
         rho = rho.copy()
-        g, res = L.closure(rho)
-        ln = self._factor_at(rho)
+        g, C, res = L.evaluate(rho)       # (the same g and res as closure, bitwise)
+        ln = self.factor(C)
         nfac, first, prev = 1, res, np.inf
         near: NearNullLeastNorm | None = None
         resolve, back = True, None
@@ -705,7 +718,7 @@ class _Integrator:
                 if res <= o.loop_tol and res > 0.5 * prev:
                     return rho, True, it, nfac, res       # at the rounding floor
                 wants_near = resolve and not self.near_unresolvable and (
-                    near is not None or res > 0.5 * prev)
+                    near is not None or 0.5 * prev < res <= _NEAR_NULL_FLOOR_MAX)
                 if wants_near:
                     # stuck above loop_tol: a nearly singular state, whose damped
                     # directions the normal equations cannot resolve (rigidfold.nearnull)
@@ -742,7 +755,8 @@ class _Integrator:
             if cached is not None and np.array_equal(cached[0], rho):
                 X, err = cached[1], cached[2]
             else:
-                X, _ = _place(self.pattern, self.tree, rho - self.reference)
+                X, _ = _place(self.pattern, self.tree, rho - self.reference,
+                          spread=False)
                 err = _isometry_error(self.pattern, X)
             self.coords.append(X)
             self.isos.append(err)
@@ -768,7 +782,8 @@ class _Integrator:
         """Isometry of the rebuilt state (without recording it)."""
         if not self.o.record_coords:
             return True, np.nan
-        X, _ = _place(self.pattern, self.tree, rho - self.reference)
+        X, _ = _place(self.pattern, self.tree, rho - self.reference,
+                      spread=False)
         err = _isometry_error(self.pattern, X)
         self.checked = (rho.copy(), X, err)
         return err <= self.isometry_allowed, err
@@ -792,11 +807,7 @@ class _Integrator:
         direction off the cone is pulled back towards flat). Of the landings, the one
         whose motion points most towards the target is taken; creases its cone
         direction held flat stay held (event ``"held"``)."""
-        self.columns = False
-        try:
-            self._leave_flat()
-        finally:
-            self.columns = True
+        self._leave_flat()
 
     def _leave_flat(self) -> None:
         o, L = self.o, self.L
