@@ -548,14 +548,16 @@ def _animation(report: FoldReport, gif: Path, mp4: Path | None, frames: int = 30
 
 def write_fold_outputs(report: FoldReport, out_dir: str | Path, *,
                        top_fold_angles_deg: ArrayLike | None = None,
-                       frame_classes: tuple[str, ...] = ("foldedForm",)) -> dict[str, Path]:
+                       frame_classes: tuple[str, ...] = ("foldedForm",),
+                       extra_json: dict[str, Any] | None = None) -> dict[str, Path]:
     """Write ``path.fold``, ``fold.json``, ``unfold.gif`` (and ``unfold.mp4`` when
     ``ffmpeg`` is on PATH) into ``out_dir``, each atomically.
 
     ``path.fold``'s top level is the start state (``report.path.pattern``, with
     ``top_fold_angles_deg`` as its ``edges_foldAngle`` if given, e.g. a crease
     pattern's target angles); ``file_frames`` holds every keyframe (3D coordinates and
-    ``edges_foldAngle``). Returns the paths written by name.
+    ``edges_foldAngle``); ``extra_json`` adds top-level keys to ``fold.json`` (e.g.
+    ``panel_bending``, :mod:`rigidfold.bending`). Returns the paths written by name.
     """
     from .atomic import make_output_dir, write_text_atomic
     from .foldfile import write_fold
@@ -569,7 +571,9 @@ def write_fold_outputs(report: FoldReport, out_dir: str | Path, *,
                "gif": out / "unfold.gif"}
     write_fold(written["fold"], path.pattern, frames=frames, frame_classes=frame_classes,
                title="rigidfold fold path", fold_angles_deg=top_fold_angles_deg)
-    write_text_atomic(written["json"], json.dumps(report.to_json(), indent=2,
+    doc = report.to_json()
+    doc.update(extra_json or {})
+    write_text_atomic(written["json"], json.dumps(doc, indent=2,
                                                   allow_nan=False, default=_json_default)
                       + "\n")
     mp4 = out / "unfold.mp4" if shutil.which("ffmpeg") else None

@@ -495,31 +495,46 @@ def _fold(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> StageR
     from . import motion as K
     from .motion_collisions import fold_with_collisions, write_fold_outputs
 
+    from .bending import panel_bending
+
     if sheet.folded is not None:
-        rep = fold_with_collisions(sheet.folded, to=0.0)     # as `rigidfold fold` does
+        run = dict(pattern=sheet.folded, to=0.0)     # as `rigidfold fold` does
         top, classes = None, ("foldedForm",)
     else:
-        options = K.FoldOptions(fold_limit=params.fold_limit)   # rigid panels, any input
-        target = np.clip(sheet.target, -params.fold_limit, params.fold_limit)
-        rep = fold_with_collisions(sheet.crease_pattern, to=1.0, target=target,
-                                   start="flat", options=options)
+        run = dict(pattern=sheet.crease_pattern, to=1.0, start="flat",
+                   options=K.FoldOptions(fold_limit=params.fold_limit),  # rigid panels
+                   target=np.clip(sheet.target, -params.fold_limit, params.fold_limit))
         top, classes = np.degrees(sheet.target), ("creasePattern",)
-    written = write_fold_outputs(rep, out, top_fold_angles_deg=top, frame_classes=classes) \
-        if params.animation else _write_fold_without_animation(rep, out, top, classes)
-    ctx["fold"] = rep
-    doc = rep.to_json()
-    from .report import fold_figures
-
+    rep = fold_with_collisions(**run)
     # as `rigidfold fold` judges it: the target, the closest rigid state, or (folding a
     # crease pattern up) as far as the fold limit allows, without a collision
     ok = rep.first_collision is None and (
         rep.success or (rep.status is K.FoldStatus.FOLD_LIMIT and sheet.folded is None))
+    message = f"{rep.status.value}: {rep.message}"
+    extra = None
+    if not ok and rep.first_collision is None:      # as `rigidfold fold`: a diagnosis
+        bending = panel_bending(**run)
+        if isinstance(bending, tuple):
+            extra = {"panel_bending": [b.to_json() for b in bending]}
+            message += ("; panels allowed to bend (a diagnosis, the verdict stands): "
+                        + "; ".join(b.sentence() for b in bending))
+        else:
+            extra = {"panel_bending": {"not_run": bending}}
+    written = write_fold_outputs(rep, out, top_fold_angles_deg=top, frame_classes=classes,
+                                 extra_json=extra) \
+        if params.animation else _write_fold_without_animation(rep, out, top, classes, extra)
+    ctx["fold"] = rep
+    doc = rep.to_json()
+    doc.update(extra or {})
+    from .report import fold_figures
+
     files = {k: _rel(out, Path(v)) for k, v in written.items()}
-    return StageReport("fold", PASSED if ok else FAILED, f"{rep.status.value}: "
-                       f"{rep.message}", fold_figures(doc), doc, files)
+    return StageReport("fold", PASSED if ok else FAILED, message, fold_figures(doc), doc,
+                       files)
 
 
-def _write_fold_without_animation(rep, out: Path, top, classes) -> dict[str, Path]:
+def _write_fold_without_animation(rep, out: Path, top, classes, extra=None
+                                  ) -> dict[str, Path]:
     from .atomic import write_text_atomic
     from .foldfile import write_fold
 
@@ -528,7 +543,9 @@ def _write_fold_without_animation(rep, out: Path, top, classes) -> dict[str, Pat
               for k in range(path.n_keyframes)]
     write_fold(out / "path.fold", path.pattern, frames=frames, frame_classes=classes,
                title="rigidfold fold path", fold_angles_deg=top)
-    write_text_atomic(out / "fold.json", json.dumps(_clean(rep.to_json()), indent=2) + "\n")
+    doc = rep.to_json()
+    doc.update(extra or {})
+    write_text_atomic(out / "fold.json", json.dumps(_clean(doc), indent=2) + "\n")
     return {"fold": out / "path.fold", "json": out / "fold.json"}
 
 

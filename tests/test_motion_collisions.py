@@ -289,24 +289,33 @@ _QUAD_SADDLE = (
     "1215 loop rows for 1224 creases, 7 dependent rows and 4 singular values of 4e-10 to "
     "2.5e-9 of the largest). Before rigidfold.nearnull the corrector's normal equations "
     "damped those directions and stalled at a loop residual of 1e-10 > loop_tol near "
-    "fraction 0.002; with the near-null rows solved apart: {how}")
+    "fraction 0.002; with the near-null rows solved apart: {how}. With the quads' J "
+    "diagonals allowed to bend (rigidfold.bending, which `fold` now runs and reports): "
+    "{bend}")
 DESIGN_CASES = (
     [(s, c, None) for s in ("saddle", "dome", "bell", "wavy") for c in (0.7, 0.8, 0.9)]
     + [("tri-tiling", 1.0, None)]
     + [pytest.param("quad-saddle", c, None, marks=pytest.mark.xfail(strict=True, reason=(
-        _QUAD_SADDLE.format(how=how))))
-       for c, how in (
+        _QUAD_SADDLE.format(how=how, bend=bend))))
+       for c, how, bend in (
            (0.7, "stalls at 0.0023 as before (the corrector fails at every step size "
-                 "from a state at loop residual 1.0e-10, just under loop_tol)"),
+                 "from a state at loop residual 1.0e-10, just under loop_tol)",
+                 "stiff, it reaches flat with a bend of at most 0.107 deg"),
            (0.8, "stalls at 0.0089 (from a state at loop residual 1e-10 whose near-null "
-                 "step leaves the linear range: rows of singular value ~6e-10)"),
+                 "step leaves the linear range: rows of singular value ~6e-10)",
+                 "stiff, blocked at 0.99996 (bend <= 0.351 deg); free, flat (bend "
+                 "<= 23.5 deg)"),
            (0.9, "stops at the fold limit at 0.0144 as before (2 creases held at "
                  "-180 deg; the rest: the corrector fails from a state whose residual "
-                 "9e-11 lies along rows of singular value 1e-11 of the largest)"))]
+                 "9e-11 lies along rows of singular value 1e-11 of the largest)",
+                 "stiff, fold limit at 0.419 (bend <= 0.303 deg); free, flat (bend "
+                 "<= 33.3 deg)"))]
     + [pytest.param("square-tiling", 1.0, None, marks=pytest.mark.xfail(strict=True, reason=(
         "measured: stops at the fold limit at fraction 0.22: 12 creases held at 180 deg "
         "and the rest at a local minimum of the distance to flat (the projected drive is "
-        "a descent method; an unfolding would have to move away from flat first)")))]
+        "a descent method; an unfolding would have to move away from flat first). With "
+        "the squares' J diagonals stiff: fold limit at 0.236 (bend <= 0.093 deg); free: "
+        "flat, bending them up to 41.8 deg (rigidfold.bending)")))]
     + [pytest.param("hex-tiling", 1.0, None, marks=pytest.mark.xfail(strict=True, reason=(
         "measured: 126 creases start at exactly 180 deg (the tucks closed), the Jacobian "
         "(288 rows, 282 creases) has 19 dependent rows and 13 first-order motions that "
@@ -314,7 +323,9 @@ DESIGN_CASES = (
         "along its second-order cone (rigidfold.branches.singular_cone_directions: the "
         "closed creases open) but stops at the fold limit at fraction 0.0049: 6 creases "
         "pushed to 180 deg and the rest at a local minimum of the distance to flat "
-        "(the projected drive is a descent method)")))])
+        "(the projected drive is a descent method). With the hexagons' J diagonals "
+        "stiff: fold limit at 0.012 (bend <= 0.071 deg); free: flat, bending them up "
+        "to 35.6 deg (rigidfold.bending)")))])
 
 
 @pytest.mark.slow

@@ -59,9 +59,6 @@ def cmd_fold(args: argparse.Namespace) -> int:
         report = fold_with_collisions(pattern, to=to, target=target, start="flat",
                                       thickness=args.thickness, options=options)
         top = np.degrees(target)
-    write_fold_outputs(report, args.output, top_fold_angles_deg=top,
-                       frame_classes=("creasePattern",) if target is not None
-                       else ("foldedForm",))
     path = report.path
     # over the M/V/U creases: held J/F edges keep their start angle in the target (a
     # solved design's panels are flat only to rounding, 4.7e-16: an unfolding that
@@ -69,16 +66,35 @@ def cmd_fold(args: argparse.Namespace) -> int:
     creases = (path.pattern.edges_faces[:, 1] >= 0) & np.isin(
         path.pattern.edges_assignment, ["M", "V", "U"])
     folding_up = bool(np.any(path.target[creases]))
-    if not getattr(args, "quiet", False):
-        print(f"{report.status.value}: {report.message}; fold fraction "
-              f"{float(path.fold_fraction[-1]):.4f} (asked {to:g}), largest fold angle "
-              f"{np.degrees(path.max_fold_angle):.4g}°; {_dof_text(report)}")
     # done: the target or the fraction asked for, a real local minimum of the distance
     # to a target that is no rigid state, or (folding up) as far as the fold limit
     # allows; a stall, a block, a collision or a fold limit on the way to flat is not
     done = report.first_collision is None and (
         report.status in (FoldStatus.REACHED, FoldStatus.CLOSEST)
         or (report.status is FoldStatus.FOLD_LIMIT and folding_up))
+    # stopped short with rigid panels: would bendable panels get there? (a diagnosis;
+    # the verdict stands)
+    bending = None
+    if not done and report.first_collision is None:
+        from ..bending import panel_bending
+
+        bending = panel_bending(pattern, to=to, target=target,
+                                start="flat" if target is not None else None,
+                                options=options)
+    extra = None if bending is None else {"panel_bending": (
+        [b.to_json() for b in bending] if isinstance(bending, tuple)
+        else {"not_run": bending})}
+    write_fold_outputs(report, args.output, top_fold_angles_deg=top,
+                       frame_classes=("creasePattern",) if target is not None
+                       else ("foldedForm",), extra_json=extra)
+    if not getattr(args, "quiet", False):
+        print(f"{report.status.value}: {report.message}; fold fraction "
+              f"{float(path.fold_fraction[-1]):.4f} (asked {to:g}), largest fold angle "
+              f"{np.degrees(path.max_fold_angle):.4g}°; {_dof_text(report)}")
+        if isinstance(bending, tuple):
+            print("panels allowed to bend (a diagnosis: the verdict above stands): "
+                  + "; ".join(b.sentence() for b in bending)
+                  + " (collisions not checked; fold.json: panel_bending)")
     return 0 if done else 3
 
 

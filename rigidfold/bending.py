@@ -1,0 +1,165 @@
+"""How far a motion that stopped with rigid panels gets when its panels may bend.
+
+A panel that is not a triangle (a surface quad or hexagon of a design, a drawing's
+quadrilateral facet) is triangulated by *join* edges (FOLD's ``J``), held at 0 so the
+panel stays exactly rigid (METHOD.md §2.4). Tachi's paper counts the degrees of freedom
+of the tessellations with non-triangular facets *triangulated* (a generic triangulated
+disk has ``E_o - 3``; each rigid quad removes one, each hexagon three), so a design that
+is flexible in the paper's model can be locked, or nearly, with rigid panels: measured
+here, the regular square and hexagonal tilings at scale 1 and the quad-saddle designs
+at 0.7–0.9 stop on their way to flat with rigid panels, and reach it with the joins
+free.
+
+When ``rigidfold fold`` stops short with rigid panels (no collision), it answers the
+maker's next question with :func:`panel_bending`: the same motion again,
+
+1. with the joins *stiff* (``FoldOptions(held="F", stiff="J")``: variables whose
+   least-norm metric weight is ``stiffness``, so they move only as much as closure
+   forces: a small-bending path), and, if that does not get there either,
+2. with the joins *free* (ordinary creases of either sign),
+
+each reporting how far it got and how much the panels bend on the way: the largest
+|fold angle| of a join (a panel creased along its diagonal by that much; for sheet metal,
+how far the panel would have to twist). It is a diagnosis, not a result: the verdict of
+the rigid-panel run stands (exit 3), and these runs are not checked for collisions.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from . import motion
+from .motion import FoldOptions, FoldStatus
+from .pattern import Pattern
+
+#: Largest pattern (edges) diagnosed; beyond it the second and third run would cost more
+#: than the user asked for (say so instead).
+MAX_EDGES = 20_000
+#: Accepted steps per diagnostic run (a creeping stiff run is cut, and says so).
+MAX_STEPS = 3_000
+
+#: The two panel models, in the order they are tried.
+MODELS = ("stiff joins", "free joins")
+
+
+@dataclass(frozen=True)
+class PanelBending:
+    """One re-run of a motion with bendable panels.
+
+    Attributes
+    ----------
+    model : str
+        ``"stiff joins"`` (J edges stiff variables, least bending in the least-norm
+        metric) or ``"free joins"`` (J edges ordinary creases).
+    status : FoldStatus
+        How the re-run ended.
+    message : str
+        Its message.
+    reached : bool
+        It got where the rigid-panel run was asked to go (the target, or the fraction
+        asked for).
+    final_fraction : float
+        Its path fraction at the end (as :attr:`rigidfold.motion.FoldPath.fraction`).
+    max_bend_deg : float
+        Largest |fold angle| of a join edge over the whole re-run, degrees.
+    edge : int or None
+        The join edge where that happens (None when no join bends).
+    at_fraction : float
+        Path fraction of the keyframe where it happens.
+    steps : int
+        Accepted steps.
+    seconds : float
+        Wall-clock time of the re-run.
+    path : FoldPath
+        The re-run itself (its keyframes' coordinates show the bending; not in JSON).
+    """
+
+    model: str
+    status: FoldStatus
+    message: str
+    reached: bool
+    final_fraction: float
+    max_bend_deg: float
+    edge: int | None
+    at_fraction: float
+    steps: int
+    seconds: float
+    path: motion.FoldPath = dataclasses.field(repr=False)
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-ready fields (``status`` as its value string; not the path)."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+               if f.name != "path"}
+        out["status"] = self.status.value
+        return out
+
+    def sentence(self) -> str:
+        """One clause for the command's output."""
+        where = self.message if self.reached else (
+            f"stops at fraction {self.final_fraction:.4f} ({self.status.value})")
+        return (f"with {self.model}: {where}, its panels bending along their joins by "
+                f"up to {self.max_bend_deg:.3g}°")
+
+
+def panel_bending(pattern: Pattern, *, to: float | ArrayLike = 0.0,
+                  target: ArrayLike | None = None, start: str | ArrayLike | None = None,
+                  options: FoldOptions | None = None) -> tuple[PanelBending, ...] | str:
+    """Re-run :func:`rigidfold.motion.fold_path` with the panels' joins stiff, then free.
+
+    Parameters
+    ----------
+    pattern, to, target, start, options
+        Exactly as given to the rigid-panel run (``options.held`` must hold ``J`` for
+        the diagnosis to mean anything).
+
+    Returns
+    -------
+    tuple of PanelBending, or str
+        The stiff-joins run, and the free-joins run when the first did not get there;
+        or why no diagnosis was made (no join edge, a pattern too large, joins not held).
+
+    Notes
+    -----
+    The re-runs keep every other option (fold limit, tolerances, the ``F`` edges held),
+    record no coordinates beyond what the isometry check needs, and stop after
+    :data:`MAX_STEPS` accepted steps.
+    """
+    o = options or FoldOptions()
+    inner = pattern.edges_faces[:, 1] >= 0
+    joins = inner & (np.asarray(pattern.edges_assignment) == "J")
+    if "J" not in o.held:
+        return "the joins are not held in this run (panels already bend)"
+    if not joins.any():
+        return "no panel has a join edge (every panel is a triangle)"
+    if pattern.edges_vertices.shape[0] > MAX_EDGES:
+        return (f"not run: {pattern.edges_vertices.shape[0]} edges, more than the "
+                f"{MAX_EDGES} diagnosed")
+    held = o.held.replace("J", "")
+    runs = []
+    for model in MODELS:
+        stiff = "J" if model == "stiff joins" else ""
+        opts = dataclasses.replace(o, held=held, stiff=stiff,
+                                   max_steps=min(o.max_steps, MAX_STEPS))
+        t0 = time.perf_counter()
+        path = motion.fold_path(pattern, to=to, target=target, start=start, options=opts)
+        seconds = time.perf_counter() - t0
+        bend = np.abs(np.asarray(path.fold_angles)[:, joins])
+        k, j = np.unravel_index(int(np.argmax(bend)), bend.shape) if bend.size else (0, 0)
+        peak = float(bend[k, j]) if bend.size else 0.0
+        runs.append(PanelBending(
+            model=model, status=path.status, message=path.message,
+            reached=path.status is FoldStatus.REACHED,
+            final_fraction=float(path.fraction[-1]),
+            max_bend_deg=float(np.degrees(peak)),
+            edge=int(np.flatnonzero(joins)[j]) if peak > 0.0 else None,
+            at_fraction=float(path.fraction[k]), steps=int(path.nit),
+            seconds=float(seconds), path=path))
+        if runs[-1].reached:
+            break
+    return tuple(runs)

@@ -1,0 +1,99 @@
+"""rigidfold.bending: the diagnosis of a motion that stopped with rigid panels.
+
+The square tiling at scale 1 (Resch's closed state, square panels split by J diagonals)
+stops on its way to flat with rigid panels (issue 11, a strict xfail in
+tests/test_motion_collisions.py); with its joins free it reaches flat. The claims the
+diagnosis makes are checked here against the coordinates of its own keyframes (a second
+method: the bend measured from the rebuilt faces, not the integrated angles).
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from rigidfold import cli
+from rigidfold.bending import MODELS, panel_bending
+from rigidfold.foldfile import read_pattern
+from rigidfold.motion import FoldOptions, FoldStatus
+
+
+@pytest.fixture(scope="module")
+def square_at_1(tmp_path_factory):
+    d = tmp_path_factory.mktemp("square1")
+    assert cli.main(["design", "--example", "square-tiling", "--scale", "1", "-q", "-o",
+                     str(d)]) == 0
+    return d / "pattern.fold"
+
+
+def test_fold_reports_the_bending_a_locked_design_would_need(square_at_1, tmp_path,
+                                                              capsys):
+    out = tmp_path / "fold"
+    rc = cli.main(["fold", str(square_at_1), "-o", str(out)])
+    text = capsys.readouterr().out
+    doc = json.loads((out / "fold.json").read_text())
+    # the verdict of the rigid-panel run stands: it did not reach flat
+    assert rc == 3 and doc["status"] != "reached" and doc["first_collision"] is None
+    runs = doc["panel_bending"]
+    assert [r["model"] for r in runs] == list(MODELS)      # stiff did not get there
+    stiff, free = runs
+    assert not stiff["reached"] and stiff["final_fraction"] < 1.0
+    assert free["reached"] and free["status"] == "reached" and free["final_fraction"] == 1.0
+    # the joins really bend on the way (a rigid-panel path would not need them to)
+    assert free["max_bend_deg"] > 1.0 and free["edge"] is not None
+    assert "panels allowed to bend" in text and "reached the flat state" in text
+
+    # the same numbers from the library, and checked on the rebuilt coordinates
+    pattern = read_pattern(square_at_1)
+    lib = panel_bending(pattern, to=0.0)
+    assert isinstance(lib, tuple) and len(lib) == 2
+    b = lib[1]
+    assert b.max_bend_deg == pytest.approx(free["max_bend_deg"], rel=1e-12)
+    path = b.path
+    k = int(np.flatnonzero(path.fraction == b.at_fraction)[0])
+    measured = pattern.with_coords(path.coords[k]).fold_angles[b.edge]
+    assert np.degrees(abs(measured)) == pytest.approx(b.max_bend_deg, abs=1e-6)
+    assert pattern.edges_assignment[b.edge] == "J"
+    # every keyframe of the diagnostic run is an isometry of the sheet (triangles rigid)
+    ev = pattern.edges_vertices
+    L0 = np.linalg.norm(np.diff(pattern.vertices_coords[ev], axis=1)[:, 0], axis=1)
+    for X in path.coords:
+        L = np.linalg.norm(X[ev[:, 1]] - X[ev[:, 0]], axis=1)
+        assert np.max(np.abs(L - L0) / L0) < 1e-8
+    # and it ends flat
+    last = pattern.with_coords(path.coords[-1]).fold_angles
+    assert np.abs(last).max() < 1e-8
+
+
+def test_no_diagnosis_when_the_rigid_panels_unfold(tmp_path):
+    d = tmp_path / "design"
+    assert cli.main(["design", "--example", "tri-tiling", "--scale", "1", "-q", "-o",
+                     str(d)]) == 0
+    out = tmp_path / "fold"
+    assert cli.main(["fold", str(d / "pattern.fold"), "-q", "-o", str(out)]) == 0
+    doc = json.loads((out / "fold.json").read_text())
+    assert doc["status"] == "reached" and "panel_bending" not in doc
+
+
+def test_no_diagnosis_without_joins_or_with_bending_panels(square_at_1, tmp_path):
+    pattern = read_pattern(square_at_1)
+    # the same sheet with its joins already free: nothing to diagnose
+    said = panel_bending(pattern, options=FoldOptions(held="F"))
+    assert isinstance(said, str) and "not held" in said
+    # a sheet of triangles only (the joins made creases): no panel to bend
+    tri = pattern.replace(edges_assignment=np.where(pattern.edges_assignment == "J", "V",
+                                                    pattern.edges_assignment))
+    said = panel_bending(tri)
+    assert isinstance(said, str) and "triangle" in said
+
+
+def test_bending_runs_keep_the_other_options(square_at_1):
+    pattern = read_pattern(square_at_1)
+    # unbounded, both runs take dozens of steps (83 and 38 measured): capped at 3, each
+    # is cut there and says so, so neither reaches and both are tried
+    runs = panel_bending(pattern, options=FoldOptions(max_steps=3))
+    assert isinstance(runs, tuple) and len(runs) == 2
+    assert all(r.status is FoldStatus.STEP_LIMIT and r.steps == 3 and not r.reached
+               for r in runs)
