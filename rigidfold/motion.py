@@ -220,6 +220,13 @@ class FoldOptions:
         The path stops (CLOSEST) when ``progress_window`` accepted steps lowered the
         distance to the target by less than ``progress_rtol`` of itself (a creep in a
         badly conditioned, e.g. stiff, metric).
+    creep_window, creep_factor : int, float
+        The path also stops (STALLED, or CLOSEST at a local minimum) when, at the rate
+        of its last ``creep_window`` accepted steps, it would need more than
+        ``creep_factor * max_steps`` further steps to reach the target: a creep that
+        makes steady but hopeless progress (the square tiling at scale 0.9 advanced
+        2.9e-7 in fraction per step at a trust radius stuck at 2.4e-6 rad, and ran out
+        of its 10,000 steps at fraction 0.55 after a minute).
     max_steps : int
         Cap on accepted steps.
     record_coords : bool
@@ -264,6 +271,8 @@ class FoldOptions:
     hold_rtol: float = 1e-7
     progress_window: int = 20
     progress_rtol: float = 1e-6
+    creep_window: int = 100
+    creep_factor: float = 10.0
     max_steps: int = 10_000
     record_coords: bool = True
     compute_dof: bool = True
@@ -1212,6 +1221,19 @@ class _Integrator:
                     f"no progress over the last {w} steps (distance to the target down "
                     f"by {(f0 - f1) / f0:.2g} of itself), max |rho - target| = "
                     f"{dmax:.3g} rad, fraction {self.fraction(rho):.4f}"))
+        w = o.creep_window
+        if len(self.objectives) > w and not self.changed_recently(w):
+            f0, f1 = self.objectives[-w - 1], self.objectives[-1]
+            need = f1 * w / (f0 - f1) if f0 > f1 else np.inf    # steps at this rate
+            if need > o.creep_factor * o.max_steps:
+                self.record(rho, res, {"step": step, "h": float(alpha * tmax),
+                                       "alpha": float(alpha), "limited_by": why,
+                                       "newton": it, "factorisations": nfac})
+                return self.closest_or_stalled(t, d, (
+                    f"creeping: at the rate of the last {w} steps (steps of "
+                    f"{alpha * tmax:.2g} rad) the target is about {need:.2g} steps away, "
+                    f"max |rho - target| = {dmax:.3g} rad, fraction "
+                    f"{self.fraction(rho):.4f}"))
         self.record(rho, res, {"step": step, "h": float(alpha * tmax),
                                "alpha": float(alpha), "limited_by": why, "newton": it,
                                "factorisations": nfac})

@@ -281,3 +281,29 @@ def test_miura_fold_file_with_quads_and_180_targets_folds_to_0_95(tmp_path, gamm
 @pytest.mark.parametrize("m,gamma", [(10, 45.0), (10, 85.0), (30, 60.0)])
 def test_large_miura_fold_files_fold_to_0_95(tmp_path, m, gamma):
     _check_miura_report(*_fold_miura(tmp_path, m, gamma))
+
+
+def test_a_hopeless_creep_ends_stalled_long_before_the_step_cap(tmp_path):
+    """The square tiling's design at scale 0.9 unfolds at first, then creeps: its trust
+    radius stuck at ~2e-6 rad, +2.9e-7 in fraction per step; it used to run all 10,000
+    steps (a minute) and end "step limit" at fraction 0.55. The creep rule ends it as
+    soon as, at the rate of its last ``creep_window`` steps, the target would be more
+    than ``creep_factor * max_steps`` steps away."""
+    from rigidfold.foldfile import read_pattern
+
+    d = tmp_path / "design"
+    assert main(["design", "--example", "square-tiling", "--scale", "0.9", "-q", "-o",
+                 str(d)]) == 0
+    p = read_pattern(d / "pattern.fold")
+    o = motion.FoldOptions()
+    path = motion.fold_path(p, to=0.0, options=o)
+    assert path.status is motion.FoldStatus.STALLED and "creeping" in path.message
+    assert path.nit < 10 * o.creep_window < o.max_steps
+    # the rule's premise, on the recorded path: over its last creep_window steps the
+    # squared distance to the target fell so little that, at that rate, the rest would
+    # take more than creep_factor * max_steps steps (no crease was held meanwhile)
+    free = ~path.held & (p.edges_faces[:, 1] >= 0)
+    dist2 = np.square(path.fold_angles[:, free] - path.target[free]).sum(axis=1)
+    f0, f1 = dist2[-1 - o.creep_window], dist2[-1]
+    assert 0.0 < f0 - f1 and f1 * o.creep_window / (f0 - f1) > o.creep_factor * o.max_steps
+    assert 0.5 < path.fraction[-1] < 0.6          # where the creep set in (0.55)
