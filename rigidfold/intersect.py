@@ -118,6 +118,7 @@ from .errors import InputError
 from .pattern import Pattern
 
 __all__ = [
+    "ContactChecker",
     "ContactKind",
     "Contacts",
     "DEFAULT_EPS",
@@ -285,9 +286,12 @@ def candidate_pairs(coords: ArrayLike, faces: ArrayLike, *, pad: float = 0.0) ->
 
     Notes
     -----
-    Sort-and-sweep along the axis ``a`` on which the box minima spread most, run inside
-    strips of the second-most-spread axis ``b`` (a sheet is two-dimensional, so a plain
-    sweep would pair every box with a whole band of the sheet: ~F^1.5 candidates).
+    Sort-and-sweep along the axis ``a`` on which the box minima spread over the most
+    mean box extents, run inside strips of the second such axis ``b`` (a sheet is
+    two-dimensional, so a plain sweep would pair every box with a whole band of the
+    sheet: ~F^1.5 candidates; and a sheet folded almost flat is a stack of thin layers,
+    told apart only along its thin axis: choosing by spread alone there expanded 50x the
+    candidates, 0.5 s for a 10k-face Miura sheet near flat).
 
     1. Strips of width ``w = 2 * mean box extent along b`` (widened until the boxes make at
        most ``4 F`` (strip, box) entries); a box enters every strip its ``b``-range meets.
@@ -311,14 +315,27 @@ def candidate_pairs(coords: ArrayLike, faces: ArrayLike, *, pad: float = 0.0) ->
     pad = float(pad)
     if not (np.isfinite(pad) and pad >= 0):
         raise InputError(f"pad must be a finite length >= 0, got {pad}")
-    nF = F.shape[0]
-    if nF < 2:
+    if F.shape[0] < 2:
         return np.empty((0, 2), dtype=np.int64)
     T = X[F]
-    lo = T.min(axis=1) - pad
-    hi = T.max(axis=1) + pad
+    return _box_pairs(T.min(axis=1) - pad, T.max(axis=1) + pad)
+
+
+def _box_pairs(lo: FloatArray, hi: FloatArray) -> IntArray:
+    """The sweep of :func:`candidate_pairs` on given boxes ``lo``, ``hi`` (F, 3): every
+    pair ``i < j`` whose closed boxes overlap on all three axes, sorted, each once."""
+    nF = lo.shape[0]
+    if nF < 2:
+        return np.empty((0, 2), dtype=np.int64)
     spread = lo.max(axis=0) - lo.min(axis=0)
-    ax, bx, cx = (int(a) for a in np.argsort(-spread, kind="stable"))
+    # how many box widths the minima spread over: the most discriminating axes first
+    # (a sheet folded almost flat has boxes thin in the stacking direction, which then
+    # separates layers that the two wide axes cannot)
+    extent = np.mean(hi - lo, axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(spread > 0, spread / np.where(extent > 0, extent, 1.0), 0.0)
+    ratio = np.where((spread > 0) & ~(extent > 0), np.inf, ratio)
+    ax, bx, cx = (int(a) for a in np.lexsort((-spread, -ratio)))
 
     # 1. strips along b
     origin = float(lo[:, bx].min())
@@ -785,3 +802,243 @@ def find_intersections(pattern_or_coords: Pattern | ArrayLike, faces: ArrayLike 
                                                     dtype=np.int8)])[order],
                     np.concatenate([c.shared, np.full(fp.shape[0], 2, dtype=np.int8)])[order],
                     np.concatenate([c.depth, fd])[order], c.degenerate, eps)
+
+
+# ============================================================================ many states
+def _incident_pairs(F: IntArray, n_vertices: int) -> IntArray:
+    """(Q, 2) every pair ``i < j`` of faces with a vertex index in common, sorted, once."""
+    corner_face = np.repeat(np.arange(F.shape[0], dtype=np.int64), 3)
+    order = np.argsort(F.ravel(), kind="stable")
+    v, f = F.ravel()[order], corner_face[order]
+    start = np.flatnonzero(np.r_[True, v[1:] != v[:-1]])
+    end = np.repeat(np.r_[start[1:], v.size], np.diff(np.r_[start, v.size]))
+    # every (earlier, later) pair of positions within a vertex's run of faces
+    count = end - np.arange(v.size) - 1
+    total = int(count.sum())
+    if total == 0:
+        return np.empty((0, 2), dtype=np.int64)
+    i = np.repeat(np.arange(v.size), count)
+    j = i + 1 + (np.arange(total) - np.repeat(np.cumsum(count) - count, count))
+    fi, fj = f[i], f[j]
+    pairs = np.stack([np.minimum(fi, fj), np.maximum(fi, fj)], axis=1)
+    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+    return np.unique(pairs, axis=0)
+
+
+def _pair_keys(pairs: IntArray, n: int) -> IntArray:
+    return pairs[:, 0] * n + pairs[:, 1]
+
+
+class ContactChecker:
+    """:func:`find_intersections` for many states of one sheet, with the work that does
+    not depend on the state done once.
+
+    ``ContactChecker(pattern)(X)`` returns exactly what
+    ``find_intersections(pattern.with_coords(X), eps=eps, include_adjacent=...)``
+    returns (the same pairs, kinds, shared counts, depths bit for bit, the same
+    ``degenerate`` list); ``ContactChecker((faces, n_vertices))(X)`` what
+    ``find_intersections(X, faces, ...)`` returns. It is the check of
+    :func:`rigidfold.motion_collisions.fold_with_collisions`, which calls it for every
+    state of a path.
+
+    Parameters
+    ----------
+    pattern : Pattern or (faces, n_vertices)
+        The sheet (its topology and assignment; its coordinates are not used), or
+        triangles ``(F, 3)`` int and the number of vertices.
+    eps : float, default 1e-9
+        Relative tolerance (module docstring, Tolerances).
+    include_adjacent : bool, default True
+        As for :func:`find_intersections`.
+
+    Notes
+    -----
+    Done once: the pairs of faces that share a vertex index (they always are broad-phase
+    candidates: their boxes share that vertex), their shared counts and shared-vertex
+    masks, and the M/V creases checked for ``FOLDED_THROUGH``. Per state:
+
+    1. face planes, longest edges and padded boxes of every face (the arithmetic of
+       :func:`classify_pairs` and :func:`candidate_pairs`, row by row);
+    2. the broad phase for pairs without a common vertex: the sweep of
+       :func:`candidate_pairs` on those boxes, less the pairs known from the topology;
+    3. a pre-filter with the classification's own first test (one triangle meets the
+       other's plane in shared vertices only, or not at all: separate), computed with
+       the same expressions on the same inputs, so it drops exactly the pairs the
+       classification would call separate at that test; the rest go through the full
+       classification (:func:`classify_pairs`' chunk, row-wise, so each row's verdict
+       and depth are those :func:`classify_pairs` computes);
+    4. ``FOLDED_THROUGH`` from the fold angles of the M/V creases only.
+
+    The equivalence with :func:`find_intersections` is tested on real fold paths and on
+    random motions (tests/test_intersect_checker.py).
+
+    >>> import numpy as np
+    >>> V = np.array([[-1., 0, -1], [1, 0, -1], [0, 0, 1],
+    ...               [0., -1, 0.2], [0, 1, 0.2], [0, 0, -2]])
+    >>> check = ContactChecker((np.array([[0, 1, 2], [3, 4, 5]]), 6))
+    >>> check(V).pairs.tolist(), check(V + 5.0).pairs.tolist()
+    ([[0, 1]], [[0, 1]])
+    """
+
+    def __init__(self, pattern: Pattern | tuple[ArrayLike, int], *,
+                 eps: float = DEFAULT_EPS, include_adjacent: bool = True) -> None:
+        self.eps = _check_eps(eps)
+        self.include_adjacent = bool(include_adjacent)
+        self.pattern: Pattern | None = None
+        if isinstance(pattern, Pattern):
+            self.pattern = pattern
+            F, self.n_vertices = pattern.faces_vertices, pattern.n_vertices
+        else:
+            faces, n_vertices = pattern
+            self.n_vertices = int(n_vertices)
+            F = _as_index(faces, "faces", 3, self.n_vertices, "vertex")
+        self.faces = np.ascontiguousarray(F, dtype=np.int64)
+        nF = self.faces.shape[0]
+        self._nF = nF
+        adj = _incident_pairs(self.faces, self.n_vertices)
+        self._adj_keys = _pair_keys(adj, nF)                    # sorted
+        s = shared_vertex_counts(self.faces, adj)
+        tested = adj[s < 2] if self.include_adjacent else adj[:0]
+        self._adj_tested = tested
+        self._adj_masks = _shared_masks(self.faces[tested[:, 0]], self.faces[tested[:, 1]])
+        self._min_sine = 48.0 * _UNIT_ROUNDOFF / self.eps
+        if self.pattern is not None:
+            ef, a = self.pattern.edges_faces, self.pattern.edges_assignment
+            self._mv = np.flatnonzero((ef[:, 1] >= 0) & ((a == "M") | (a == "V")))
+        self.calls = 0
+
+    # ------------------------------------------------------------------ per state
+    def __call__(self, coords: ArrayLike) -> Contacts:
+        """The contacts of the sheet at ``coords`` (N, 3) (see the class docstring)."""
+        X = _as_coords(coords)
+        if X.shape[0] != self.n_vertices:
+            raise InputError(f"coords has {X.shape[0]} rows, the sheet {self.n_vertices} "
+                             "vertices")
+        self.calls += 1
+        eps, F, nF = self.eps, self.faces, self._nF
+        if nF == 0:
+            e = np.empty(0)
+            c = Contacts(np.empty((0, 2)), e, e, e, np.empty((0, 2)), eps)
+            return self._with_folded_through(c, X)
+        T = X[F]
+        # the planes of classify_pairs (_face_planes, row by row) and find_intersections'
+        # pad (its longest edge is the max of these rows)
+        n, r, area, ok = _planes(T, self._min_sine)
+        longest = np.linalg.norm(np.roll(T, -1, axis=1) - T, axis=2).max(axis=1)
+        planes = (n, r, area, longest, ok)
+        pad = eps * float(longest.max())
+        far = _box_pairs(T.min(axis=1) - pad, T.max(axis=1) + pad)
+        if far.shape[0]:
+            keys = _pair_keys(far, nF)
+            pos = np.searchsorted(self._adj_keys, keys)
+            pos = np.minimum(pos, max(self._adj_keys.size - 1, 0))
+            known = (self._adj_keys[pos] == keys) if self._adj_keys.size else \
+                np.zeros(keys.size, dtype=bool)
+            far = far[~known]
+        inA_far, inB_far = (np.zeros((far.shape[0], 3), dtype=bool),) * 2
+        pairs = np.concatenate([self._adj_tested, far])
+        inA = np.concatenate([self._adj_masks[0], inA_far])
+        inB = np.concatenate([self._adj_masks[1], inB_far])
+        kind, depth = self._classify(T, pairs, inA, inB, planes)
+        shared = (inA[:, 0].astype(np.int8) + inA[:, 1] + inA[:, 2]).astype(np.int8)
+        keep = np.flatnonzero(kind > 0)
+        order = keep[np.lexsort((pairs[keep, 1], pairs[keep, 0]))]
+        deg = np.flatnonzero(kind == _DEGENERATE)
+        deg = deg[np.lexsort((pairs[deg, 1], pairs[deg, 0]))]
+        c = Contacts(pairs[order], kind[order], shared[order], depth[order], pairs[deg], eps)
+        return self._with_folded_through(c, X)
+
+    def _classify(self, T: FloatArray, pairs: IntArray, inA: NDArray[np.bool_],
+                  inB: NDArray[np.bool_], planes: tuple[FloatArray, ...]
+                  ) -> tuple[NDArray[np.int8], FloatArray]:
+        """Verdict codes and depths of ``pairs``: the pre-filter, then the full
+        classification of what it leaves."""
+        P = pairs.shape[0]
+        kind = np.zeros(P, dtype=np.int8)
+        depth = np.zeros(P)
+        if P == 0:
+            return kind, depth
+        eps = self.eps
+        n, r, area, longest, ok = planes
+        ia, ib = pairs[:, 0], pairs[:, 1]
+        okp = ok[ia] & ok[ib]
+        kind[~okp] = _DEGENERATE
+        tol = eps * np.maximum(longest[ia], longest[ib])
+        live = np.flatnonzero(okp)
+        # _classify_chunk's first test, on the same expressions: A's vertices against
+        # B's plane (shared ones exactly on, the rest snapped at tol)
+        rest = live[~self._trivial(T[ia[live]], r[ib[live]], n[ib[live]], inA[live],
+                                   tol[live])]
+        rest = rest[~self._trivial(T[ib[rest]], r[ia[rest]], n[ia[rest]], inB[rest],
+                                   tol[rest])]
+        for k0 in range(0, rest.size, _NARROW_CHUNK):
+            m = rest[k0:k0 + _NARROW_CHUNK]
+            pa, pb = ia[m], ib[m]
+            k, d = _classify_chunk(T[pa], T[pb], inA[m], inB[m],
+                                   tuple(q[pa] for q in planes),
+                                   tuple(q[pb] for q in planes), eps)
+            kind[m] = k
+            depth[m] = d
+        return kind, depth
+
+    @staticmethod
+    def _trivial(A: FloatArray, rB: FloatArray, nB: FloatArray, inA: NDArray[np.bool_],
+                 tol: FloatArray) -> NDArray[np.bool_]:
+        """Triangle A meets B's plane in shared vertices only, or not at all."""
+        dA = _dot(A - rB[:, None, :], nB[:, None, :])
+        dA[inA | (np.abs(dA) <= tol[:, None])] = 0.0
+        pos, neg = _any3(dA > 0), _any3(dA < 0)
+        return ~(pos & neg) & ~_any3((dA == 0) & ~inA)
+
+    def _with_folded_through(self, c: Contacts, X: FloatArray) -> Contacts:
+        if self.pattern is None:
+            return c
+        fp, fd = self._folded_through(X)
+        if fp.shape[0] == 0:
+            return c
+        pairs_all = np.concatenate([c.pairs, fp])
+        order = np.lexsort((pairs_all[:, 1], pairs_all[:, 0]))
+        return Contacts(
+            pairs_all[order],
+            np.concatenate([c.kind, np.full(fp.shape[0], ContactKind.FOLDED_THROUGH,
+                                            dtype=np.int8)])[order],
+            np.concatenate([c.shared, np.full(fp.shape[0], 2, dtype=np.int8)])[order],
+            np.concatenate([c.depth, fd])[order], c.degenerate, self.eps)
+
+    def _folded_through(self, X: FloatArray) -> tuple[IntArray, FloatArray]:
+        """:func:`_folded_through` computed on the M/V creases only (row by row the
+        same expressions: fold angles, then lengths and areas where past ±pi)."""
+        from .geometry import _unit, cross
+
+        p, cand = self.pattern, self._mv
+        if cand.size == 0:
+            return np.empty((0, 2), dtype=np.int64), np.empty(0)
+        ef, ev, Fv = p.edges_faces, p.edges_vertices, p.faces_vertices
+        # geometry.fold_angles on the candidate rows, then the assignment's crop
+        pf = X[Fv[ef[cand].ravel()]]
+        nrm = _unit(cross(pf[:, 1] - pf[:, 0], pf[:, 2] - pf[:, 0])).reshape(-1, 2, 3)
+        n0, n1 = nrm[:, 0], nrm[:, 1]
+        e = _unit(X[ev[cand, 1]] - X[ev[cand, 0]])
+        rho = np.arctan2(np.einsum("ij,ij->i", cross(n1, n0), e),
+                         np.einsum("ij,ij->i", n0, n1))
+        a = p.edges_assignment[cand]
+        rho = np.where((a == "V") & (rho <= -np.pi / 2), rho + 2 * np.pi, rho)
+        rho = np.where((a == "M") & (rho > np.pi / 2), rho - 2 * np.pi, rho)
+        past = np.abs(rho) - np.pi
+        over = np.flatnonzero(past > 0)
+        if over.size == 0:
+            return np.empty((0, 2), dtype=np.int64), np.empty(0)
+        cand, past = cand[over], past[over]
+        d = X[ev[cand, 1]] - X[ev[cand, 0]]
+        ell = np.linalg.norm(d, axis=1)
+        q = X[Fv[ef[cand].ravel()]]
+        area = (0.5 * np.linalg.norm(cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]),
+                                     axis=1)).reshape(-1, 2)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            h = np.where(ell[:, None] > 0, 2.0 * area / np.where(ell > 0, ell, 1.0)[:, None],
+                         0.0)
+        depth = h.min(axis=1) * np.sin(np.clip(past, 0.0, np.pi / 2))
+        Tq = q.reshape(-1, 2, 3, 3)
+        L = np.linalg.norm(np.roll(Tq, -1, axis=2) - Tq, axis=3).max(axis=(1, 2))
+        hit = depth > self.eps * L
+        return np.sort(ef[cand[hit]], axis=1), depth[hit]

@@ -64,7 +64,7 @@ from . import linkage, motion
 from .motion import FoldStatus
 from .errors import InputError
 from .clearance import Clashes, thick_clashes
-from .intersect import ContactKind, Contacts, find_intersections
+from .intersect import ContactChecker, ContactKind, Contacts, find_intersections
 from .linalg import ColumnLeastNorm
 from .pattern import Pattern
 
@@ -184,7 +184,15 @@ class FoldReport:
 
 # ============================================================================ helpers
 def _contacts(pattern: Pattern, X: FloatArray, eps: float) -> Contacts:
+    """One state's contacts from scratch (the reference the path's checker equals)."""
     return find_intersections(pattern.with_coords(X), eps=eps, include_adjacent=True)
+
+
+def _contact_checker(pattern: Pattern, eps: float):
+    """The contacts of the states of one path: ``X -> Contacts``, equal to
+    :func:`_contacts` state by state (:class:`rigidfold.intersect.ContactChecker`: the
+    topology once, not once per state)."""
+    return ContactChecker(pattern, eps=eps, include_adjacent=True)
 
 
 @dataclass(frozen=True)
@@ -215,6 +223,9 @@ class _States:
         self.pattern = pattern
         self.tree = linkage._face_tree(pattern, None)
         self._linkages: dict[bytes, linkage.Linkage] = {}
+        #: the last factorisation by linkage: its symbolic analysis is reused (the same
+        #: sparsity pattern; the ordering is deterministic, so the factors are the same)
+        self.factorisations: dict[bytes, Any] = {}
 
     def linkage_of(self, moving: NDArray[np.bool_]) -> linkage.Linkage:
         key = moving.tobytes()
@@ -239,12 +250,21 @@ class _Interpolator:
         self.states = states or _States(pattern)
         moving = (pattern.edges_faces[:, 1] >= 0) & (rho_a != rho_b)
         self.L = self.states.linkage_of(moving) if moving.any() else None
+        self._key = moving.tobytes()
+        # states by parameter: the cut and the collision record reuse the bisection's
+        self._memo: dict[float, tuple[FloatArray, FloatArray, float, float]] = {}
 
     def fraction(self, t: float) -> float:
         return self.fa + t * (self.fb - self.fa)
 
     def state(self, t: float) -> tuple[FloatArray, FloatArray, float, float]:
         """Fold angles, coordinates, loop residual and isometry error at parameter t."""
+        t = float(t)
+        if t not in self._memo:
+            self._memo[t] = self._state(t)
+        return self._memo[t]
+
+    def _state(self, t: float) -> tuple[FloatArray, FloatArray, float, float]:
         rho = (1.0 - t) * self.a + t * self.b
         res = 0.0
         if self.L is not None and self.L.n_constraints:
@@ -254,7 +274,7 @@ class _Interpolator:
             # diverging polish near a singular state once produced a "fold-through" at
             # -1212°, a collision that no state of the path has)
             g, C, res = self.L.evaluate(rho)
-            ln = None
+            ln = self.states.factorisations.get(self._key)
             for _ in range(self.o.polish_iterations):
                 if res <= self.o.polish_tol or not np.isfinite(res):
                     break
@@ -266,6 +286,8 @@ class _Interpolator:
                 if not res2 < res:
                     break
                 rho, g, C, res = trial, g2, C2, res2
+            if ln is not None:
+                self.states.factorisations[self._key] = ln
         X = self.states.coords(rho)
         return rho, X, float(res), _isometry(self.pattern, X)
 
@@ -317,8 +339,10 @@ def fold_with_collisions(pattern: Pattern, *, to: float | ArrayLike = 0.0,
         raise InputError(f"thickness must be a non-negative number, got {thickness!r}")
     o = collision_options or CollisionOptions()
 
+    contacts = _contact_checker(pattern, o.eps)
+
     def check(X: FloatArray) -> _Check:
-        return _Check(_contacts(pattern, X, o.eps),
+        return _Check(contacts(X),
                       thick_clashes(X, pattern.faces_vertices, thickness)
                       if thickness > 0.0 else None)
     if options is not None and not options.record_coords:
