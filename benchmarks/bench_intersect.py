@@ -19,10 +19,12 @@ baseline), whose result must equal the broad phase's.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
-from rigidfold.intersect import (candidate_pairs, classify_pairs, find_intersections,
-                                 shared_vertex_counts)
+from rigidfold.intersect import (ContactChecker, candidate_pairs, classify_pairs,
+                                 find_intersections, shared_vertex_counts)
 
 from .common import best_time, print_table, write_results
 
@@ -101,10 +103,20 @@ def main() -> None:
             t_broad = best_time(lambda: candidate_pairs(V, F), repeat=repeat)
             t_class = best_time(lambda: classify_pairs(V, F, tested), repeat=repeat)
             t_total = best_time(lambda: find_intersections(V, F), repeat=repeat)
+            t0 = time.perf_counter()
+            checker = ContactChecker((F, V.shape[0]))
+            t_init = time.perf_counter() - t0
+            c2 = checker(V)
+            assert all(np.array_equal(getattr(c, k), getattr(c2, k)) for k in
+                       ("pairs", "kind", "shared", "depth", "degenerate")), \
+                "ContactChecker disagrees with find_intersections"
+            t_checker = best_time(lambda: checker(V), repeat=repeat)
             counts = c.counts()
             row = {"state": state, "triangles": int(F.shape[0]),
                    "candidates": int(pairs.shape[0]), "tested": int(tested.shape[0]),
                    "broad_s": t_broad, "classify_s": t_class, "total_s": t_total,
+                   "checker_init_s": t_init, "checker_s": t_checker,
+                   "total_over_checker": t_total / t_checker,
                    "us_per_tested_pair": 1e6 * t_class / max(1, tested.shape[0]),
                    "penetrating": counts["PENETRATING"], "touching": counts["TOUCHING"],
                    "coplanar": counts["COPLANAR_OVERLAP"]}
@@ -122,7 +134,8 @@ def main() -> None:
             rows.append(row)
     print_table("find_intersections on folded grids (eps = 1e-9)", rows,
                 ["state", "triangles", "candidates", "tested", "broad_s", "classify_s",
-                 "total_s", "us_per_tested_pair", "penetrating", "touching", "coplanar",
+                 "total_s", "checker_init_s", "checker_s", "total_over_checker",
+                 "us_per_tested_pair", "penetrating", "touching", "coplanar",
                  "brute_aabb_s", "brute_over_broad", "fcl_manager_s", "fcl_contacts",
                  "fcl_over_ours"])
     path = write_results("intersect", rows, {

@@ -30,8 +30,10 @@ check dominates).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
+from typing import Iterator
 
 import numpy as np
 
@@ -68,6 +70,43 @@ def miura(m: int, n: int, gamma_deg: float = 60.0) -> Pattern:
     return Pattern.from_faces(xy, faces, assignment=(pairs, letters))
 
 
+@contextlib.contextmanager
+def _timed_check(from_scratch: bool = False) -> Iterator[dict]:
+    """Seconds spent in the contact checks and in the interpolated states of
+    ``fold_with_collisions`` meanwhile; ``from_scratch``: every state checked by
+    ``find_intersections`` (``motion_collisions._contacts``)."""
+    spent = {"check": 0.0, "checks": 0, "states": 0.0}
+    factory, state = motion_collisions._contact_checker, motion_collisions._Interpolator._state
+
+    def timed_factory(pattern, eps):
+        inner = (lambda X: motion_collisions._contacts(pattern, X, eps)) if from_scratch \
+            else factory(pattern, eps)
+
+        def check(X):
+            t0 = time.perf_counter()
+            try:
+                return inner(X)
+            finally:
+                spent["check"] += time.perf_counter() - t0
+                spent["checks"] += 1
+        return check
+
+    def timed_state(self, t):
+        t0 = time.perf_counter()
+        try:
+            return state(self, t)
+        finally:
+            spent["states"] += time.perf_counter() - t0
+
+    motion_collisions._contact_checker = timed_factory
+    motion_collisions._Interpolator._state = timed_state
+    try:
+        yield spent
+    finally:
+        motion_collisions._contact_checker = factory
+        motion_collisions._Interpolator._state = state
+
+
 def bench(m: int, n: int) -> dict:
     p = miura(m, n)
     opts = motion.FoldOptions(max_steps=STEPS, compute_dof=False, monitor_rank=False)
@@ -78,10 +117,20 @@ def bench(m: int, n: int) -> dict:
     bare = motion.fold_path(p, to=1.0, options=motion.FoldOptions(
         max_steps=STEPS, compute_dof=False, monitor_rank=False, record_coords=False))
     without = time.perf_counter() - t0
-    # the same path with the global collision check (rigidfold fold's route)
+    # the same path with the global collision check (rigidfold fold's route), the time
+    # inside the contact checks and inside the interpolated states (polish + rebuild)
+    # apart; then, up to 10k faces, with every state checked from scratch (the check
+    # before ContactChecker), for the ratio in the same run
     t0 = time.perf_counter()
-    report = motion_collisions.fold_with_collisions(p, to=1.0, options=opts)
+    with _timed_check() as spent:
+        report = motion_collisions.fold_with_collisions(p, to=1.0, options=opts)
     collisions = time.perf_counter() - t0
+    scratch = None
+    if p.n_faces <= 12_000:
+        t0 = time.perf_counter()
+        with _timed_check(from_scratch=True) as spent_scratch:
+            ref = motion_collisions.fold_with_collisions(p, to=1.0, options=opts)
+        scratch = (time.perf_counter() - t0, ref, spent_scratch)
     L = linkage.linkage(p)
     rho = path.fold_angles[-1]
     _, C, _ = L.evaluate(rho)
@@ -97,6 +146,8 @@ def bench(m: int, n: int) -> dict:
         place = best_time(lambda: linkage._place(p, tree, delta))
         X = path.coords[-1]
         contacts = best_time(lambda: motion_collisions._contacts(p, X, 1e-9), repeat=2)
+        checker = motion_collisions._contact_checker(p, 1e-9)
+        checker_s = best_time(lambda: checker(X), repeat=2)
     step = with_coords / path.nit
     facs = sum(r["factorisations"] for r in path.log) / path.nit
     return {"faces": p.n_faces, "rows": C.shape[0], "cols": C.shape[1],
@@ -105,11 +156,24 @@ def bench(m: int, n: int) -> dict:
             "steps_per_s": 1.0 / step, "steps_per_s_no_coords": bare.nit / without,
             "steps_per_s_collisions": report.path.nit / collisions,
             "collision_checks": report.checks, "collision_status": report.status.value,
+            "checks_per_step": report.checks / max(report.path.nit, 1),
+            "check_s": spent["check"] / max(spent["checks"], 1),
+            "check_s_per_step": spent["check"] / max(report.path.nit, 1),
+            "states_s_per_step": spent["states"] / max(report.path.nit, 1),
+            "steps_per_s_collisions_scratch":
+                None if scratch is None else scratch[1].path.nit / scratch[0],
+            "check_s_scratch":
+                None if scratch is None else scratch[2]["check"] / max(scratch[2]["checks"], 1),
+            "same_report": None if scratch is None else (
+                scratch[1].first_collision == report.first_collision
+                and scratch[1].checks == report.checks
+                and scratch[1].touching.tolist() == report.touching.tolist()
+                and scratch[1].coplanar.tolist() == report.coplanar.tolist()),
             "step_s": step, "factor_s": factor, "step/factor": step / factor,
             "factor_cols_s": factor_cols, "step/factor_cols": step / factor_cols,
             "step_collisions/factor_cols": collisions / report.path.nit / factor_cols,
             "factorisations_per_step": facs, "evaluate_s": evaluate, "closure_s": closure,
-            "rebuild_s": place, "contacts_s": contacts,
+            "rebuild_s": place, "contacts_s": contacts, "checker_s": checker_s,
             "max_loop_residual": path.max_loop_residual,
             "max_isometry_error": path.max_isometry_error}
 
@@ -120,10 +184,12 @@ def main() -> None:
     print_table(f"fold_path on Miura sheets from flat ({STEPS} steps at most)", rows,
                 ["faces", "rows", "cols", "steps", "rejected", "final_max_deg",
                  "steps_per_s", "steps_per_s_no_coords", "steps_per_s_collisions",
-                 "collision_checks", "collision_status", "step_s", "factor_s",
+                 "collision_checks", "collision_status", "checks_per_step", "check_s",
+                 "check_s_per_step", "states_s_per_step", "steps_per_s_collisions_scratch",
+                 "check_s_scratch", "same_report", "step_s", "factor_s",
                  "step/factor", "factor_cols_s", "step/factor_cols",
                  "step_collisions/factor_cols", "factorisations_per_step", "evaluate_s",
-                 "closure_s", "rebuild_s", "contacts_s", "max_loop_residual",
+                 "closure_s", "rebuild_s", "contacts_s", "checker_s", "max_loop_residual",
                  "max_isometry_error"])
     load = os.getloadavg()[0]
     print(f"load average after: {load:.2f}")

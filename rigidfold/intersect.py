@@ -321,9 +321,10 @@ def candidate_pairs(coords: ArrayLike, faces: ArrayLike, *, pad: float = 0.0) ->
     return _box_pairs(T.min(axis=1) - pad, T.max(axis=1) + pad)
 
 
-def _box_pairs(lo: FloatArray, hi: FloatArray) -> IntArray:
+def _box_pairs(lo: FloatArray, hi: FloatArray, sort: bool = True) -> IntArray:
     """The sweep of :func:`candidate_pairs` on given boxes ``lo``, ``hi`` (F, 3): every
-    pair ``i < j`` whose closed boxes overlap on all three axes, sorted, each once."""
+    pair ``i < j`` whose closed boxes overlap on all three axes, each once;
+    lexicographically sorted when ``sort``."""
     nF = lo.shape[0]
     if nF < 2:
         return np.empty((0, 2), dtype=np.int64)
@@ -368,6 +369,10 @@ def _box_pairs(lo: FloatArray, hi: FloatArray) -> IntArray:
     cuts = np.searchsorted(csum, np.arange(_BROAD_CHUNK, int(csum[-1]) + 1, _BROAD_CHUNK),
                            side="right")
     bounds = np.unique(np.concatenate([[0], cuts, [box.size]]))
+    # the strip holding max(min_b) of a pair is max(s0) of its boxes (floor of an
+    # increasing, correctly rounded map is monotone)
+    lob, hib = np.ascontiguousarray(lo[:, bx]), np.ascontiguousarray(hi[:, bx])
+    loc, hic = np.ascontiguousarray(lo[:, cx]), np.ascontiguousarray(hi[:, cx])
     out_i, out_j = [], []
     for k0, k1 in zip(bounds[:-1], bounds[1:]):
         c = count[k0:k1]
@@ -377,10 +382,8 @@ def _box_pairs(lo: FloatArray, hi: FloatArray) -> IntArray:
         kk = np.repeat(np.arange(k0, k1), c)
         mm = kk + 1 + (np.arange(total) - np.repeat(np.cumsum(c) - c, c))
         i, j = box[kk], box[mm]
-        top = np.maximum(lo[i, bx], lo[j, bx])
-        ok = ((lo[j, bx] <= hi[i, bx]) & (lo[i, bx] <= hi[j, bx])
-              & (lo[j, cx] <= hi[i, cx]) & (lo[i, cx] <= hi[j, cx])
-              & (np.floor((top - origin) / width).astype(np.int64) == strip[kk]))
+        ok = ((lob[j] <= hib[i]) & (lob[i] <= hib[j]) & (loc[j] <= hic[i])
+              & (loc[i] <= hic[j]) & (np.maximum(s0[i], s0[j]) == strip[kk]))
         out_i.append(i[ok])
         out_j.append(j[ok])
     if not out_i:
@@ -388,7 +391,7 @@ def _box_pairs(lo: FloatArray, hi: FloatArray) -> IntArray:
     i = np.concatenate(out_i)
     j = np.concatenate(out_j)
     pairs = np.stack([np.minimum(i, j), np.maximum(i, j)], axis=1)
-    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))] if sort else pairs
 
 
 def shared_vertex_counts(faces: ArrayLike, pairs: ArrayLike) -> NDArray[np.int8]:
@@ -825,8 +828,38 @@ def _incident_pairs(F: IntArray, n_vertices: int) -> IntArray:
     return np.unique(pairs, axis=0)
 
 
-def _pair_keys(pairs: IntArray, n: int) -> IntArray:
-    return pairs[:, 0] * n + pairs[:, 1]
+class _Columns:
+    """Per-state columns for the pre-filter: coordinates, face normals and plane points
+    as separate contiguous arrays, and each face's ``eps * longest edge``."""
+
+    def __init__(self, X: FloatArray, n: FloatArray, r: FloatArray,
+                 tol_face: FloatArray) -> None:
+        self.x, self.y, self.z = (np.ascontiguousarray(X[:, k]) for k in range(3))
+        self.n = [np.ascontiguousarray(n[:, k]) for k in range(3)]
+        self.r = [np.ascontiguousarray(r[:, k]) for k in range(3)]
+        self.tol_face = tol_face
+
+    def one_side(self, verts: IntArray, face: IntArray, fa: IntArray, fb: IntArray
+                 ) -> NDArray[np.bool_]:
+        """(m,) every vertex ``verts[p]`` (m, k) is farther than the pair's tol from the
+        plane of ``face[p]``, all on the same side. The signed distance is computed as
+        ``_classify_chunk`` computes it (``_dot(A - rB, nB)``, in the same order), so
+        its snapped sign is the one that test reads; the pair's tol is
+        ``eps * max(longest[fa], longest[fb])`` as there."""
+        if face.size == 0:
+            return np.zeros(0, dtype=bool)
+        nx, ny, nz = (c[face] for c in self.n)
+        rx, ry, rz = (c[face] for c in self.r)
+        tol = np.maximum(self.tol_face[fa], self.tol_face[fb])
+        above = np.ones(face.size, dtype=bool)
+        below = np.ones(face.size, dtype=bool)
+        for k in range(verts.shape[1]):
+            v = verts[:, k]
+            d = (self.x[v] - rx) * nx + (self.y[v] - ry) * ny
+            d += (self.z[v] - rz) * nz
+            above &= d > tol
+            below &= d < -tol
+        return above | below
 
 
 class ContactChecker:
@@ -893,14 +926,24 @@ class ContactChecker:
             self.n_vertices = int(n_vertices)
             F = _as_index(faces, "faces", 3, self.n_vertices, "vertex")
         self.faces = np.ascontiguousarray(F, dtype=np.int64)
+        self._face_columns = [np.ascontiguousarray(self.faces[:, k]) for k in range(3)]
         nF = self.faces.shape[0]
         self._nF = nF
         adj = _incident_pairs(self.faces, self.n_vertices)
-        self._adj_keys = _pair_keys(adj, nF)                    # sorted
         s = shared_vertex_counts(self.faces, adj)
         tested = adj[s < 2] if self.include_adjacent else adj[:0]
-        self._adj_tested = tested
-        self._adj_masks = _shared_masks(self.faces[tested[:, 0]], self.faces[tested[:, 1]])
+        self._adj = tested
+        inA, inB = _shared_masks(self.faces[tested[:, 0]], self.faces[tested[:, 1]])
+        self._adj_masks = (inA, inB)
+        self._adj_shared = (inA[:, 0].astype(np.int8) + inA[:, 1] + inA[:, 2]).astype(np.int8)
+        # the two vertices of each face that are not the shared one (pairs of faces
+        # with a repeated vertex index, if any, skip the pre-filter)
+        simple = (inA.sum(axis=1) == 1) & (inB.sum(axis=1) == 1)
+        self._adj_simple = np.flatnonzero(simple)
+        self._adj_other = np.flatnonzero(~simple)
+        FA, FB = self.faces[tested[simple, 0]], self.faces[tested[simple, 1]]
+        self._adj_a = FA[~inA[simple]].reshape(-1, 2)
+        self._adj_b = FB[~inB[simple]].reshape(-1, 2)
         self._min_sine = 48.0 * _UNIT_ROUNDOFF / self.eps
         if self.pattern is not None:
             ef, a = self.pattern.edges_faces, self.pattern.edges_assignment
@@ -915,8 +958,8 @@ class ContactChecker:
             raise InputError(f"coords has {X.shape[0]} rows, the sheet {self.n_vertices} "
                              "vertices")
         self.calls += 1
-        eps, F, nF = self.eps, self.faces, self._nF
-        if nF == 0:
+        eps, F = self.eps, self.faces
+        if F.shape[0] == 0:
             e = np.empty(0)
             c = Contacts(np.empty((0, 2)), e, e, e, np.empty((0, 2)), eps)
             return self._with_folded_through(c, X)
@@ -927,68 +970,57 @@ class ContactChecker:
         longest = np.linalg.norm(np.roll(T, -1, axis=1) - T, axis=2).max(axis=1)
         planes = (n, r, area, longest, ok)
         pad = eps * float(longest.max())
-        far = _box_pairs(T.min(axis=1) - pad, T.max(axis=1) + pad)
+        far = _box_pairs(T.min(axis=1) - pad, T.max(axis=1) + pad, sort=False)
         if far.shape[0]:
-            keys = _pair_keys(far, nF)
-            pos = np.searchsorted(self._adj_keys, keys)
-            pos = np.minimum(pos, max(self._adj_keys.size - 1, 0))
-            known = (self._adj_keys[pos] == keys) if self._adj_keys.size else \
-                np.zeros(keys.size, dtype=bool)
-            far = far[~known]
-        inA_far, inB_far = (np.zeros((far.shape[0], 3), dtype=bool),) * 2
-        pairs = np.concatenate([self._adj_tested, far])
-        inA = np.concatenate([self._adj_masks[0], inA_far])
-        inB = np.concatenate([self._adj_masks[1], inB_far])
-        kind, depth = self._classify(T, pairs, inA, inB, planes)
-        shared = (inA[:, 0].astype(np.int8) + inA[:, 1] + inA[:, 2]).astype(np.int8)
-        keep = np.flatnonzero(kind > 0)
-        order = keep[np.lexsort((pairs[keep, 1], pairs[keep, 0]))]
+            common = np.zeros(far.shape[0], dtype=bool)
+            for i in range(3):
+                fi = self._face_columns[i][far[:, 0]]
+                for j in range(3):
+                    common |= fi == self._face_columns[j][far[:, 1]]
+            far = far[~common]
+        cols = _Columns(X, n, r, eps * longest)
+        adj, nA = self._adj, self._adj.shape[0]
+        # verdicts: 0 separate, -1 degenerate, else ContactKind; rows adj then far
+        pairs = np.concatenate([adj, far])
+        ia, ib = pairs[:, 0], pairs[:, 1]
+        okp = ok[ia] & ok[ib]
+        kind = np.where(okp, 0, _DEGENERATE).astype(np.int8)
+        depth = np.zeros(pairs.shape[0])
+        # pre-filter (_classify_chunk's first test, on the same expressions): a triangle
+        # strictly on one side of the other's plane, but for its shared vertex
+        live = okp[self._adj_simple]
+        sim = self._adj_simple[live]
+        a_sim, b_sim = self._adj_a[live], self._adj_b[live]
+        sep = cols.one_side(a_sim, ib[sim], ia[sim], ib[sim])
+        keep = ~sep
+        sep2 = cols.one_side(b_sim[keep], ia[sim[keep]], ia[sim[keep]], ib[sim[keep]])
+        rest_adj = sim[keep][~sep2]
+        other = self._adj_other[okp[self._adj_other]]
+        fr = nA + np.flatnonzero(okp[nA:])
+        fF = F[pairs[fr]]                                  # (m, 2, 3)
+        sep = cols.one_side(fF[:, 0], ib[fr], ia[fr], ib[fr])
+        keep = ~sep
+        sep2 = cols.one_side(fF[keep, 1], ia[fr[keep]], ia[fr[keep]], ib[fr[keep]])
+        rest = np.concatenate([rest_adj, other, fr[keep][~sep2]])
+        inA_all, inB_all = self._adj_masks
+        for k0 in range(0, rest.size, _NARROW_CHUNK):
+            m = rest[k0:k0 + _NARROW_CHUNK]
+            pa, pb = ia[m], ib[m]
+            inA = np.zeros((m.size, 3), dtype=bool)
+            inB = np.zeros((m.size, 3), dtype=bool)
+            is_adj = m < nA
+            inA[is_adj], inB[is_adj] = inA_all[m[is_adj]], inB_all[m[is_adj]]
+            k, d = _classify_chunk(T[pa], T[pb], inA, inB, tuple(q[pa] for q in planes),
+                                   tuple(q[pb] for q in planes), eps)
+            kind[m] = k
+            depth[m] = d
+        shared = np.concatenate([self._adj_shared, np.zeros(far.shape[0], dtype=np.int8)])
+        hit = np.flatnonzero(kind > 0)
+        order = hit[np.lexsort((pairs[hit, 1], pairs[hit, 0]))]
         deg = np.flatnonzero(kind == _DEGENERATE)
         deg = deg[np.lexsort((pairs[deg, 1], pairs[deg, 0]))]
         c = Contacts(pairs[order], kind[order], shared[order], depth[order], pairs[deg], eps)
         return self._with_folded_through(c, X)
-
-    def _classify(self, T: FloatArray, pairs: IntArray, inA: NDArray[np.bool_],
-                  inB: NDArray[np.bool_], planes: tuple[FloatArray, ...]
-                  ) -> tuple[NDArray[np.int8], FloatArray]:
-        """Verdict codes and depths of ``pairs``: the pre-filter, then the full
-        classification of what it leaves."""
-        P = pairs.shape[0]
-        kind = np.zeros(P, dtype=np.int8)
-        depth = np.zeros(P)
-        if P == 0:
-            return kind, depth
-        eps = self.eps
-        n, r, area, longest, ok = planes
-        ia, ib = pairs[:, 0], pairs[:, 1]
-        okp = ok[ia] & ok[ib]
-        kind[~okp] = _DEGENERATE
-        tol = eps * np.maximum(longest[ia], longest[ib])
-        live = np.flatnonzero(okp)
-        # _classify_chunk's first test, on the same expressions: A's vertices against
-        # B's plane (shared ones exactly on, the rest snapped at tol)
-        rest = live[~self._trivial(T[ia[live]], r[ib[live]], n[ib[live]], inA[live],
-                                   tol[live])]
-        rest = rest[~self._trivial(T[ib[rest]], r[ia[rest]], n[ia[rest]], inB[rest],
-                                   tol[rest])]
-        for k0 in range(0, rest.size, _NARROW_CHUNK):
-            m = rest[k0:k0 + _NARROW_CHUNK]
-            pa, pb = ia[m], ib[m]
-            k, d = _classify_chunk(T[pa], T[pb], inA[m], inB[m],
-                                   tuple(q[pa] for q in planes),
-                                   tuple(q[pb] for q in planes), eps)
-            kind[m] = k
-            depth[m] = d
-        return kind, depth
-
-    @staticmethod
-    def _trivial(A: FloatArray, rB: FloatArray, nB: FloatArray, inA: NDArray[np.bool_],
-                 tol: FloatArray) -> NDArray[np.bool_]:
-        """Triangle A meets B's plane in shared vertices only, or not at all."""
-        dA = _dot(A - rB[:, None, :], nB[:, None, :])
-        dA[inA | (np.abs(dA) <= tol[:, None])] = 0.0
-        pos, neg = _any3(dA > 0), _any3(dA < 0)
-        return ~(pos & neg) & ~_any3((dA == 0) & ~inA)
 
     def _with_folded_through(self, c: Contacts, X: FloatArray) -> Contacts:
         if self.pattern is None:
@@ -1015,9 +1047,9 @@ class ContactChecker:
             return np.empty((0, 2), dtype=np.int64), np.empty(0)
         ef, ev, Fv = p.edges_faces, p.edges_vertices, p.faces_vertices
         # geometry.fold_angles on the candidate rows, then the assignment's crop
-        pf = X[Fv[ef[cand].ravel()]]
-        nrm = _unit(cross(pf[:, 1] - pf[:, 0], pf[:, 2] - pf[:, 0])).reshape(-1, 2, 3)
-        n0, n1 = nrm[:, 0], nrm[:, 1]
+        pf = X[Fv]
+        nrm = _unit(cross(pf[:, 1] - pf[:, 0], pf[:, 2] - pf[:, 0]))
+        n0, n1 = nrm[ef[cand, 0]], nrm[ef[cand, 1]]
         e = _unit(X[ev[cand, 1]] - X[ev[cand, 0]])
         rho = np.arctan2(np.einsum("ij,ij->i", cross(n1, n0), e),
                          np.einsum("ij,ij->i", n0, n1))

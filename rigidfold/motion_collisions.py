@@ -273,19 +273,23 @@ class _Interpolator:
             # Miura path); a step that does not lower the residual is refused (a
             # diverging polish near a singular state once produced a "fold-through" at
             # -1212°, a collision that no state of the path has)
-            g, C, res = self.L.evaluate(rho)
+            # The Jacobian only where a step follows: a trial is judged by its residual
+            # (Linkage.closure: the same quaternion chain as Linkage.evaluate, so the
+            # same g and residual to the bit; tests/test_intersect_checker.py)
+            g, res = self.L.closure(rho)
             ln = self.states.factorisations.get(self._key)
             for _ in range(self.o.polish_iterations):
                 if res <= self.o.polish_tol or not np.isfinite(res):
                     break
+                _, C, _ = self.L.evaluate(rho)
                 ln = motion._least_norm_for(C, ln)
                 dx = ln.newton_step(g) if isinstance(ln, ColumnLeastNorm) else ln.step(g)
                 trial = rho.copy()
                 trial[self.L.free_edges] -= dx
-                g2, C2, res2 = self.L.evaluate(trial)
+                g2, res2 = self.L.closure(trial)
                 if not res2 < res:
                     break
-                rho, g, C, res = trial, g2, C2, res2
+                rho, g, res = trial, g2, res2
             if ln is not None:
                 self.states.factorisations[self._key] = ln
         X = self.states.coords(rho)

@@ -252,3 +252,21 @@ def test_a_saddle_design_folded_flat_every_state_equal(monkeypatch):
     rep = mc.fold_with_collisions(result.pattern, to=0.0)
     assert rep.first_collision is None and rep.status is motion.FoldStatus.REACHED
     assert len(calls) == rep.checks > rep.path.n_keyframes
+
+
+def test_the_polish_judges_trials_by_closure_which_is_evaluates_residual():
+    """motion_collisions' polish computes a trial's residual with Linkage.closure and
+    the Jacobian with Linkage.evaluate only where a step follows; that keeps its states
+    those of the polish that called evaluate every time only while the two give the
+    same residual vector and loop residual, to the bit."""
+    from benchmarks.bench_kinematics import miura
+
+    p = miura(6, 6)
+    L = linkage.linkage(p)
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        rho = rng.uniform(-2.0, 2.0, p.n_edges)
+        g, res = L.closure(rho)
+        g2, _, res2 = L.evaluate(rho)
+        np.testing.assert_array_equal(g, g2)
+        assert res == res2
