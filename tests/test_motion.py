@@ -307,3 +307,31 @@ def test_a_hopeless_creep_ends_stalled_long_before_the_step_cap(tmp_path):
     f0, f1 = dist2[-1 - o.creep_window], dist2[-1]
     assert 0.0 < f0 - f1 and f1 * o.creep_window / (f0 - f1) > o.creep_factor * o.max_steps
     assert 0.5 < path.fraction[-1] < 0.6          # where the creep set in (0.55)
+
+
+def test_a_crease_the_motion_folds_from_flat_and_brings_back_is_held_there(tmp_path):
+    """Issue 16's curly star on the saddle: the design leaves creases at 0 (to rounding,
+    4.6e-15) that the unfolding folds (to 0.06°) and brings back to 0. Only creases
+    folded at the start used to be held when they returned, so these crept towards 0 by
+    0.9 per step and the path stalled at fraction 0.105; it reaches flat now."""
+    from rigidfold.assignment import assigned_fold_angles
+    from rigidfold.foldfile import read_pattern
+
+    d = tmp_path / "curly"
+    assert main(["design", "--example", "saddle", "--tuck", "curly", "--twist", "15deg",
+                 "--scale", "0.8", "--fold-limit", "170deg", "-q", "-o", str(d)]) == 0
+    p = read_pattern(d / "pattern.fold")
+    o = motion.FoldOptions()
+    path = motion.fold_path(p, to=0.0, options=o)
+    assert path.status is motion.FoldStatus.REACHED, path.message
+    start = np.abs(assigned_fold_angles(p.fold_angles, p.edges_assignment))
+    back = [(int(e), ev.keyframe) for ev in path.events if ev.kind == "held"
+            for e in ev.edges if start[e] <= o.hold_rtol * start.max()]  # flat at start
+    assert back, [ev.message for ev in path.events]
+    for e, k in back:
+        # folded on the way (well past the hold threshold) before it came back ...
+        assert np.abs(path.fold_angles[:k, e]).max() > 100 * o.hold_rtol * start.max()
+        # ... came back below it at keyframe k (where the event is) and is exactly flat
+        # from the next keyframe to the end
+        assert abs(path.fold_angles[k, e]) <= o.hold_rtol * np.abs(path.fold_angles[k]).max()
+        assert np.all(path.fold_angles[k + 1:, e] == 0.0)
