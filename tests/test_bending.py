@@ -97,3 +97,19 @@ def test_bending_runs_keep_the_other_options(square_at_1):
     assert isinstance(runs, tuple) and len(runs) == 2
     assert all(r.status is FoldStatus.STEP_LIMIT and r.steps == 3 and not r.reached
                for r in runs)
+
+
+def test_pipeline_fold_stage_carries_the_same_diagnosis(square_at_1, tmp_path):
+    """`rigidfold pipeline` judges the fold as `fold` does (failed, infeasible) and its
+    report carries the same diagnosis as `fold.json`, in the stage message too."""
+    out = tmp_path / "pipe"
+    assert cli.main(["pipeline", str(square_at_1), "--stages", "fold", "--no-animation",
+                     "-q", "-o", str(out)]) == 3
+    report = json.loads((out / "report.json").read_text())
+    stage = report["stages"]["fold"]
+    assert report["verdict"] == "infeasible" and stage["status"] == "failed"
+    runs = stage["result"]["panel_bending"]
+    assert runs == json.loads((out / "fold.json").read_text())["panel_bending"]
+    assert runs[-1]["model"] == "free joins" and runs[-1]["reached"]
+    assert "panels allowed to bend" in stage["message"]
+    assert f"{runs[-1]['max_bend_deg']:.3g}°" in stage["message"]
