@@ -6,35 +6,49 @@ same run: one least-norm factorisation of the joint (positions + fold angles) Ja
 the drawing (``regularize/factor`` is how many of those one whole regularisation costs).
 Target (issue 11): a 10k-vertex drawing in under 2 s.
 
-Run: ``python -m benchmarks bench_regularize`` (about half a minute).
+Run: ``python -m benchmarks bench_regularize`` (about half a minute). Besides the
+``C Cᵀ`` baseline (``factor_s``, the unit every figure since the first session is in) it
+times one factorisation of ``Cᵀ C`` of the same Jacobian (``factor_CtC_s``: what phase B
+factors now), and prints the load average (1 min) at the start of each size and whether
+the target was met.
 
-Measured (2 cores, shared; ``regularize/factor`` is the figure to compare, the seconds
-follow the load). Before is main at 1f7419f, after is this module's present code; the
-two were run alternately in one session, the load average (1 min) at each start:
+Measured (2 cores, shared with other engineers' test runs; ``regularize/factor`` is the
+figure to compare, the seconds follow the load). Before is main at f0eb878, after this
+module's present code, run alternately in one session (``regularize_s`` is the best of
+three after one warm-up run, ``factor_s`` the best of three rounds of 0.2 s; the
+"before" rows come from that commit's version of this benchmark, best of two):
 
-=============  =====  ==========  ========  ==========  ========  ==========  ========
-10201 vertices load   regularize  factor    reg/factor  1024: s   reg/factor  iters
-=============  =====  ==========  ========  ==========  ========  ==========  ========
-before         5.4    6.45 s      1.25 s    5.2         0.43 s    6.4         8
-after          5.6    5.34 s      1.28 s    4.2         0.35 s    3.9         7
-before         6.2    8.01 s      1.33 s    6.0         1.20 s    5.9         8
-after          7.8    5.09 s      1.30 s    3.9         0.32 s    4.9         7
-before, quiet  ~0     4.49 s      0.72 s    6.2         0.28 s    7.1         8
-=============  =====  ==========  ========  ==========  ========  ==========  ========
+==============  =====  ==========  ========  ==========  ========  ==========  =====
+10201 vertices  load   regularize  factor    reg/factor  1024: s   reg/factor  iters
+==============  =====  ==========  ========  ==========  ========  ==========  =====
+before          6.8    10.04 s     1.44 s    6.95        0.69 s    9.3         7
+after           7.7    3.62 s      1.42 s    2.54        0.21 s    3.2         6
+before          7.4    5.41 s      1.56 s    3.47        0.34 s    4.5         7
+after           7.6    3.30 s      1.40 s    2.35        0.21 s    3.3         6
+before, quiet   ~0     2.51 s      0.70 s    3.58        0.16 s    4.4         7
+==============  =====  ==========  ========  ==========  ========  ==========  =====
 
-Same max_move (0.00078 mm at 10k: 7.8023e-4 against 7.7996e-4; 0.000669 at 1k),
-loop_after (1.3e-14 / 6.3e-14) and kawasaki_after (2.5e-13 / 2.8e-13) to rounding.
+(``factor_CtC_s`` in the two "after" runs: 0.88 s and 0.86 s, 0.62 of ``factor_s``.)
+The results: the largest move 7.8016e-4 mm at 10k (7.8023e-4 before), 6.690e-4 mm at 1k
+(6.690e-4), every vertex within 2.4e-7 mm of where the old code put it; loop_after
+3.2e-14 / 6.4e-14 (1.3e-14 / 6.3e-14), kawasaki_after 5.7e-13 / 3.2e-13 (2.5e-13 /
+2.8e-13), all below the 1e-12 the solve stops at. The move differs in its fourth digit
+because phase B now factors ``Cᵀ C`` (module notes: the same regularised step, rounding
+along the solution set's tangent).
 
-The 2 s target is not met: at ~4 factorisation-times and 0.72 s for the joint
-factorisation on a quiet machine this is about 2.9 s there. Where the time goes
-(cProfile at 10k, load 7, 5.4 s in all): the two joint factorisations 2.5 s (46 %); the
-phase-0, flat-state and phase-A factorisations 0.65 s; triangular solves 0.52 s; the
-loop-closure evaluations 0.67 s and the Kawasaki rows 0.43 s (numpy; the corner angles
-and their gradients shared between them, 0.29 s); symbolic analyses 0.17 s; building
-the loops 0.12 s. Why not one joint factorisation: :mod:`rigidfold.regularize`'s notes.
+On the 2 s target: at 2.4-2.5 factorisation-times and the quiet machine's 0.70 s for
+one, this is 1.6-1.8 s there; no quiet run of the after code was possible this session
+(the load never fell below 4), so the target is met by that arithmetic, not by a quiet
+measurement. What bounds it: the two joint factorisations (2 × 0.62-0.65 units, 1.3 of
+the 2.4), then the small factorisations of phases 0 and A and the flat state (~0.3
+units), the triangular solves (~0.25) and the rest (evaluations, angles, assembly,
+analyses ~0.5); the breakdown and what was tried and rejected are in
+:mod:`rigidfold.regularize`'s notes.
 """
 
 from __future__ import annotations
+
+import os
 
 import numpy as np
 import scipy.sparse as sp
@@ -63,10 +77,8 @@ def joint_jacobian(p) -> sp.csr_matrix:
     X2 = np.asarray(p.vertices_coords)[:, :2]
     rho, _ = reg.first_order_state(p)
     _, Cr, CX, _ = loops.evaluate(X2, rho)
-    row_v, corner, sign, _ = reg.kawasaki_rows(p)
-    _, row = np.unique(row_v, return_inverse=True)
-    _, Ck = reg._residual_and_jacobian(X2, np.asarray(p.faces_vertices), row, corner,
-                                       sign, int(row.max()) + 1)
+    kaw = reg._Kawasaki(p, loops.angles)
+    _, Ck = kaw(X2)
     return sp.bmat([[CX, Cr], [Ck, None]], format="csr")
 
 
@@ -74,17 +86,32 @@ def main() -> None:
     rows = []
     for m, n in SIZES:
         p = rounded_miura(m, n)
+        load = os.getloadavg()[0]
         r = reg.regularize(p)
-        t = best_time(lambda: reg.regularize(p), repeat=2, min_time=0.0)
         C = joint_jacobian(p)
-        tf = best_time(lambda: linalg.least_norm(C), repeat=3, min_time=0.2)
+        first = linalg.least_norm(C)
+        first_kind = linalg.least_squares(C)
+        # alternated, best of three each: the load moves both alike
+        t = tf = tf1 = float("inf")
+        for _ in range(3):
+            t = min(t, best_time(lambda: reg.regularize(p), repeat=1, min_time=0.0))
+            tf = min(tf, best_time(lambda: linalg.least_norm(C, previous=first),
+                                   repeat=1, min_time=0.2))
+            tf1 = min(tf1, best_time(lambda: linalg.least_squares(C, previous=first_kind),
+                                     repeat=1, min_time=0.2))
         rows.append({"vertices": p.n_vertices, "kawasaki_rows": r.n_rows,
                      "iterations": r.iterations, "kawasaki_before": r.residual_before,
                      "kawasaki_after": r.residual_after, "loop_before": r.loop_before,
                      "loop_after": r.loop_after, "max_move_mm": r.max_move,
-                     "regularize_s": t, "factor_s": tf, "regularize/factor": t / tf})
+                     "regularize_s": t, "factor_s": tf, "factor_CtC_s": tf1,
+                     "regularize/factor": t / tf, "load_1min": load})
     cols = list(rows[0])
     print_table("regularize (rounded Miura drawings)", rows, cols)
+    big = rows[-1]
+    print(f"target: {big['vertices']} vertices in under 2 s: "
+          f"{'MET' if big['regularize_s'] < 2.0 else 'NOT MET'} "
+          f"({big['regularize_s']:.2f} s, {big['regularize/factor']:.2f} joint C Cᵀ "
+          f"factorisations; load average {os.getloadavg()[0]:.2f} at the end)")
     write_results("bench_regularize", rows, {"target": "10k vertices < 2 s"})
 
 

@@ -60,15 +60,53 @@ solve, all by Gauss-Newton through :mod:`rigidfold.linalg` (the solver's machine
   by eps). Two factorisations of the joint Jacobian (at the start and after the first
   step), then steps through the second while the residual contracts by 4 a step; with
   a stale factor ``C_f`` the step is ``a - C_f^+ (g + C_f a)``, whose fixed point is
-  still exact.
+  still exact. The joint Jacobian (39k rows × 40k columns at 10k vertices) is factored
+  as ``Cᵀ C + λ I`` (the normal equations of the first kind,
+  :func:`rigidfold.linalg.least_squares`), not ``C Cᵀ + λ I``: the regularised step is
+  the same, ``(Cᵀ C + λ I)⁻¹ Cᵀ = Cᵀ (C Cᵀ + λ I)⁻¹`` exactly, with the same absolute
+  λ; the factor has 7.0M entries against 13.2M and takes 0.65 of the time (below). The
+  price is rounding: ``C Cᵀ`` keeps every step in the row space of ``C`` to the last
+  bit, ``Cᵀ C`` leaves a component along ``null C`` (the solution set's tangent) of
+  about ``ε/λ`` ~ 1e-4 of the step, blown up from rounding. That is a change of the
+  move in its fourth digit: at 10k vertices the largest move is 7.8016e-4 mm against
+  7.8023e-4, the l2 move the same to 1e-6, no vertex more than 2.4e-7 mm from where
+  the ``C Cᵀ`` steps put it (the corpus: the same moves to the 3 digits printed,
+  coordinates within 7e-9 mm). Two rounds of refinement a step: with one, the polish
+  at 10k needed a fourth step (with none, a fifth).
 
-Cost (``python -m benchmarks bench_regularize``, 10k vertices): the two joint
-factorisations are the floor of this scheme, ~2 of the ~4 factorisation-times a
-regularisation costs. Stale steps through the *first* factor contracted only by ~0.45 a
-step (the first step's move changes the Jacobian by ~1e-4 relative, and the joint
-Jacobian's singular values reach down to ~1e-4 of the typical one); conjugate gradients
-on the new Jacobian preconditioned by the first factor needed 12 iterations at 1k
-vertices and 60-100 at 3.6k (measured), so neither replaces the second factorisation.
+Cost (``python -m benchmarks bench_regularize``, 10k vertices; ``C Cᵀ`` factorisations
+of the joint Jacobian are the unit, 0.70 s on a quiet machine): about 2.4 of them at 10k
+vertices, 3.2 at 1k (3.6 and 4.4 before this session's work, the same runs; figures in
+:mod:`benchmarks.bench_regularize`). The floor of this scheme is its two joint
+factorisations, 2 × 0.65 = 1.3 units; the rest (cProfile at 10k, load 4.7, 2.5 s in
+all): the phase-0, flat-state and three phase-A factorisations 0.22 s, triangular
+solves 0.21 s (three a step: two rounds of refinement), symbolic analyses 0.11 s, the
+loop evaluations 0.15 s, the corner angles 0.06 s, the Kawasaki rows 0.06 s, building
+the loops 0.05 s. What was done for it, each measured at 10k vertices on a loaded
+machine (the ratios are what matter):
+
+- the flat state's normal-rotation rows, exactly 0, left out of its projection (factor
+  0.098 s against 0.052 s);
+- the Kawasaki Jacobian and the joint Jacobian on fixed CSR patterns built once (each
+  step only gathers data; no COO sort, no ``bmat``); the loops' position-Jacobian
+  pattern from the distinct (vertex, ring vertex) pairs (0.275 s against 0.074 s);
+- the loop products as quaternions (:meth:`rigidfold.linkage.Linkage.closure` and
+  ``evaluate``; the sector twists from the same quaternion prefixes), and the corner
+  angles and gradients in the plane (2-D, no normals): 0.12 s against 0.26 s for the
+  loops, 0.06 s against 0.12 s for the angles (cProfile, load 4.7 after against 2.6
+  before); the linkage at one set of positions kept for the residual and the Jacobian
+  there.
+
+Tried and rejected (measured): steps through the *first* factor alone contracted only
+by ~0.45 a step (the first step's move changes the Jacobian by ~1e-4 relative, and the
+joint Jacobian's singular values reach down to ~1e-4 of the typical one); conjugate
+gradients on the new Jacobian preconditioned by the first factor needed 12 iterations at
+1k vertices and 60-100 at 3.6k, so neither replaces the second factorisation. Phase 0's
+positions as a better start for phase B: they are 0.030 (l2) from the result against
+0.041 for the drawing, not near enough for one factorisation to do. Orderings of ``C Cᵀ``
+(CHOLMOD, load 3.9): AMD 1.44 s (13.2M entries in the factor), METIS 1.98 s (13.5M),
+NESDIS 1.70 s (14.6M); CHOLMOD's simplicial mode 7.9 s against 1.44 s supernodal (the
+default "auto" picks supernodal). The KKT form (CHOLMOD refuses an indefinite matrix).
 A larger ``w`` let stale steps converge but moved the result: at 10k vertices ``w`` =
 0.003, 0.01, 0.03 gave a largest move of 8.49e-4, 7.80e-4, 7.13e-4 mm for total (l2)
 moves within 0.2 % of each other — the least-norm problem is flat along the solution
@@ -278,34 +316,74 @@ class _Angles:
     def __call__(self, X2: np.ndarray, gradients: bool = True):
         if self.X2 is None or (gradients and self.grad is None) \
                 or not np.array_equal(X2, self.X2):
-            X = np.column_stack([X2, np.zeros(X2.shape[0])])
-            if gradients:
-                self.theta, self.grad = geometry.sector_angle_gradients(X, self.faces)
-            else:        # the same formula, so the same bits, as the gradients' angles
-                self.theta, self.grad = geometry.sector_angles(X, self.faces), None
+            self.theta, self.grad = _planar_angles(X2, self.faces, gradients)
             self.X2 = X2.copy()
         return self.theta, self.grad
 
 
-def _residual_and_jacobian(X2: np.ndarray, F: np.ndarray, row: np.ndarray,
-                           corner: np.ndarray, sign: np.ndarray, m: int,
-                           jac: bool = True, angles: _Angles | None = None):
-    """Kawasaki residuals (m,) and their Jacobian (m × 2N) at planar positions X2."""
-    n = X2.shape[0]
-    theta, grad = (angles or _Angles(F))(X2, jac)
-    th = theta.ravel()[corner]
-    g = np.bincount(row, weights=sign * th, minlength=m)
-    if not jac:
-        return g, None
-    fi = corner // 3
-    ci = corner % 3
-    gr = grad[fi, ci]                      # (k, 3 vertices, 3 coords)
-    verts = F[fi]                          # (k, 3)
-    rr = np.repeat(row, 6)
-    cols = (2 * verts[:, :, None] + np.arange(2)[None, None, :]).reshape(-1)
-    vals = (sign[:, None, None] * gr[:, :, :2]).reshape(-1)
-    C = sp.csr_matrix((vals, (rr, cols)), shape=(m, 2 * n))
-    return g, C
+def _planar_angles(X2: np.ndarray, faces: np.ndarray, gradients: bool):
+    """Corner angles (F, 3) of planar triangles and (``gradients``) their gradients
+    (F, 3, 3, 2), ``grad[f, i, j] = d theta[f, i] / d X2[faces[f, j]]``: the formulas
+    of :func:`rigidfold.geometry.sector_angle_gradients` with the normal ``(0, 0, ±1)``
+    written out (a third of its time at 10k vertices: no z components, no normals to
+    normalise). The angles are the same expression whether or not the gradients are
+    asked for, so a line search's residuals and the next Jacobian's agree to the bit."""
+    p = X2[faces]                                     # (F, 3, 2)
+    e1 = p[:, (1, 2, 0)] - p                          # corner -> next corner
+    e2 = p[:, (2, 0, 1)] - p                          # corner -> previous corner
+    e1x, e1y, e2x, e2y = e1[..., 0], e1[..., 1], e2[..., 0], e2[..., 1]
+    cr = e1x * e2y - e1y * e2x
+    theta = np.arctan2(np.abs(cr), e1x * e2x + e1y * e2y)
+    if not gradients:
+        return theta, None
+    s = np.sign(cr[:, :1])[..., None]                 # the face's normal, +-e_z
+    l1 = (e1x * e1x + e1y * e1y)[..., None]
+    l2 = (e2x * e2x + e2y * e2y)[..., None]
+    # d theta / d b = -(n x e1) / |e1|^2, d theta / d c = (n x e2) / |e2|^2,
+    # n x (x, y, 0) = s (-y, x, 0)
+    gb = -s * np.stack([-e1y, e1x], axis=-1) / l1
+    gc = s * np.stack([-e2y, e2x], axis=-1) / l2
+    grad = np.empty(faces.shape + (3, 2))
+    grad[:, (0, 1, 2), (0, 1, 2)] = -(gb + gc)
+    grad[:, (0, 1, 2), (1, 2, 0)] = gb
+    grad[:, (0, 1, 2), (2, 0, 1)] = gc
+    return theta, grad
+
+
+class _Kawasaki:
+    """The Kawasaki rows of a pattern (:func:`kawasaki_rows`) as functions of its planar
+    positions: residuals (m,) and their Jacobian (m x 2N, CSR of a fixed pattern built
+    once: each call only sums its entries into place, no COO sort)."""
+
+    def __init__(self, pattern: Pattern, angles: _Angles) -> None:
+        row_v, self.corner, self.sign, self.skipped = kawasaki_rows(pattern)
+        uniq, self.row = np.unique(row_v, return_inverse=True)
+        self.m = int(uniq.size)
+        self.angles = angles
+        F = np.asarray(pattern.faces_vertices, dtype=np.int64)
+        N = pattern.n_vertices
+        self.fi, self.ci = self.corner // 3, self.corner % 3
+        # entries (corner, triangle vertex j, coordinate x); row r holds the columns
+        # 2u, 2u + 1 of every distinct vertex u of its corners' triangles, ascending
+        pair = self.row[:, None].astype(np.int64) * N + F[self.fi]
+        upair, pinv = np.unique(pair.ravel(), return_inverse=True)
+        self.inverse = (2 * pinv[:, None] + np.arange(2)).ravel()
+        self.indices = (2 * (upair % N)[:, None] + np.arange(2)).ravel().astype(np.int32)
+        self.indptr = np.concatenate([[0], np.cumsum(2 * np.bincount(upair // N,
+                                                                     minlength=self.m))]
+                                     ).astype(np.int32)
+        self.shape = (self.m, 2 * N)
+
+    def __call__(self, X2: np.ndarray, jac: bool = True):
+        """Residuals and (``jac``) the Jacobian at planar positions X2."""
+        theta, grad = self.angles(X2, jac)
+        g = np.bincount(self.row, weights=self.sign * theta.ravel()[self.corner],
+                        minlength=self.m)
+        if not jac:
+            return g, None
+        vals = (self.sign[:, None, None] * grad[self.fi, self.ci]).ravel()
+        data = np.bincount(self.inverse, weights=vals, minlength=self.indices.size)
+        return g, sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
 
 
 # ============================================================================ loops
@@ -324,6 +402,12 @@ class _Loops:
     x_indices: np.ndarray
     x_indptr: np.ndarray
     angles: _Angles
+    _last: list = dataclasses.field(default_factory=list)   # [theta, linkage at theta]
+
+    @property
+    def all_rows(self) -> bool:
+        """Every vertex of the linkage has a free crease (no rows to pick)."""
+        return self.rows.size == 3 * self.L.vertices.size
 
     @classmethod
     def build(cls, pattern: Pattern, held: str = HELD,
@@ -341,21 +425,36 @@ class _Loops:
                              -1) >= 0).any(axis=1)
         rows = (3 * np.flatnonzero(has_free)[:, None] + np.arange(3)).ravel()
         faces = np.asarray(pattern.faces_vertices, np.int64)
-        # entries (v, k, component, corner vertex j, coordinate x) of d r / d X
+        # entries (v, k, component, corner vertex j, coordinate x) of d r / d X, in C
+        # order over the ring slots that are on. Row 3v + component holds, for every
+        # distinct vertex u of v's ring faces (ascending), the columns 2u, 2u + 1: the
+        # distinct (v, u) pairs are found once (not per component and coordinate, six
+        # times as many entries to sort)
         Vi = iv.size
+        N = pattern.n_vertices
         c = np.maximum(corners, 0)
-        verts = faces[c // 3]
-        shape = (Vi, D, 3, 3, 2)
-        r = np.broadcast_to((3 * np.arange(Vi))[:, None, None, None, None]
-                            + np.arange(3)[None, None, :, None, None], shape)
-        col = np.broadcast_to(2 * verts[:, :, None, :, None]
-                              + np.arange(2)[None, None, None, None, :], shape)
-        m = np.broadcast_to(on[:, :, None, None, None], shape)
-        n2 = 2 * pattern.n_vertices
-        lin = r[m].astype(np.int64) * n2 + col[m]
-        uniq, inverse = np.unique(lin, return_inverse=True)
-        urow, ucol = uniq // n2, uniq % n2
-        indptr = np.concatenate([[0], np.cumsum(np.bincount(urow, minlength=3 * Vi))])
+        verts = faces[c // 3]                                     # (Vi, D, 3)
+        pair = (np.arange(Vi)[:, None, None] * N + verts)[on]     # (slots, 3)
+        upair, pinv = np.unique(pair.ravel(), return_inverse=True)
+        count = np.bincount(upair // N, minlength=Vi)             # distinct u per v
+        start = np.concatenate([[0], np.cumsum(count)])[:-1]
+        pv = (upair // N)[pinv].reshape(pair.shape)               # v of each entry
+        local = pinv.reshape(pair.shape) - start[pv]              # rank of u in v's ring
+        # data position of (slot, component, j, x): 6 start_v + 2 count_v component +
+        # 2 local + x
+        pos = (6 * start[pv] + 2 * local)[:, None, :, None] \
+            + (2 * count[pv])[:, None, :, None] * np.arange(3)[None, :, None, None] \
+            + np.arange(2)[None, None, None, :]
+        inverse = pos.ravel()
+        ucol = (2 * (upair % N)[:, None] + np.arange(2)).ravel()      # per pair: 2u, 2u+1
+        # row 3v + k: the pairs of v (2 count_v columns), repeated for k = 0, 1, 2
+        pair_start = np.repeat(start, 3)
+        pair_count = np.repeat(count, 3)
+        first = np.repeat(2 * pair_start, 2 * pair_count)
+        within = np.arange(int(2 * pair_count.sum())) - np.repeat(
+            np.concatenate([[0], np.cumsum(2 * pair_count)])[:-1], 2 * pair_count)
+        ucol = ucol[first + within]
+        indptr = np.concatenate([[0], np.cumsum(2 * pair_count)])
         return cls(L, corners, on, rows, faces, pattern.n_vertices, inverse,
                    ucol.astype(np.int32), indptr.astype(np.int32),
                    angles if angles is not None else _Angles(faces))
@@ -364,62 +463,74 @@ class _Loops:
         """The linkage with the sector angles of positions X2 and (``gradients``) the
         corner angles' gradients."""
         theta, grad = self.angles(X2, gradients)
+        cached = self._last
+        if cached and cached[0] is theta:     # the same positions: the same linkage
+            return cached[1], grad
         c = np.maximum(self.corners, 0)
         th = np.where(self.on, theta.ravel()[c], 0.0)
         phi = np.cumsum(th, axis=1) - th
         L = dataclasses.replace(self.L, phi=phi, closing=th.sum(axis=1))
+        self._last[:] = [theta, L]
         return L, grad
 
     def residual(self, X2: np.ndarray, rho: np.ndarray) -> tuple[np.ndarray, float]:
         """Loop residual rows and ``max |Q - I|`` (no Jacobian)."""
         L, _ = self.at(X2, gradients=False)
-        Q, _ = L.loop_matrices(rho)
-        err = float(np.abs(Q - np.eye(3)).max()) if Q.shape[0] else 0.0
-        return _vee_skew(Q).ravel()[self.rows], err
+        g, err = L.closure(rho)
+        return (g if self.all_rows else g[self.rows]), err
 
     def evaluate(self, X2: np.ndarray, rho: np.ndarray, *, positions: bool = True):
         """Loop residual rows, their Jacobian in the fold angles (rows × n) and, with
-        ``positions``, in the planar positions (rows × 2N); and ``max |Q - I|``."""
+        ``positions``, in the planar positions (rows × 2N); and ``max |Q - I|``.
+
+        The fold-angle part is :meth:`rigidfold.linkage.Linkage.evaluate` (quaternion
+        loop products); the position part needs the sector twists ``z_k = W_{<=k} e_z``
+        too, from the same quaternion prefixes (module notes; a third of the cost of
+        the rotation-matrix products they replace)."""
         L, grad = self.at(X2, gradients=positions)
-        Vi, D = L.ring_edges.shape
-        # one pass: Q, the crease twists w_k = W_{<k} u_k and the sector twists
-        # z_k = W_{<=k} e_z (module notes)
-        W = np.broadcast_to(np.eye(3), (Vi, 3, 3)).copy()
-        tw = np.zeros((Vi, D, 3))
-        zt = np.zeros((Vi, D, 3)) if positions else None
-        for k in range(D):
-            e = L.ring_edges[:, k]
-            on = e >= 0
-            c, sn = np.cos(L.phi[:, k]), np.sin(L.phi[:, k])
-            ang = np.where(on, rho[np.where(on, e, 0)], 0.0)
-            tw[:, k] = np.einsum("vij,vj->vi", W, np.stack([c, sn, np.zeros(Vi)], 1)) \
-                * on[:, None]
-            W = W @ _rotations_in_plane(c, sn, ang)
-            if positions:
-                zt[:, k] = W[:, :, 2] * on[:, None]
-        Cz, Sz = np.cos(L.closing), np.sin(L.closing)
-        Rz = np.zeros((Vi, 3, 3))
-        Rz[:, 0, 0], Rz[:, 0, 1], Rz[:, 1, 0], Rz[:, 1, 1], Rz[:, 2, 2] = Cz, -Sz, Sz, Cz, 1
-        Q = W @ Rz
-        err = float(np.abs(Q - np.eye(3)).max()) if Vi else 0.0
-        g = _vee_skew(Q).ravel()
-        tr = np.trace(Q, axis1=1, axis2=2)
-        M = 0.5 * (tr[:, None, None] * np.eye(3) - Q)
-        cols = np.einsum("vij,vkj->vki", M, tw)             # as Linkage.evaluate
-        vals = cols.transpose(0, 2, 1)[L._entry_mask]
-        Cr = sp.csr_matrix((vals[L._csr_order], L._csr_indices, L._csr_indptr),
-                           shape=(L.n_constraints, L.n_variables))[self.rows]
-        g = g[self.rows]
+        g, Cr, err = L.evaluate(rho)
+        if not self.all_rows:
+            g, Cr = g[self.rows], Cr[self.rows]
         if not positions:
             return g, Cr, None, err
+        Vi, D = L.ring_edges.shape
+        on = L.ring_edges >= 0
+        half = 0.5 * np.where(on, rho[np.where(on, L.ring_edges, 0)], 0.0)
+        ca, sa = np.cos(half), np.sin(half)
+        bx, by = sa * np.cos(L.phi), sa * np.sin(L.phi)
+        # W_{<=k} as unit quaternions (w, x, y, z), times the crease rotations
+        # (cos a/2, sin a/2 (c, s, 0)) in ring order; z_k = W_{<=k} e_z
+        w, x, y, z = np.ones(Vi), np.zeros(Vi), np.zeros(Vi), np.zeros(Vi)
+        zt = np.empty((Vi, D, 3))
+        for k in range(D):
+            b0, b1, b2 = ca[:, k], bx[:, k], by[:, k]
+            w, x, y, z = (w * b0 - x * b1 - y * b2, w * b1 + x * b0 - z * b2,
+                          w * b2 + y * b0 + z * b1, z * b0 + x * b2 - y * b1)
+            zt[:, k, 0] = 2.0 * (x * z + w * y)
+            zt[:, k, 1] = 2.0 * (y * z - w * x)
+            zt[:, k, 2] = 1.0 - 2.0 * (x * x + y * y)
+        # Q = W R_z(closing): the quaternion times (cos c/2, 0, 0, sin c/2)
+        hc, hs = np.cos(0.5 * L.closing), np.sin(0.5 * L.closing)
+        w, x, y, z = w * hc - z * hs, x * hc + y * hs, y * hc - x * hs, z * hc + w * hs
+        Q = np.empty((Vi, 3, 3))
+        Q[:, 0, 0] = 1.0 - 2.0 * (y * y + z * z)
+        Q[:, 0, 1], Q[:, 0, 2] = 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)
+        Q[:, 1, 0], Q[:, 1, 2] = 2.0 * (x * y + w * z), 2.0 * (y * z - w * x)
+        Q[:, 1, 1] = 1.0 - 2.0 * (x * x + z * z)
+        Q[:, 2, 0], Q[:, 2, 1] = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x)
+        Q[:, 2, 2] = 1.0 - 2.0 * (x * x + y * y)
+        tr = np.trace(Q, axis1=1, axis2=2)
+        M = 0.5 * (tr[:, None, None] * np.eye(3) - Q)
         dr = np.einsum("vij,vkj->vki", M, zt)[self.on]         # (ring slots, 3)
         c = self.corners[self.on]
-        gr = grad[c // 3, c % 3][..., :2]                     # (ring slots, 3, 2)
+        gr = grad[c // 3, c % 3]                              # (ring slots, 3, 2)
         vx = dr[:, :, None, None] * gr[:, None, :, :]         # (slots, 3, 3, 2), C order
         data = np.bincount(self.x_inverse, weights=vx.ravel(),
                            minlength=self.x_indices.size)
         CX = sp.csr_matrix((data, self.x_indices, self.x_indptr),
-                           shape=(3 * Vi, 2 * self.n_vertices))[self.rows]
+                           shape=(3 * Vi, 2 * self.n_vertices))
+        if not self.all_rows:
+            CX = CX[self.rows]
         return g, Cr, CX, err
 
 
@@ -438,10 +549,17 @@ of a Miura sheet sent every right-hand side through deflation (~10 solves, not 2
 class _Chord:
     """Least-norm steps through one factorisation kept while the residual contracts by
     4 per step (chord Gauss-Newton: a solve instead of a factorisation, which costs ~30
-    solves at 10k vertices); refactored (the symbolic analysis reused) otherwise."""
+    solves at 10k vertices); refactored (the symbolic analysis reused) otherwise.
 
-    def __init__(self, name: str, what: str, contract: float = 0.25) -> None:
+    ``first_kind``: the factorisation is of ``Cᵀ C + λ I`` (:func:`least_squares`, the
+    same absolute λ as :func:`least_norm` would take, two rounds of refinement) — the
+    same regularised step as ``C Cᵀ + λ I`` up to rounding along ``null C`` (module
+    notes), from a factor half the size for the joint Jacobian."""
+
+    def __init__(self, name: str, what: str, contract: float = 0.25,
+                 first_kind: bool = False) -> None:
         self.name, self.what, self.contract = name, what, contract
+        self.first_kind = first_kind
         self.ln = None
         self.last = np.inf
         self.factorisations = 0
@@ -458,20 +576,31 @@ class _Chord:
             or self.ln.shape != C.shape
         self.last = merit
         try:
-            if fresh:
+            if fresh and self.first_kind:
+                m, n = C.shape
+                self.ln = least_squares(C, previous=self.ln, regularization=1e-12 * n / m,
+                                        tolerances=_STEP_TOLERANCES)
+                self.factorisations += 1
+            elif fresh:
                 self.ln = least_norm(C, previous=self.ln, tolerances=_STEP_TOLERANCES)
                 self.factorisations += 1
             rhs = g if a is None else g + self.ln.C @ a
-            sol = self.ln.solve(rhs)
+            if self.first_kind:
+                x = self.ln.solve(rhs, refinements=2)
+                ok, message = bool(np.all(np.isfinite(x))), "a step is not finite"
+            else:
+                sol = self.ln.solve(rhs)
+                x, message = sol.x, sol.message
+                ok = sol.success and bool(np.all(np.isfinite(x)))
         except RigidfoldError as err:
             raise InputError(f"regularisation failed: the {self.what} system is singular "
                              f"({err})", self.name) from None
-        if not sol.success or not np.all(np.isfinite(sol.x)):
+        if not ok:
             if not fresh:           # a stale factor: try once more with a fresh one
                 return self.step(C, g, merit, a, fresh=True)
             raise InputError(f"regularisation failed: the {self.what} system is singular "
-                             f"({sol.message})", self.name)
-        return sol.x if a is None else a - sol.x
+                             f"({message})", self.name)
+        return x if a is None else a - x
 
 
 def _norm2(*parts) -> float:
@@ -511,6 +640,13 @@ def _phase_a(loops: _Loops, pattern: Pattern, X2: np.ndarray, target, eps: float
     if not np.any(t):
         return None
     _, C0, _, _ = loops.evaluate(X2, np.zeros(E), positions=False)
+    # at the flat state the normal-rotation rows are exactly 0 (every twist is in the
+    # plane): left out, the projection is the same and its factor a third smaller
+    # (measured 0.098 s against 0.052 s at 10k vertices)
+    live = np.zeros(C0.shape[0], dtype=bool)
+    live[np.repeat(np.arange(C0.shape[0]), np.diff(C0.indptr))[C0.data != 0]] = True
+    if not live.all():
+        C0 = C0[live]
     try:
         d = least_norm(C0).project(t)
     except RigidfoldError as err:
@@ -557,6 +693,43 @@ def _phase_a(loops: _Loops, pattern: Pattern, X2: np.ndarray, target, eps: float
     return _full(L, E, rho), float(err), (dn, s0)
 
 
+class _JointLayout:
+    """The joint Jacobian ``[[CX, w Cr], [Ck, 0], [0, Cn]]`` (loop rows scaled by ``zs``)
+    as one CSR of a fixed pattern: the blocks' patterns do not change from step to step,
+    so the stacked matrix's arrays are built once (``scipy.sparse.bmat``, with entry
+    numbers for data) and each step only gathers and scales the blocks' data. The scaling
+    is applied to the data, never by a product (which drops the entries that are 0 at
+    this state, so that the pattern, and with it the analysis, changed)."""
+
+    def __init__(self, blocks: list, zs: np.ndarray, w: float, kawasaki: bool) -> None:
+        CX, Cr = blocks[0], blocks[1]
+        counts = [b.nnz for b in blocks]
+        offsets = np.concatenate([[0], np.cumsum(counts)])
+        tagged = [sp.csr_matrix((np.arange(o, o + b.nnz, dtype=float) + 1.0, b.indices,
+                                 b.indptr), shape=b.shape)
+                  for o, b in zip(offsets, blocks)]
+        rows = [[tagged[0], tagged[1]]]
+        if kawasaki:
+            rows.append([tagged[2], None])
+        rows.append([None, tagged[-1]])
+        T = sp.bmat(rows, format="csr")
+        self.take = T.data.astype(np.int64) - 1
+        self.indices, self.indptr, self.shape = T.indices, T.indptr, T.shape
+        self.counts = counts
+        scale = np.ones(offsets[-1])
+        scale[:counts[0]] = np.repeat(zs, np.diff(CX.indptr))
+        scale[counts[0]:offsets[2]] = np.repeat(zs * w, np.diff(Cr.indptr))
+        self.scale = scale[self.take]
+
+    def matrix(self, blocks: list) -> sp.csr_matrix:
+        if [b.nnz for b in blocks] != self.counts:
+            raise AssertionError("the joint Jacobian's pattern changed")
+        data = np.concatenate([b.data for b in blocks])[self.take] * self.scale
+        C = sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
+        C.has_sorted_indices = True
+        return C
+
+
 def _phase_b(loops: _Loops, pattern: Pattern, X0: np.ndarray, X: np.ndarray,
              rho: np.ndarray, dn: np.ndarray, s0: float, eps: float, kawasaki,
              kawasaki_value, mk: int, atol: float, loop_tol: float, tol: float,
@@ -577,7 +750,8 @@ def _phase_b(loops: _Loops, pattern: Pattern, X0: np.ndarray, X: np.ndarray,
     # step's move changes the Jacobian by ~1e-4 relative, against singular values down
     # to ~1e-4 of the typical one, so stale steps through the first factor contracted
     # only by ~0.45 per step (measured); through the second they converge at once
-    chord = _Chord(name, "folded-state")
+    chord = _Chord(name, "folded-state", first_kind=True)
+    layout = None
     for n_b in range(max_iterations + 1):
         gl, Cr, CX, err = loops.evaluate(X, _full(L, E, rho))
         gk, Ck = kawasaki(X)
@@ -591,18 +765,11 @@ def _phase_b(loops: _Loops, pattern: Pattern, X0: np.ndarray, X: np.ndarray,
             return (f"no state folded by {eps:g} rad with rigid panels found near the "
                     f"drawing (loop residual {err:.2g}, Kawasaki {kmax:.2g} rad after "
                     f"{n_b} steps)")
-        # the rows scaled in place, not by a product (which drops the entries that are
-        # 0 at this state, so that the pattern, and with it the analysis, changed)
-        CX.data *= np.repeat(zs, np.diff(CX.indptr))
-        Cr.data *= np.repeat(zs * w, np.diff(Cr.indptr))
-        rows = [[CX, Cr]]
-        res = [zs * gl]
-        if mk:
-            rows.append([Ck, None])
-            res.append(gk)
-        rows.append([None, Cn])
-        res.append(np.array([dn @ rho - s0]))
-        C = sp.bmat(rows, format="csr")
+        blocks = [CX, Cr] + ([Ck] if mk else []) + [Cn]
+        if layout is None:
+            layout = _JointLayout(blocks, zs, w, mk > 0)
+        C = layout.matrix(blocks)
+        res = [zs * gl] + ([gk] if mk else []) + [np.array([dn @ rho - s0])]
         if err <= 1e-9 and kmax <= 1e-9:
             # close: plain least-norm steps polish it (quadratically; the projection
             # from the drawing converges only linearly, and moves nothing more here)
@@ -680,20 +847,14 @@ def _regularize(pattern: Pattern, target: np.ndarray | None, tol_mm: float | Non
         raise InputError("the drawing has no faces: nothing to regularise", name)
     N = X0.shape[0]
     F = np.asarray(pattern.faces_vertices, dtype=np.int64)
-    row_v, corner, sign, skipped = kawasaki_rows(pattern)
-    uniq, krow = np.unique(row_v, return_inverse=True)
-    mk = uniq.size
+    angles = _Angles(F)
+    kawasaki = _Kawasaki(pattern, angles)
+    skipped, mk = kawasaki.skipped, kawasaki.m
     X = X0[:, :2].copy()
     it = 0
 
-    angles = _Angles(F)
-
-    def kawasaki(X2):
-        return _residual_and_jacobian(X2, F, krow, corner, sign, mk, angles=angles)
-
     def kawasaki_value(X2):
-        return _residual_and_jacobian(X2, F, krow, corner, sign, mk, jac=False,
-                                      angles=angles)[0]
+        return kawasaki(X2, jac=False)[0]
 
     # phase 0: Kawasaki alone
     g, C = kawasaki(X)

@@ -166,3 +166,75 @@ def test_a_square_twist_gets_only_kawasaki_and_says_why(corpus):
     assert r.fold_angles is None and "no state folded" in r.missing
     assert "only Kawasaki made exact" in r.note()
     assert r.residual_after <= 1e-12 and r.max_move <= r.tolerance
+
+
+def _central_difference(f, x: np.ndarray, h: float) -> np.ndarray:
+    cols = []
+    for j in range(x.size):
+        xp, xm = x.copy(), x.copy()
+        xp[j] += h
+        xm[j] -= h
+        cols.append((f(xp) - f(xm)) / (2 * h))
+    return np.column_stack(cols)
+
+
+def test_the_loop_and_kawasaki_jacobians_are_the_derivatives_of_their_residuals():
+    """The closed-form Jacobians phase B factors (loop rows in the positions and fold
+    angles, Kawasaki rows in the positions) against central differences of the
+    residuals, at a drawing and a state folded by 0.1 rad; and the loop residual against
+    the rotation-matrix product of :meth:`rigidfold.linkage.Linkage.loop_matrices`."""
+    from rigidfold import regularize as reg
+    from rigidfold.linkage import _vee_skew
+
+    p = _rounded_svg_pattern(3, 3, 60.0)
+    rho_full, _ = reg.first_order_state(p)
+    loops = reg._Loops.build(p)
+    X2 = np.asarray(p.vertices_coords)[:, :2].copy()
+    free = loops.L.free_edges
+    g, Cr, CX, _ = loops.evaluate(X2, rho_full)
+    N = X2.shape[0]
+
+    def loop_x(x):
+        return loops.residual(x.reshape(N, 2), rho_full)[0]
+
+    def loop_rho(r):
+        full = rho_full.copy()
+        full[free] = r
+        return loops.residual(X2, full)[0]
+
+    fd_x = _central_difference(loop_x, X2.ravel(), 1e-6)
+    fd_r = _central_difference(loop_rho, rho_full[free], 1e-6)
+    assert np.abs(CX.toarray() - fd_x).max() <= 1e-7 * np.abs(fd_x).max()
+    assert np.abs(Cr.toarray() - fd_r).max() <= 1e-7 * np.abs(fd_r).max()
+    # the residual by a second method: rotation matrices, not quaternions
+    L, _ = loops.at(X2, gradients=False)
+    Q, _ = L.loop_matrices(rho_full)
+    assert np.abs(_vee_skew(Q).ravel()[loops.rows] - g).max() <= 1e-14
+    # Kawasaki: residual and Jacobian
+    kaw = reg._Kawasaki(p, reg._Angles(np.asarray(p.faces_vertices)))
+    gk, Ck = kaw(X2)
+    fd_k = _central_difference(lambda x: kaw(x.reshape(N, 2), jac=False)[0],
+                               X2.ravel(), 1e-6)
+    assert kaw.m > 0
+    assert np.abs(Ck.toarray() - fd_k).max() <= 1e-7 * np.abs(fd_k).max()
+    assert np.abs(gk).max() == pytest.approx(_kawasaki_by_directions(p).max(), rel=1e-6)
+
+
+def test_planar_corner_angles_and_gradients_are_the_meshs():
+    """The planar corner angles and gradients the regulariser uses are those of
+    :func:`rigidfold.geometry.sector_angle_gradients` on the same triangles in 3-D,
+    both orientations."""
+    from rigidfold import geometry
+    from rigidfold.regularize import _planar_angles
+
+    rng = np.random.default_rng(3)
+    X2 = rng.normal(size=(40, 2))
+    faces = np.array([rng.choice(40, 3, replace=False) for _ in range(60)])
+    theta, grad = _planar_angles(X2, faces, True)
+    theta_only, none = _planar_angles(X2, faces, False)
+    X3 = np.column_stack([X2, np.zeros(40)])
+    t_ref, g_ref = geometry.sector_angle_gradients(X3, faces)
+    assert none is None and np.array_equal(theta, theta_only)
+    assert np.abs(theta - t_ref).max() <= 1e-14
+    assert np.abs(grad - g_ref[..., :2]).max() <= 1e-12 * np.abs(g_ref).max()
+    assert np.all(g_ref[..., 2] == 0)
