@@ -95,7 +95,12 @@ machine (the ratios are what matter):
   angles and gradients in the plane (2-D, no normals): 0.12 s against 0.26 s for the
   loops, 0.06 s against 0.12 s for the angles (cProfile, load 4.7 after against 2.6
   before); the linkage at one set of positions kept for the residual and the Jacobian
-  there.
+  there;
+- Jacobians only for the steps that factor them (phases 0 and B): a step through a kept
+  factor needs the residual alone, and phase B takes it from the line search's last
+  trial (the same bits as evaluating it again). At 10k that drops the Jacobians of the
+  two stale Kawasaki steps and of the stale polish step, and the corner-angle gradients
+  computed ahead at every trial point.
 
 Tried and rejected (measured): steps through the *first* factor alone contracted only
 by ~0.45 a step (the first step's move changes the Jacobian by ~1e-4 relative, and the
@@ -564,17 +569,27 @@ class _Chord:
         self.last = np.inf
         self.factorisations = 0
 
-    def step(self, C: sp.csr_matrix, g: np.ndarray, merit: float,
+    def will_factor(self, merit: float, fresh: bool = False) -> bool:
+        """Whether :meth:`step` with this merit factors anew (else the kept factor)."""
+        return fresh or self.ln is None or not merit <= self.contract * self.last
+
+    def step(self, C, g: np.ndarray, merit: float,
              a: np.ndarray | None = None, fresh: bool = False) -> np.ndarray:
         """``C⁺ g`` through the kept factor (or a new one: ``fresh``, the first step, a
         residual that did not contract, a new shape). With ``a``: the step measured from
         ``a``, ``a - C_f⁺ (g + C_f a)`` with ``C_f`` the *factored* Jacobian, so that a
         fixed point of stale steps is still an exact solution (``g = 0``) whose move lies
         in the row space of ``C_f`` (with ``C @ a`` in place of ``C_f @ a`` the stale
-        steps stalled at ``g = (C - C_f) (X - X_0)``, measured 2.7e-7)."""
-        fresh = fresh or self.ln is None or not merit <= self.contract * self.last \
-            or self.ln.shape != C.shape
+        steps stalled at ``g = (C - C_f) (X - X_0)``, measured 2.7e-7).
+
+        ``C`` may be a function returning the Jacobian: it is called only when a
+        factorisation is due, so that a step through the kept factor costs no Jacobian
+        (the residual ``g`` is all it needs). The Jacobian's shape is fixed for one
+        chord (one phase of one pattern)."""
+        fresh = self.will_factor(merit, fresh)
         self.last = merit
+        if fresh and callable(C):
+            C = C()
         try:
             if fresh and self.first_kind:
                 m, n = C.shape
@@ -752,9 +767,13 @@ def _phase_b(loops: _Loops, pattern: Pattern, X0: np.ndarray, X: np.ndarray,
     # only by ~0.45 per step (measured); through the second they converge at once
     chord = _Chord(name, "folded-state", first_kind=True)
     layout = None
+    trial = None            # the line search's residuals at the accepted point
     for n_b in range(max_iterations + 1):
-        gl, Cr, CX, err = loops.evaluate(X, _full(L, E, rho))
-        gk, Ck = kawasaki(X)
+        if trial is None:
+            gl, err = loops.residual(X, _full(L, E, rho))
+            gk = kawasaki_value(X)
+        else:
+            gl, err, gk = trial
         kmax = float(np.max(np.abs(gk))) if mk else 0.0
         if err <= loop_tol and kmax <= atol:
             return X, rho, float(err), n_b
@@ -765,10 +784,14 @@ def _phase_b(loops: _Loops, pattern: Pattern, X0: np.ndarray, X: np.ndarray,
             return (f"no state folded by {eps:g} rad with rigid panels found near the "
                     f"drawing (loop residual {err:.2g}, Kawasaki {kmax:.2g} rad after "
                     f"{n_b} steps)")
-        blocks = [CX, Cr] + ([Ck] if mk else []) + [Cn]
-        if layout is None:
-            layout = _JointLayout(blocks, zs, w, mk > 0)
-        C = layout.matrix(blocks)
+        def jacobian(X=X, rho=rho):
+            nonlocal layout
+            _, Cr, CX, _ = loops.evaluate(X, _full(L, E, rho))
+            blocks = [CX, Cr] + ([kawasaki(X)[1]] if mk else []) + [Cn]
+            if layout is None:
+                layout = _JointLayout(blocks, zs, w, mk > 0)
+            return layout.matrix(blocks)
+
         res = [zs * gl] + ([gk] if mk else []) + [np.array([dn @ rho - s0])]
         if err <= 1e-9 and kmax <= 1e-9:
             # close: plain least-norm steps polish it (quadratically; the projection
@@ -776,15 +799,13 @@ def _phase_b(loops: _Loops, pattern: Pattern, X0: np.ndarray, X: np.ndarray,
             a = np.zeros(2 * N + rho.size)
         else:
             a = np.concatenate([(X0 - X).ravel(), np.zeros(rho.size)])
-        z = chord.step(C, np.concatenate(res), math.sqrt(f0), a, fresh=n_b < 2)
+        z = chord.step(jacobian, np.concatenate(res), math.sqrt(f0), a, fresh=n_b < 2)
         # damped: the full step unless it raises the residual (then halved, up to
         # 1/64); the projection from the drawing makes the full step the usual one. A
         # step that lands within the tolerances is taken whatever its residual's size
         for k in range(7):
             Xt = X + z[:2 * N].reshape(-1, 2)
             rt = rho + w * z[2 * N:]
-            if k == 0:
-                loops.angles(Xt, True)      # kept for the next step's Jacobians
             gl_t, err_t = loops.residual(Xt, _full(L, E, rt))
             gk_t = kawasaki_value(Xt)
             done = err_t <= loop_tol and (not mk or np.max(np.abs(gk_t)) <= atol)
@@ -792,6 +813,7 @@ def _phase_b(loops: _Loops, pattern: Pattern, X0: np.ndarray, X: np.ndarray,
                 break
             z = 0.5 * z
         X, rho = Xt, rt
+        trial = (gl_t, err_t, gk_t)
         move = float(np.linalg.norm(X - X0, axis=1).max())
         if not np.isfinite(move) or move > 100.0 * tol:
             return (f"no state folded by {eps:g} rad with rigid panels found near the "
@@ -857,16 +879,18 @@ def _regularize(pattern: Pattern, target: np.ndarray | None, tol_mm: float | Non
         return kawasaki(X2, jac=False)[0]
 
     # phase 0: Kawasaki alone
-    g, C = kawasaki(X)
+    g = kawasaki_value(X)
     before = float(np.max(np.abs(g))) if mk else 0.0
     chord = _Chord(name, "Kawasaki")
     while mk and np.max(np.abs(g)) > atol:
         if it >= max_iterations:
             raise InputError(f"regularisation did not converge: Kawasaki residual "
                              f"{np.max(np.abs(g)):.2g} rad after {it} steps", name)
-        X = X - chord.step(C, g, float(np.max(np.abs(g)))).reshape(-1, 2)
+        X2 = X
+        X = X - chord.step(lambda: kawasaki(X2)[1], g,
+                           float(np.max(np.abs(g)))).reshape(-1, 2)
         it += 1
-        g, C = kawasaki(X)
+        g = kawasaki_value(X)
 
     X_k, it_k = X.copy(), it
     # phases A and B: a folded state
