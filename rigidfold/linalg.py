@@ -161,6 +161,8 @@ __all__ = [
     "LeastNormSolution",
     "LeastNorm",
     "least_norm",
+    "NormalEquations",
+    "NonFiniteMatrixError",
     "LeastSquares",
     "least_squares",
     "ColumnLeastNorm",
@@ -295,7 +297,7 @@ def available_backends() -> tuple[str, ...]:
 
 def _resolve_backend(backend: str) -> str:
     if backend == "auto":
-        return next(b for b in _AUTO_ORDER if _backend_importable(b))
+        return next((b for b in _AUTO_ORDER if _backend_importable(b)), "superlu")
     if backend not in BACKENDS:
         raise InputError(f"backend must be 'auto' or one of {BACKENDS}, got {backend!r}")
     if not _backend_importable(backend):
@@ -383,9 +385,13 @@ def _superlu_factorise(C: sp.csr_matrix, lam: float) -> _Factorisation:
 
 
 def _cholespy_factorise(C: sp.csr_matrix, lam: float) -> _Factorisation:
+    return _Factorisation(_cholespy_factorise_matrix(_normal_matrix(C, lam)), None, None)
+
+
+def _cholespy_factorise_matrix(M: sp.csr_matrix) -> Callable[[FloatArray], FloatArray]:
+    """cholespy's Cholesky factor of the formed matrix ``M`` (CSR, sorted): its solve."""
     from cholespy import CholeskySolverD, MatrixType
 
-    M = _normal_matrix(C, lam)
     m = M.shape[0]
     try:
         solver = CholeskySolverD(m, M.indptr.astype(np.int32), M.indices.astype(np.int32),
@@ -399,7 +405,7 @@ def _cholespy_factorise(C: sp.csr_matrix, lam: float) -> _Factorisation:
         solver.solve(b, x)
         return x
 
-    return _Factorisation(solve, None, None)
+    return solve
 
 
 # ============================================================================ analysis
@@ -713,46 +719,84 @@ def _row_norms_squared(C: sp.csr_matrix) -> FloatArray:
     return np.bincount(rows, weights=C.data ** 2, minlength=m)
 
 
-# ============================================================================ column form
-class ColumnLeastNorm:
-    """Least-norm Newton steps and null-space projections of a *tall* ``C`` (m > n)
-    through one factorisation of ``A = CᵀC + λI`` (n × n) instead of ``C Cᵀ + λI``
-    (m × m). Build it with :func:`least_norm_columns`.
+# ============================================================================ first kind
+class NormalEquations:
+    """Solves with a *tall* ``C`` (m × n, m ≥ n) through one factorisation of
+    ``A = CᵀC + λI`` (n × n), the normal equations of the first kind, instead of
+    ``C Cᵀ + λI`` (m × m): minimum-norm Newton steps and null-space projections (what
+    :class:`LeastNorm` gives, :func:`least_norm_columns`) and least-squares solves
+    (:func:`least_squares`). One class for both (they were two, ``ColumnLeastNorm`` and
+    ``LeastSquares``, which factored the same matrix; both names remain aliases).
 
-    The two are the same operators in exact arithmetic (``Cᵀ (C Cᵀ + λI)⁻¹ =
-    (CᵀC + λI)⁻¹ Cᵀ``, and ``I − Cᵀ (C Cᵀ + λI)⁻¹ C = λ (CᵀC + λI)⁻¹``), with the same
-    absolute λ (``regularization`` × the mean diagonal of ``C Cᵀ``). The loop closures of
+    Why the first kind for a tall ``C``: its ``C Cᵀ`` is singular (rank n < m), so every
+    right-hand side of the second kind is inconsistent at rounding level and goes through
+    deflation (about ten solves), and its factor is the larger one. The loop closures of
     a sheet with rigid panels are tall (3 rows per interior vertex, about 2 crease
     columns per vertex on a Miura sheet): at 10k faces (14 700 × 9 940) CHOLMOD's factor
-    of ``CᵀC`` had 0.18 M entries against 0.90 M for ``C Cᵀ``, and a factorisation cost
-    0.029 s against about 0.1 s, a solve 1 ms against 9 ms (measured on a loaded machine;
-    benchmarks/bench_kinematics.py has the quiet figures). A redundant row (which makes a
-    Newton residual inconsistent) costs nothing here: ``Cᵀ g`` is formed first, so there
-    is no ``g₀/λ`` content to deflate.
+    of ``CᵀC`` had 0.18 M entries against 0.90 M for ``C Cᵀ``; a factorisation cost
+    6–11 ms against 50–60 ms, a solve 0.4 ms against 1.4–7 ms
+    (benchmarks/bench_kinematics.py has the figures of one run). The regulariser's
+    fold-angle system at 10k vertices (29 403 × 19 800): 0.064 s against 0.23 s, solved
+    in 7 ms against 18 ms (a loaded machine; the ratios are what matter). A redundant row
+    costs nothing: ``Cᵀ g`` is formed first, so there is no ``g₀/λ`` content to deflate.
 
-    Rounding: a solve with ``A`` (condition ``‖A‖/λ`` ≥ 1e12) is backward stable, not
-    accurate along null(C) where ``A`` is ``λ``: see :meth:`newton_step` and
-    :meth:`project` for what each does about it and the accuracy measured (1e-7 to 1e-6
-    relative against the SVD pseudo-inverse on small rank-deficient matrices; 2e-10 and
-    6e-9 against :class:`LeastNorm` on a 10k-face Miura). Every solve gets one round of
-    iterative refinement on the products ``Cᵀ (C x)`` (``A`` is never formed).
+    The operators are those of the second kind in exact arithmetic
+    (``Cᵀ (C Cᵀ + λI)⁻¹ = (CᵀC + λI)⁻¹ Cᵀ``, ``I − Cᵀ (C Cᵀ + λI)⁻¹ C = λ (CᵀC + λI)⁻¹``);
+    the price is the squared condition number: a solve with ``A`` (condition ``‖A‖/λ``
+    ≥ 1e12 when ``C`` is rank-deficient) is backward stable, not accurate along null(C),
+    where ``A`` is ``λ``. What each operation does about it:
 
-    Attributes: ``C`` (the CSR Jacobian, read-only), ``shape``, ``backend``
-    (``"cholmod"`` or ``"superlu"``), ``regularization`` (absolute λ),
-    ``regularization_relative``, ``analysis_reused``, ``factor_seconds``.
+    - :meth:`newton_step` — the minimum-norm step ``C⁺ g`` (up to the λ bias): one
+      refinement round on ``A x = Cᵀ g``, then the filter ``x ← x − λ A⁻¹ x`` removes the
+      null(C) content the solve left (measured 9e-5 relative on a 60 × 40 matrix of rank
+      37 before it, 6e-8 after; 1e-7 to 1e-6 relative against the SVD pseudo-inverse,
+      2e-10 against :class:`LeastNorm` on a 10k-face Miura). 4 solves.
+    - :meth:`solve` — a least-squares solution ``min ‖C x − g‖``: rounds of refinement on
+      the least-squares residual (``x ← x + A⁻¹ Cᵀ (g − C x)``, which also removes the λ
+      bias), no filter: for a rank-deficient ``C`` the null(C) part of the rounding of
+      ``Cᵀ g``, ``ε ‖C‖ ‖g‖``, is blown up by ``1/λ`` to about ``ε/λ`` (1e-4) of the
+      solution (measured 7e-6 on a random 200 × 80 with one repeated column). Enough for
+      Gauss–Newton steps (the regulariser's phase A), not for an exact minimum-norm
+      answer. ``1 + refinements`` solves.
+    - :meth:`project` — ``(I − C⁺C) v`` as the filter ``P = λ A⁻¹`` applied twice, each
+      solve refined: range(Cᵀ) is scaled by ``(λ/(σ² + λ))²``, null(C) kept at its size
+      (no cancellation). On a 10k-face Miura ``‖C p‖`` was 3.7e-10 after one pass and
+      rounding level after two.
+
+    ``A`` is never formed for CHOLMOD (``cholesky_AAt`` of ``Cᵀ``, whose CSC arrays are
+    ``C``'s CSR arrays: nothing is copied or transposed); SuperLU and cholespy factor
+    the formed matrix. The symbolic analysis of ``previous`` is reused when the sparsity
+    pattern of ``C`` is the same.
+
+    Attributes
+    ----------
+    C : (m, n) scipy.sparse.csr_matrix
+        The matrix factored (a read-only canonical CSR copy).
+    backend : str
+    regularization : float
+        The absolute λ used (after any escalation).
+    regularization_relative : float
+        λ over its reference scale: the mean diagonal of ``C Cᵀ`` for
+        :func:`least_norm_columns` (the λ of :func:`least_norm`), of ``CᵀC`` for
+        :func:`least_squares`.
+    escalations : int
+        Failed factorisations before this one succeeded.
+    analysis_reused : bool
+    factor_seconds : float
+        Wall time of the numeric factorisation (including failed attempts).
     """
 
-    def __init__(self, C: sp.csr_matrix, backend: str, symbolic: Any, solve: Callable,
-                 digest: bytes, *, lam: float, lam_relative: float, reused: bool,
-                 factor_seconds: float) -> None:
+    def __init__(self, C: sp.csr_matrix, backend: str, symbolic: Any,
+                 solve: Callable[[FloatArray], Any], *, lam: float, lam_relative: float,
+                 escalations: int, reused: bool, factor_seconds: float) -> None:
         self.C = C
         self._CT = C.T
         self.backend = backend
         self._symbolic = symbolic
         self._solve = solve
-        self._digest = digest
         self.regularization = lam
         self.regularization_relative = lam_relative
+        self.escalations = escalations
         self.analysis_reused = reused
         self.factor_seconds = factor_seconds
 
@@ -760,10 +804,21 @@ class ColumnLeastNorm:
     def shape(self) -> tuple[int, int]:
         return self.C.shape
 
+    @property
+    def normal(self) -> NormalEquations:
+        """Itself (``LeastSquares.normal`` was the factorisation of ``CᵀC + λI``)."""
+        return self
+
     def __repr__(self) -> str:
         m, n = self.shape
-        return (f"ColumnLeastNorm({m}x{n}, backend={self.backend!r}, "
+        return (f"NormalEquations({m}x{n}, backend={self.backend!r}, "
                 f"λ={self.regularization:.3g}, factor {self.factor_seconds:.3g} s)")
+
+    def _check(self, name: str, a: NDArray, size: int) -> FloatArray:
+        a = np.asarray(a, dtype=np.float64)
+        if a.shape != (size,):
+            raise InputError(f"{name} must have shape ({size},), got {a.shape}")
+        return a
 
     def _solve_A(self, b: FloatArray) -> FloatArray:
         return np.asarray(self._solve(b), dtype=np.float64).reshape(-1)
@@ -777,19 +832,26 @@ class ColumnLeastNorm:
             x = x + self._solve_A(b - self._apply_A(x))
         return x
 
+    def solve(self, g: NDArray, refinements: int = 1) -> FloatArray:
+        """``x`` minimising ``‖C x − g‖`` (n,), with ``refinements`` rounds of iterative
+        refinement on the least-squares residual (see the class notes)."""
+        m, n = self.shape
+        g = self._check("g", g, m)
+        if not np.isfinite(g).all():
+            raise InputError(f"g has {np.count_nonzero(~np.isfinite(g))} non-finite "
+                             "entries")
+        x = self._solve_A(self._CT @ g)
+        for _ in range(refinements):
+            x = x + self._solve_A(self._CT @ (g - self.C @ x))
+        return x
+
     def newton_step(self, g: NDArray, *, refinements: int = 1) -> FloatArray:
         """``dx = (CᵀC + λI)⁻¹ Cᵀ g`` (= ``C⁺ g`` up to the regularisation's bias, the
         minimum-norm least-squares step, consistent ``g`` or not), ``2 + refinements``
-        solves.
-
-        The solve leaves an error along null(C) of about ``ε ‖A‖ / λ`` (measured 9e-5
-        relative on a 60 × 40 matrix of rank 37) that no refinement sees (``A`` is ``λ``
-        there); a least-norm step has no null(C) content, so it is removed by one filter
-        ``dx ← dx − λ A⁻¹ dx`` (the projection on null(C)), which left 6e-8 there."""
+        solves: the refined solve, then the filter ``dx ← dx − λ A⁻¹ dx`` (the
+        projection on null(C)) that removes what the solve left there."""
         m, n = self.shape
-        g = np.asarray(g, dtype=np.float64)
-        if g.shape != (m,):
-            raise InputError(f"g must have shape ({m},), got {g.shape}")
+        g = self._check("g", g, m)
         x = self._solve_refined(self._CT @ g, refinements)
         return x - self.regularization * self._solve_A(x)
 
@@ -799,17 +861,11 @@ class ColumnLeastNorm:
 
     def project(self, v: NDArray, *, refinements: int = 1, passes: int = 2
                 ) -> FloatArray:
-        """Null-space projection ``(I − C⁺C) v`` of ``v`` (n,) as the filter
+        """Null-space projection ``(I − C⁺C) v`` of ``v`` (n,): the filter
         ``P = λ (CᵀC + λI)⁻¹`` (exactly ``I − Cᵀ (C Cᵀ + λI)⁻¹ C``) applied ``passes``
-        times, each solve refined: no cancellation (the null(C) content is kept at its
-        size), range(Cᵀ) scaled by ``(λ/(σ² + λ))^passes``. The second pass is what
-        :class:`LeastNorm`'s refinement round does (the bias ``λ/σ²`` squared): on a
-        10k-face Miura ``‖C p‖`` was 3.7e-10 after one pass and rounding level after two.
-        """
+        times, each solve refined (see the class notes)."""
         m, n = self.shape
-        v = np.asarray(v, dtype=np.float64)
-        if v.shape != (n,):
-            raise InputError(f"v must have shape ({n},), got {v.shape}")
+        v = self._check("v", v, n)
         if m == 0:
             return v.copy()
         p = v
@@ -818,77 +874,141 @@ class ColumnLeastNorm:
         return p
 
 
-def least_norm_columns(C: sp.spmatrix | sp.sparray, *, regularization: float = 1e-12,
-                       previous: ColumnLeastNorm | None = None,
-                       tolerances: LeastNormTolerances = DEFAULT_TOLERANCES
-                       ) -> ColumnLeastNorm:
-    """Factorise ``CᵀC + λI`` for a tall ``C`` (see :class:`ColumnLeastNorm`).
+#: The former names of :class:`NormalEquations` (the column form of the path's least-norm
+#: steps; the regulariser's least-squares solves): the same class.
+ColumnLeastNorm = NormalEquations
+LeastSquares = NormalEquations
 
-    ``regularization`` is relative to the mean diagonal of ``C Cᵀ`` (the same λ as
-    :func:`least_norm`), escalated by ``tolerances.escalation`` on a failed
-    factorisation up to ``tolerances.max_regularization``. ``previous``: its symbolic
-    analysis is reused when the sparsity pattern of ``C`` is the same. CHOLMOD when
-    installed (``cholesky_AAt`` of ``Cᵀ``, whose CSC arrays are ``C``'s CSR arrays,
-    so nothing is copied or transposed), else SuperLU on the formed matrix.
-    """
+
+class NonFiniteMatrixError(InputError):
+    """The matrix to factorise has NaN or infinite entries: no factorisation was tried.
+    Not a singular system: the state the Jacobian was evaluated at is not finite (a
+    diverged iteration, a degenerate input). Callers that wrap factorisation failures
+    ("the system is singular") should let this one through as it is."""
+
+
+def _non_finite(C: sp.csr_matrix) -> NonFiniteMatrixError | None:
+    bad = np.count_nonzero(~np.isfinite(C.data))
+    if not bad:
+        return None
+    return NonFiniteMatrixError(
+        f"the Jacobian has {bad} non-finite entr{'y' if bad == 1 else 'ies'} (NaN or "
+        f"infinite, of {C.nnz}) and was not factorised: the state it was evaluated at is "
+        "not finite (a diverged iteration or a degenerate input), not a singular system")
+
+
+def _first_kind(C: sp.spmatrix | sp.sparray, regularization: float, backend: str,
+                previous: NormalEquations | None, tolerances: LeastNormTolerances,
+                per: str) -> NormalEquations:
+    """Factorise ``CᵀC + λI``; λ = ``regularization`` × the mean diagonal of ``C Cᵀ``
+    (``per="rows"``) or of ``CᵀC`` (``per="columns"``), escalated on failure."""
     if not sp.issparse(C):
         raise InputError(f"C must be a scipy sparse matrix, got {type(C).__name__}")
-    C = sp.csr_matrix(C, dtype=np.float64, copy=True)
+    C = sp.csr_matrix(C, dtype=np.float64, copy=True)   # ours: the factor must match it
     if not C.has_canonical_format:
-        C.sum_duplicates()
+        C.sum_duplicates()                               # also sorts the indices
     for a in (C.data, C.indices, C.indptr):
         a.flags.writeable = False
-    if not np.isfinite(C.data).all():
-        raise InputError(f"C has {np.count_nonzero(~np.isfinite(C.data))} non-finite "
-                         "values")
-    m, n = C.shape
-    backend = "cholmod" if _backend_importable("cholmod") else "superlu"
-    if previous is not None and previous.backend == backend and \
-            previous.C.shape == C.shape and \
-            np.array_equal(previous.C.indptr, C.indptr) and \
-            np.array_equal(previous.C.indices, C.indices):
-        digest, symbolic, reused = previous._digest, previous._symbolic, True
+    bad = _non_finite(C)
+    if bad is not None:
+        raise bad
+    if not regularization > 0:
+        raise InputError(f"regularization must be > 0, got {regularization}")
+    if previous is not None and backend == "auto":
+        name = previous.backend
     else:
-        digest, symbolic, reused = _pattern_digest(C), None, False
-    mean_diag = float(np.square(C.data).sum()) / m if m else 0.0
+        name = _resolve_backend(backend)
+    m, n = C.shape
+    reused = (previous is not None and previous.backend == name and
+              previous.C.shape == C.shape and
+              np.array_equal(previous.C.indptr, C.indptr) and
+              np.array_equal(previous.C.indices, C.indices))
+    symbolic = previous._symbolic if reused else None
+    size = m if per == "rows" else n
+    mean_diag = float(np.square(C.data).sum()) / size if size else 0.0
     scale = mean_diag if mean_diag > 0 else 1.0
     CT = sp.csc_matrix((C.data, C.indices, C.indptr), shape=(n, m))  # Cᵀ, no copy
-    if backend == "cholmod" and symbolic is None:
+    if name == "cholmod" and symbolic is None:
         from sksparse.cholmod import analyze_AAt
         with warnings.catch_warnings():
-            warnings.simplefilter("error")
+            warnings.simplefilter("error")   # a silent type conversion would cost a copy
             symbolic = analyze_AAt(CT, ordering_method="amd")
     rel = regularization
+    escalations = 0
     t0 = time.perf_counter()
     while True:
         lam = rel * scale
         try:
-            if backend == "cholmod":
-                from sksparse.cholmod import CholmodNotPositiveDefiniteError
-                try:
-                    with warnings.catch_warnings():
-                        warnings.simplefilter("error")
-                        solve = symbolic.cholesky_AAt(CT, beta=lam).solve_A
-                except CholmodNotPositiveDefiniteError as exc:
-                    raise _FactorisationFailed(str(exc)) from exc
-            else:
-                A = (CT @ CT.T + lam * sp.identity(n, format="csc")).tocsc()
-                try:
-                    solve = spla.splu(A, permc_spec="MMD_AT_PLUS_A",
-                                      diag_pivot_thresh=0.0,
-                                      options={"SymmetricMode": True}).solve
-                except RuntimeError as exc:
-                    raise _FactorisationFailed(str(exc)) from exc
+            solve = _factorise_first_kind(name, symbolic, CT, lam)
             break
         except _FactorisationFailed as exc:
             if rel * tolerances.escalation > tolerances.max_regularization * (1 + 1e-12):
                 raise RigidfoldError(
-                    f"factorisation of CᵀC + λI ({n}x{n}, backend {backend}) failed "
-                    f"at λ = {rel:.0e} × mean diagonal: {exc}") from exc
+                    f"factorisation of CᵀC + λI ({n}x{n}, backend {name}) failed at "
+                    f"λ = {rel:.0e} × mean diagonal: {exc}") from exc
+            log.info("factorisation failed at λ = %.0e relative (%s); escalating", rel, exc)
             rel *= tolerances.escalation
-    return ColumnLeastNorm(C, backend, symbolic, solve, digest, lam=lam,
-                           lam_relative=rel, reused=reused,
+            escalations += 1
+    return NormalEquations(C, name, symbolic, solve, lam=lam, lam_relative=rel,
+                           escalations=escalations, reused=reused,
                            factor_seconds=time.perf_counter() - t0)
+
+
+def _factorise_first_kind(name: str, symbolic: Any, CT: sp.csc_matrix, lam: float
+                          ) -> Callable[[FloatArray], Any]:
+    n = CT.shape[0]
+    if name == "cholmod":
+        from sksparse.cholmod import CholmodNotPositiveDefiniteError
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("error")
+                # a new Factor from a copy of the symbolic one: the analysis stays
+                # pristine and earlier factorisations stay valid
+                return symbolic.cholesky_AAt(CT, beta=lam).solve_A
+        except CholmodNotPositiveDefiniteError as exc:
+            raise _FactorisationFailed(str(exc)) from exc
+    A = (CT @ CT.T + lam * sp.identity(n, format="csc")).tocsc()
+    A.sort_indices()
+    if name == "superlu":
+        try:
+            lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                           options={"SymmetricMode": True})
+        except RuntimeError as exc:       # "Factor is exactly singular"
+            raise _FactorisationFailed(str(exc)) from exc
+        if not (lu.U.diagonal() > 0).all():
+            raise _FactorisationFailed(f"{np.count_nonzero(~(lu.U.diagonal() > 0))} "
+                                       "non-positive pivots")
+        return lu.solve
+    M = A.tocsr()                                           # cholespy: CSR, int32
+    return _cholespy_factorise_matrix(M)
+
+
+def least_norm_columns(C: sp.spmatrix | sp.sparray, *, regularization: float = 1e-12,
+                       previous: NormalEquations | None = None,
+                       tolerances: LeastNormTolerances = DEFAULT_TOLERANCES,
+                       backend: str = "auto") -> NormalEquations:
+    """Factorise ``CᵀC + λI`` of a tall ``C`` for least-norm Newton steps and null-space
+    projections (:class:`NormalEquations`: ``newton_step``, ``step``, ``project``).
+
+    ``regularization`` is relative to the mean diagonal of ``C Cᵀ`` (the same λ as
+    :func:`least_norm`), escalated by ``tolerances.escalation`` on a failed
+    factorisation up to ``tolerances.max_regularization``. ``previous``: its symbolic
+    analysis is reused when the sparsity pattern of ``C`` is the same. ``backend``:
+    ``"auto"`` is CHOLMOD when installed, else SuperLU.
+    """
+    return _first_kind(C, regularization, backend, previous, tolerances, "rows")
+
+
+def least_squares(C: sp.spmatrix | sp.sparray, *, regularization: float = 1e-12,
+                  backend: str = "auto", previous: NormalEquations | None = None,
+                  tolerances: LeastNormTolerances = DEFAULT_TOLERANCES) -> NormalEquations:
+    """Factorise ``CᵀC + λI`` of a tall ``C`` for least-squares solves ``min ‖C x − g‖``
+    (:class:`NormalEquations`: ``solve(g, refinements=1)``).
+
+    The parameters are those of :func:`least_norm`; λ is relative to the mean diagonal of
+    ``CᵀC`` (as when this was :func:`least_norm` of ``Cᵀ``).
+    """
+    return _first_kind(C, regularization, backend, previous, tolerances, "columns")
 
 
 # ============================================================================ threads
@@ -968,9 +1088,9 @@ def least_norm(C: sp.spmatrix | sp.sparray, *, regularization: float = 1e-12,
         C.sum_duplicates()  # also sorts the indices
     for a in (C.data, C.indices, C.indptr):
         a.flags.writeable = False
-    if not np.isfinite(C.data).all():
-        raise InputError(f"C has {np.count_nonzero(~np.isfinite(C.data))} non-finite "
-                         "values")
+    bad = _non_finite(C)
+    if bad is not None:
+        raise bad
     if not regularization > 0:
         raise InputError(f"regularization must be > 0, got {regularization}")
     if previous is not None and backend == "auto":
@@ -1021,67 +1141,3 @@ def least_norm(C: sp.spmatrix | sp.sparray, *, regularization: float = 1e-12,
     seconds = time.perf_counter() - t0
     return LeastNorm(C, analysis, fac, lam=lam, lam_relative=rel, escalations=escalations,
                      reused=reused, factor_seconds=seconds, tolerances=tolerances)
-
-
-# ============================================================================ least squares
-class LeastSquares:
-    """Least-squares solves ``min ‖C x − g‖`` of a tall ``C`` (m × n, m ≥ n, full column
-    rank or nearly) through one factorisation of ``Cᵀ C + λ I`` (the normal equations of
-    the *first* kind). Build it with :func:`least_squares`.
-
-    Why beside :class:`LeastNorm`: for an overdetermined ``C`` the second kind factors the
-    singular ``C Cᵀ`` (m × m, rank n) and every right-hand side is inconsistent, so each
-    solve goes through deflation (about ten solves). The regulariser's fold-angle system
-    at 10k vertices (29403 × 19800): ``Cᵀ C`` factored in 0.064 s against 0.23 s for
-    ``C Cᵀ`` (594k against 2.0M entries in the factor) and solved in 7 ms against 18 ms
-    (measured on a loaded machine; the ratios are what matter). The price is the
-    squared condition number: a solve is accurate to about ``ε cond(C)²``, enough for
-    Gauss-Newton steps, not for an exact least-squares answer of an ill-conditioned ``C``.
-    A rank-deficient ``C`` (``λ`` keeps the factor definite) gets a least-squares
-    solution, not the minimum-norm one: the rounding of ``Cᵀ g`` along ``null C``,
-    ``ε ‖C‖ ‖g‖``, is blown up by ``1/λ`` to about ``ε/λ`` (1e-4) of the solution
-    (measured 7e-6 on a random 200 × 80 with one repeated column).
-
-    Attributes
-    ----------
-    C : (m, n) scipy.sparse.csr_matrix
-    normal : LeastNorm
-        The factorisation of ``Cᵀ C + λ I`` (as :func:`least_norm` of ``Cᵀ``).
-    """
-
-    def __init__(self, C: sp.csr_matrix, normal: LeastNorm) -> None:
-        self.C = C
-        self.normal = normal
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        return self.C.shape
-
-    def solve(self, g: NDArray, refinements: int = 1) -> FloatArray:
-        """``x`` minimising ``‖C x − g‖`` (n,), with ``refinements`` rounds of iterative
-        refinement on the normal equations."""
-        m, n = self.shape
-        g = self.normal._check("g", g, m)
-        x = self.normal._solve_M(self.C.T @ g)
-        for _ in range(refinements):
-            x = x + self.normal._solve_M(self.C.T @ (g - self.C @ x))
-        return x
-
-
-def least_squares(C: sp.spmatrix | sp.sparray, *, regularization: float = 1e-12,
-                  backend: str = "auto", previous: LeastSquares | None = None,
-                  tolerances: LeastNormTolerances = DEFAULT_TOLERANCES) -> LeastSquares:
-    """Factorise ``Cᵀ C + λ I`` for least-squares solves (:class:`LeastSquares`).
-
-    The parameters are those of :func:`least_norm` (which does the work, on ``Cᵀ``: its
-    backends, λ escalation and reuse of the symbolic analysis from ``previous`` apply).
-    """
-    if not sp.issparse(C):
-        raise InputError(f"C must be a scipy sparse matrix, got {type(C).__name__}")
-    C = sp.csr_matrix(C, dtype=np.float64, copy=True)
-    if not C.has_canonical_format:
-        C.sum_duplicates()
-    normal = least_norm(C.T.tocsr(), regularization=regularization, backend=backend,
-                        previous=None if previous is None else previous.normal,
-                        tolerances=tolerances)
-    return LeastSquares(C, normal)

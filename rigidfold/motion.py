@@ -58,7 +58,7 @@ from numpy.typing import ArrayLike, NDArray
 from .assignment import assigned_fold_angles
 from .branches import ConeDirection, cone_direction, singular_cone_directions
 from .errors import InputError
-from .linalg import (ColumnLeastNorm, LeastNorm, LeastNormTolerances, least_norm,
+from .linalg import (LeastNorm, LeastNormTolerances, NormalEquations, least_norm,
                      least_norm_columns, single_threaded_numpy_blas)
 from .linkage import (DegreesOfFreedom, Linkage, _angles, _check_foldable, _dof_from,
                       _face_tree, _held_mask, _isometry_error, _place, fold_coords,
@@ -446,8 +446,8 @@ _COLUMN_FORM_RATIO = 1.2
 _COLUMN_FORM_MIN_COLUMNS = 2000
 
 
-def _least_norm_for(C: sp.csr_matrix, previous: LeastNorm | ColumnLeastNorm | None,
-                    columns: bool = True) -> LeastNorm | ColumnLeastNorm:
+def _least_norm_for(C: sp.csr_matrix, previous: LeastNorm | NormalEquations | None,
+                    columns: bool = True) -> LeastNorm | NormalEquations:
     """The path's factorisation of ``C``: through ``CᵀC + λI`` when ``C`` is tall and
     large (see ``_COLUMN_FORM_RATIO``, ``_COLUMN_FORM_MIN_COLUMNS``;
     :func:`rigidfold.linalg.least_norm_columns`, the same steps)
@@ -455,7 +455,7 @@ def _least_norm_for(C: sp.csr_matrix, previous: LeastNorm | ColumnLeastNorm | No
     of the same kind and pattern."""
     if columns and C.shape[0] >= _COLUMN_FORM_RATIO * C.shape[1] \
             and C.shape[1] >= _COLUMN_FORM_MIN_COLUMNS:
-        prev = previous if isinstance(previous, ColumnLeastNorm) else None
+        prev = previous if isinstance(previous, NormalEquations) else None
         return least_norm_columns(C, previous=prev, tolerances=_STEP_TOLERANCES)
     prev = previous if isinstance(previous, LeastNorm) else None
     return least_norm(C, previous=prev, tolerances=_STEP_TOLERANCES)
@@ -506,7 +506,7 @@ class _Integrator:
         self.sign = np.where(a == "V", 1.0, np.where(a == "M", -1.0, 0.0))
         self.rho = rho_start.copy()
         self.start = rho_start.copy()
-        self.ln: LeastNorm | ColumnLeastNorm | None = None
+        self.ln: LeastNorm | NormalEquations | None = None
         # the column form (see _least_norm_for) except while leaving a singular folded
         # start (leave_singular), where the branch is chosen by projections on a large
         # null space (the row form is the more accurate there). Leaving the flat state
@@ -573,7 +573,7 @@ class _Integrator:
         """(n,) column scale: ``1 / stiffness`` for stiff edges, else 1 (the metric)."""
         return np.where(self.stiff[self.L.free_edges], 1.0 / self.o.stiffness, 1.0)
 
-    def factor(self, C: sp.csr_matrix) -> LeastNorm | ColumnLeastNorm:
+    def factor(self, C: sp.csr_matrix) -> LeastNorm | NormalEquations:
         """Factorise ``C S`` (S the column scale) for steps ``S (C S)⁺ g`` and
         projections ``S P(C S) S⁻¹ d``: least norm in the metric ``S⁻²``."""
         if self.stiff.any():
@@ -743,7 +743,7 @@ class _Integrator:
             back = (rho.copy(), g, res, prev) if near is not None else None
             if near is not None:
                 step = near.step(g)
-            elif isinstance(ln, ColumnLeastNorm):
+            elif isinstance(ln, NormalEquations):
                 step = ln.newton_step(g)
             else:
                 step = ln.step(g)
@@ -752,7 +752,7 @@ class _Integrator:
             g, res = L.closure(rho)
         return rho, bool(res <= o.loop_tol), o.max_newton, nfac, res
 
-    def _factor_at(self, rho: FloatArray) -> LeastNorm | ColumnLeastNorm:
+    def _factor_at(self, rho: FloatArray) -> LeastNorm | NormalEquations:
         """:meth:`factor` of the Jacobian at ``rho``."""
         _, C, _ = self.L.evaluate(rho)
         return self.factor(C)
