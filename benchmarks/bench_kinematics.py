@@ -137,8 +137,10 @@ def bench(m: int, n: int) -> dict:
     with linalg.single_threaded_numpy_blas():
         ln = linalg.least_norm(C)
         factor = best_time(lambda: linalg.least_norm(C, previous=ln))
-        lc = linalg.least_norm_columns(C)
-        factor_cols = best_time(lambda: linalg.least_norm_columns(C, previous=lc))
+        # the path's own factorisation (CHOLMOD's simplicial factor, linalg.PATH_MODE)
+        lc = linalg.least_norm_columns(C, mode=linalg.PATH_MODE)
+        factor_cols = best_time(lambda: linalg.least_norm_columns(
+            C, previous=lc, mode=linalg.PATH_MODE))
         evaluate = best_time(lambda: L.evaluate(rho))
         closure = best_time(lambda: L.closure(rho))
         tree = linkage._face_tree(p, None)
@@ -150,6 +152,11 @@ def bench(m: int, n: int) -> dict:
         checker_s = best_time(lambda: checker(X), repeat=2)
     step = with_coords / path.nit
     facs = sum(r["factorisations"] for r in path.log) / path.nit
+    # the first step leaves the flat state (a bifurcation: candidate directions, the
+    # second-order cone, several landings); the rest are the path's ordinary steps
+    first = path.log[0]["seconds"]
+    steady = (path.log[-1]["seconds"] - first) / max(path.nit - 1, 1)
+    steady_facs = sum(r["factorisations"] for r in path.log[1:]) / max(path.nit - 1, 1)
     return {"faces": p.n_faces, "rows": C.shape[0], "cols": C.shape[1],
             "steps": path.nit, "rejected": path.rejected,
             "final_max_deg": float(np.degrees(np.abs(rho).max())),
@@ -169,8 +176,12 @@ def bench(m: int, n: int) -> dict:
                 and scratch[1].checks == report.checks
                 and scratch[1].touching.tolist() == report.touching.tolist()
                 and scratch[1].coplanar.tolist() == report.coplanar.tolist()),
-            "step_s": step, "factor_s": factor, "step/factor": step / factor,
+            "step_s": step, "leave_flat_s": first, "steady_step_s": steady,
+            "steady_steps_per_s": 1.0 / steady, "steady_factorisations_per_step": steady_facs,
+            "factor_s": factor, "step/factor": step / factor,
+            "steady/factor": steady / factor,
             "factor_cols_s": factor_cols, "step/factor_cols": step / factor_cols,
+            "steady/factor_cols": steady / factor_cols,
             "step_collisions/factor_cols": collisions / report.path.nit / factor_cols,
             "factorisations_per_step": facs, "evaluate_s": evaluate, "closure_s": closure,
             "rebuild_s": place, "contacts_s": contacts, "checker_s": checker_s,
@@ -186,8 +197,10 @@ def main() -> None:
                  "steps_per_s", "steps_per_s_no_coords", "steps_per_s_collisions",
                  "collision_checks", "collision_status", "checks_per_step", "check_s",
                  "check_s_per_step", "states_s_per_step", "steps_per_s_collisions_scratch",
-                 "check_s_scratch", "same_report", "step_s", "factor_s",
-                 "step/factor", "factor_cols_s", "step/factor_cols",
+                 "check_s_scratch", "same_report", "step_s", "leave_flat_s",
+                 "steady_step_s", "steady_steps_per_s", "steady_factorisations_per_step",
+                 "factor_s", "step/factor", "steady/factor", "factor_cols_s",
+                 "step/factor_cols", "steady/factor_cols",
                  "step_collisions/factor_cols", "factorisations_per_step", "evaluate_s",
                  "closure_s", "rebuild_s", "contacts_s", "checker_s", "max_loop_residual",
                  "max_isometry_error"])

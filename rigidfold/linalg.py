@@ -178,6 +178,18 @@ FloatArray = NDArray[np.float64]
 BACKENDS: tuple[str, ...] = ("cholmod", "superlu", "cholespy")
 #: The backends ``"auto"`` may pick, in order of preference.
 _AUTO_ORDER: tuple[str, ...] = ("cholmod", "superlu")
+MODES: tuple[str, ...] = ("auto", "simplicial", "supernodal")
+#: CHOLMOD's factor kind for the fold path's factorisations (rigidfold.motion): the
+#: simplicial one, which needs no BLAS. CHOLMOD's "auto" picks the supernodal factor
+#: for the row form at 1k faces and the column form at 50k, which runs on the system
+#: BLAS with 2 threads and, on a 2-core machine that other processes share, waits on
+#: them. Interleaved medians on the benchmark's Miura Jacobians at a load of 4.5-5:
+#: row form 1323 rows 1.5 ms simplicial against 7.6 ms supernodal, 14 700 rows 116 ms
+#: against 357 ms (best 69 against 49 ms: with idle cores supernodal is faster there);
+#: column form 9940 columns 9.5 against 18 ms ("auto" is simplicial there already),
+#: 49 612 columns 173 against 476 ms. Other callers keep "auto" (the design solver's
+#: developability Jacobians at 100k have dense fronts: see the module notes).
+PATH_MODE = "simplicial"
 
 
 # ============================================================================ options
@@ -278,6 +290,11 @@ class LeastNormSolution:
 
 
 # ============================================================================ backends
+def _check_mode(mode: str) -> None:
+    if mode not in MODES:
+        raise InputError(f"mode must be one of {MODES}, got {mode!r}")
+
+
 @functools.cache
 def _backend_importable(name: str) -> bool:
     try:
@@ -335,7 +352,7 @@ class _CholmodSymbolic(NamedTuple):
     indptr: NDArray
 
 
-def _cholmod_analyse(C: sp.csr_matrix) -> _CholmodSymbolic:
+def _cholmod_analyse(C: sp.csr_matrix, mode: str = "auto") -> _CholmodSymbolic:
     from sksparse.cholmod import analyze_AAt
 
     index = sp.csr_matrix((np.arange(C.nnz, dtype=np.int64), C.indices, C.indptr),
@@ -343,7 +360,7 @@ def _cholmod_analyse(C: sp.csr_matrix) -> _CholmodSymbolic:
     sym = _CholmodSymbolic(None, index.data, index.indices, index.indptr)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # a silent type conversion would cost a copy
-        factor = analyze_AAt(_cholmod_csc(sym, C), ordering_method="amd")
+        factor = analyze_AAt(_cholmod_csc(sym, C), ordering_method="amd", mode=mode)
     return sym._replace(factor=factor)
 
 
@@ -426,12 +443,14 @@ class _Analysis:
     digest: bytes
     symbolic: Any
     seconds: float
+    mode: str = "auto"
 
 
-def _analyse(backend: str, C: sp.csr_matrix, digest: bytes) -> _Analysis:
+def _analyse(backend: str, C: sp.csr_matrix, digest: bytes, mode: str = "auto"
+             ) -> _Analysis:
     t0 = time.perf_counter()
-    symbolic = _cholmod_analyse(C) if backend == "cholmod" else None
-    return _Analysis(backend, digest, symbolic, time.perf_counter() - t0)
+    symbolic = _cholmod_analyse(C, mode) if backend == "cholmod" else None
+    return _Analysis(backend, digest, symbolic, time.perf_counter() - t0, mode)
 
 
 def _factorise(analysis: _Analysis, C: sp.csr_matrix, lam: float) -> _Factorisation:
@@ -788,8 +807,10 @@ class NormalEquations:
 
     def __init__(self, C: sp.csr_matrix, backend: str, symbolic: Any,
                  solve: Callable[[FloatArray], Any], *, lam: float, lam_relative: float,
-                 escalations: int, reused: bool, factor_seconds: float) -> None:
+                 escalations: int, reused: bool, factor_seconds: float,
+                 mode: str = "auto") -> None:
         self.C = C
+        self.mode = mode
         self._CT = C.T
         self.backend = backend
         self._symbolic = symbolic
@@ -899,7 +920,7 @@ def _non_finite(C: sp.csr_matrix) -> NonFiniteMatrixError | None:
 
 def _first_kind(C: sp.spmatrix | sp.sparray, regularization: float, backend: str,
                 previous: NormalEquations | None, tolerances: LeastNormTolerances,
-                per: str) -> NormalEquations:
+                per: str, mode: str = "auto") -> NormalEquations:
     """Factorise ``CᵀC + λI``; λ = ``regularization`` × the mean diagonal of ``C Cᵀ``
     (``per="rows"``) or of ``CᵀC`` (``per="columns"``), escalated on failure."""
     if not sp.issparse(C):
@@ -919,8 +940,9 @@ def _first_kind(C: sp.spmatrix | sp.sparray, regularization: float, backend: str
     else:
         name = _resolve_backend(backend)
     m, n = C.shape
+    _check_mode(mode)
     reused = (previous is not None and previous.backend == name and
-              previous.C.shape == C.shape and
+              previous.mode == mode and previous.C.shape == C.shape and
               np.array_equal(previous.C.indptr, C.indptr) and
               np.array_equal(previous.C.indices, C.indices))
     symbolic = previous._symbolic if reused else None
@@ -932,7 +954,7 @@ def _first_kind(C: sp.spmatrix | sp.sparray, regularization: float, backend: str
         from sksparse.cholmod import analyze_AAt
         with warnings.catch_warnings():
             warnings.simplefilter("error")   # a silent type conversion would cost a copy
-            symbolic = analyze_AAt(CT, ordering_method="amd")
+            symbolic = analyze_AAt(CT, ordering_method="amd", mode=mode)
     rel = regularization
     escalations = 0
     t0 = time.perf_counter()
@@ -951,7 +973,7 @@ def _first_kind(C: sp.spmatrix | sp.sparray, regularization: float, backend: str
             escalations += 1
     return NormalEquations(C, name, symbolic, solve, lam=lam, lam_relative=rel,
                            escalations=escalations, reused=reused,
-                           factor_seconds=time.perf_counter() - t0)
+                           factor_seconds=time.perf_counter() - t0, mode=mode)
 
 
 def _factorise_first_kind(name: str, symbolic: Any, CT: sp.csc_matrix, lam: float
@@ -986,7 +1008,7 @@ def _factorise_first_kind(name: str, symbolic: Any, CT: sp.csc_matrix, lam: floa
 def least_norm_columns(C: sp.spmatrix | sp.sparray, *, regularization: float = 1e-12,
                        previous: NormalEquations | None = None,
                        tolerances: LeastNormTolerances = DEFAULT_TOLERANCES,
-                       backend: str = "auto") -> NormalEquations:
+                       backend: str = "auto", mode: str = "auto") -> NormalEquations:
     """Factorise ``CᵀC + λI`` of a tall ``C`` for least-norm Newton steps and null-space
     projections (:class:`NormalEquations`: ``newton_step``, ``step``, ``project``).
 
@@ -994,21 +1016,24 @@ def least_norm_columns(C: sp.spmatrix | sp.sparray, *, regularization: float = 1
     :func:`least_norm`), escalated by ``tolerances.escalation`` on a failed
     factorisation up to ``tolerances.max_regularization``. ``previous``: its symbolic
     analysis is reused when the sparsity pattern of ``C`` is the same. ``backend``:
-    ``"auto"`` is CHOLMOD when installed, else SuperLU.
+    ``"auto"`` is CHOLMOD when installed, else SuperLU; ``mode`` CHOLMOD's factor kind
+    (see :data:`PATH_MODE`).
     """
-    return _first_kind(C, regularization, backend, previous, tolerances, "rows")
+    return _first_kind(C, regularization, backend, previous, tolerances, "rows", mode)
 
 
 def least_squares(C: sp.spmatrix | sp.sparray, *, regularization: float = 1e-12,
                   backend: str = "auto", previous: NormalEquations | None = None,
-                  tolerances: LeastNormTolerances = DEFAULT_TOLERANCES) -> NormalEquations:
+                  tolerances: LeastNormTolerances = DEFAULT_TOLERANCES,
+                  mode: str = "auto") -> NormalEquations:
     """Factorise ``CᵀC + λI`` of a tall ``C`` for least-squares solves ``min ‖C x − g‖``
     (:class:`NormalEquations`: ``solve(g, refinements=1)``).
 
     The parameters are those of :func:`least_norm`; λ is relative to the mean diagonal of
-    ``CᵀC`` (as when this was :func:`least_norm` of ``Cᵀ``).
+    ``CᵀC`` (as when this was :func:`least_norm` of ``Cᵀ``); ``mode`` CHOLMOD's factor
+    kind (see :data:`PATH_MODE`).
     """
-    return _first_kind(C, regularization, backend, previous, tolerances, "columns")
+    return _first_kind(C, regularization, backend, previous, tolerances, "columns", mode)
 
 
 # ============================================================================ threads
@@ -1051,7 +1076,8 @@ def single_threaded_numpy_blas() -> Iterator[None]:
 # ============================================================================ factory
 def least_norm(C: sp.spmatrix | sp.sparray, *, regularization: float = 1e-12,
                backend: str = "auto", previous: LeastNorm | None = None,
-               tolerances: LeastNormTolerances = DEFAULT_TOLERANCES) -> LeastNorm:
+               tolerances: LeastNormTolerances = DEFAULT_TOLERANCES,
+               mode: str = "auto") -> LeastNorm:
     """Factorise ``C Cᵀ + λ I`` for least-norm steps and null-space projections.
 
     Parameters
@@ -1067,6 +1093,8 @@ def least_norm(C: sp.spmatrix | sp.sparray, *, regularization: float = 1e-12,
         A previous factorisation; its symbolic analysis is reused when the sparsity
         pattern of ``C`` (and the backend) is the same. ``previous`` is not modified.
     tolerances : LeastNormTolerances
+    mode : {"auto", "simplicial", "supernodal"}
+        CHOLMOD's factor kind (other backends ignore it); see :data:`PATH_MODE`.
 
     Returns
     -------
@@ -1106,19 +1134,20 @@ def least_norm(C: sp.spmatrix | sp.sparray, *, regularization: float = 1e-12,
         digest = previous._analysis.digest  # the same pattern: no need to hash it again
     else:
         digest = _pattern_digest(C)
+    _check_mode(mode)
     reused = (previous is not None and previous.backend == name and
-              previous._analysis.digest == digest)
+              previous._analysis.digest == digest and previous._analysis.mode == mode)
     analysis = previous._analysis if reused else None
     mean_diag = float(np.square(C.data).sum()) / m if m else 0.0
     scale = mean_diag if mean_diag > 0 else 1.0
     if m == 0:
-        analysis = analysis or _Analysis(name, digest, None, 0.0)
+        analysis = analysis or _Analysis(name, digest, None, 0.0, mode)
         empty = _Factorisation(lambda b: b, np.zeros(0), np.zeros(0, dtype=np.int64))
         return LeastNorm(C, analysis, empty, lam=0.0,
                          lam_relative=0.0, escalations=0, reused=reused, factor_seconds=0.0,
                          tolerances=tolerances)
     if analysis is None:
-        analysis = _analyse(name, C, digest)
+        analysis = _analyse(name, C, digest, mode)
     rel = regularization
     escalations = 0
     t0 = time.perf_counter()

@@ -282,6 +282,13 @@ class Linkage:
         return (on, np.where(on, self.ring_edges, 0), np.cos(self.phi), np.sin(self.phi),
                 np.cos(0.5 * self.closing), np.sin(0.5 * self.closing), take)
 
+    @functools.cached_property
+    def _chain_tables(self) -> tuple[Any, ...]:
+        """The ring mask, edges and developed directions of :attr:`_closure_tables`
+        transposed to (D, Vi), contiguous (25 % of :meth:`_chain` at 10k faces)."""
+        on, ecl, cphi, sphi = self._closure_tables[:4]
+        return tuple(np.ascontiguousarray(a.T) for a in (on, ecl, cphi, sphi))
+
     def _chain(self, rho: FloatArray, prefixes: bool
                ) -> tuple[tuple[FloatArray, ...], tuple[FloatArray, ...] | None]:
         """The loop product of every vertex as a unit quaternion ``(w, x, y, z)`` (each
@@ -290,15 +297,17 @@ class Linkage:
         vector ``(c, s, 0)`` by ``a`` is ``(cos a/2, sin a/2 (c, s, 0))``."""
         on, ecl, cphi, sphi, hc, hs, _ = self._closure_tables
         Vi, D = on.shape
-        a = 0.5 * np.where(on, rho[ecl], 0.0)
+        onT, eclT, cphiT, sphiT = self._chain_tables
+        # ring position-major (D, Vi): each position's factors are contiguous rows
+        a = 0.5 * np.where(onT, rho[eclT], 0.0)
         ca, sa = np.cos(a), np.sin(a)
-        bx, by = sa * cphi, sa * sphi
+        bx, by = sa * cphiT, sa * sphiT
         pre = tuple(np.empty((Vi, D)) for _ in range(4)) if prefixes else None
         w, x, y, z = np.ones(Vi), np.zeros(Vi), np.zeros(Vi), np.zeros(Vi)
         for k in range(D):   # (w, x, y, z) <- (w, x, y, z) * (ca, bx, by, 0)
             if pre is not None:
                 pre[0][:, k], pre[1][:, k], pre[2][:, k], pre[3][:, k] = w, x, y, z
-            b0, b1, b2 = ca[:, k], bx[:, k], by[:, k]
+            b0, b1, b2 = ca[k], bx[k], by[k]
             w, x, y, z = (w * b0 - x * b1 - y * b2, w * b1 + x * b0 - z * b2,
                           w * b2 + y * b0 + z * b1, z * b0 + x * b2 - y * b1)
         # times the closing rotation about z, (cos, 0, 0, sin) of half the closing angle

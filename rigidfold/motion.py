@@ -58,8 +58,8 @@ from numpy.typing import ArrayLike, NDArray
 from .assignment import assigned_fold_angles
 from .branches import ConeDirection, cone_direction, singular_cone_directions
 from .errors import InputError
-from .linalg import (LeastNorm, LeastNormTolerances, NormalEquations, least_norm,
-                     least_norm_columns, single_threaded_numpy_blas)
+from .linalg import (PATH_MODE, LeastNorm, LeastNormTolerances, NormalEquations,
+                     least_norm, least_norm_columns, single_threaded_numpy_blas)
 from .linkage import (DegreesOfFreedom, Linkage, _angles, _check_foldable, _dof_from,
                       _face_tree, _held_mask, _isometry_error, _place, fold_coords,
                       linkage)
@@ -456,9 +456,10 @@ def _least_norm_for(C: sp.csr_matrix, previous: LeastNorm | NormalEquations | No
     if columns and C.shape[0] >= _COLUMN_FORM_RATIO * C.shape[1] \
             and C.shape[1] >= _COLUMN_FORM_MIN_COLUMNS:
         prev = previous if isinstance(previous, NormalEquations) else None
-        return least_norm_columns(C, previous=prev, tolerances=_STEP_TOLERANCES)
+        return least_norm_columns(C, previous=prev, tolerances=_STEP_TOLERANCES,
+                                  mode=PATH_MODE)
     prev = previous if isinstance(previous, LeastNorm) else None
-    return least_norm(C, previous=prev, tolerances=_STEP_TOLERANCES)
+    return least_norm(C, previous=prev, tolerances=_STEP_TOLERANCES, mode=PATH_MODE)
 
 
 #: The near-null corrector (rigidfold.nearnull) is for a *floor*: a residual the
@@ -652,7 +653,7 @@ class _Integrator:
             C.data *= scale[C.indices]
         else:
             scale = np.ones(L.n_variables)
-        ln = least_norm(C, tolerances=_STEP_TOLERANCES)
+        ln = least_norm(C, tolerances=_STEP_TOLERANCES, mode=PATH_MODE)
         d = (self.target - self.rho)[L.free_edges]
         t = scale * ln.project(d / scale)
         cols = L.columns[np.flatnonzero(self.at_limit)]
