@@ -73,6 +73,14 @@ Decisions
 - ``"cholespy"`` works (it ships CHOLMOD with a reference BLAS in its wheel) but cannot
   reuse an analysis and was slower than SuperLU at every size, so it is never chosen by
   ``"auto"`` and is not a dependency; it is kept as an independent cross-check.
+- CHOLMOD's factor kind (``mode``): ``"auto"`` (CHOLMOD's own supernodal/simplicial
+  choice) everywhere except the fold path, which asks for the simplicial factor
+  (:data:`PATH_MODE`: its loop Jacobians have small fronts, and the supernodal factor's
+  BLAS threads wait on a shared machine's other processes).
+- A *tall* ``C`` (more rows than columns: loop closures with rigid panels, the
+  regulariser's fold-angle system) is better solved through ``CᵀC + λI``, the normal
+  equations of the first kind: :class:`NormalEquations` (:func:`least_norm_columns`
+  for least-norm steps and projections, :func:`least_squares` for least-squares solves).
 
 Regularisation and rank deficiency
 ----------------------------------
