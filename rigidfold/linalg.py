@@ -888,15 +888,23 @@ class NormalEquations:
         """The same as :meth:`newton_step` (the interface of :class:`LeastNorm`)."""
         return self.newton_step(g)
 
-    def project(self, v: NDArray, *, refinements: int = 1, passes: int = 2
+    def project(self, v: NDArray, *, refinements: int | None = None, passes: int = 2
                 ) -> FloatArray:
         """Null-space projection ``(I − C⁺C) v`` of ``v`` (n,): the filter
         ``P = λ (CᵀC + λI)⁻¹`` (exactly ``I − Cᵀ (C Cᵀ + λI)⁻¹ C``) applied ``passes``
-        times, each solve refined (see the class notes)."""
+        times, each solve refined (see the class notes).
+
+        ``refinements`` per solve: by default 1 for CHOLMOD, 2 for SuperLU, whose
+        unpivoted LU (``diag_pivot_thresh=0``) of the λ-shifted matrix is less accurate
+        along null(C), where ``A`` is ``λ``: on a 60 × 40 matrix of rank 37 (scipy 1.17)
+        the null(C) content came out 1.3e-6 relative too small after one refinement,
+        1.2e-9 after two (``C p`` at rounding level either way)."""
         m, n = self.shape
         v = self._check("v", v, n)
         if m == 0:
             return v.copy()
+        if refinements is None:
+            refinements = 2 if self.backend == "superlu" else 1
         p = v
         for _ in range(passes):
             p = self.regularization * self._solve_refined(p, refinements)
