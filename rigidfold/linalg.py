@@ -734,6 +734,41 @@ class LeastNorm:
         self.last_projection_residual = _norm(cp) / scale if scale else 0.0
         return p
 
+    def project_block(self, V: NDArray) -> FloatArray:
+        """:meth:`project` of every column of ``V`` (n, k) at once: one multi-column
+        solve per round instead of k (the flat state's DOF count projects blocks of up to
+        256 Gaussian vectors; at 10k faces that was 3 s one vector at a time). Refined
+        as :meth:`project`, the rounds shared: they go on while any column's
+        ``‖C p‖`` is above ``btol ‖C‖ ‖v‖``; :attr:`last_projection_residual` is the
+        largest column's."""
+        m, n = self.shape
+        V = np.asarray(V, dtype=np.float64)
+        if V.ndim != 2 or V.shape[0] != n:
+            raise InputError(f"V must have shape ({n}, k), got {V.shape}")
+        if not np.isfinite(V).all():
+            raise InputError(f"V has {np.count_nonzero(~np.isfinite(V))} non-finite "
+                             "entries")
+        if m == 0 or V.shape[1] == 0:
+            self.last_projection_residual = 0.0
+            return V.copy()
+        scale = self.norm_estimate * np.linalg.norm(V, axis=0)
+        scale = np.where(scale > 0, scale, 1.0)
+
+        def solve(B: FloatArray) -> FloatArray:
+            return np.asarray(self._factor.solve(np.ascontiguousarray(B)),
+                              dtype=np.float64).reshape(B.shape)
+        P = V - self._CT @ solve(self.C @ V)
+        CP = self.C @ P
+        t = self.tolerances
+        for k in range(t.max_refinements):
+            if k >= t.min_refinements and \
+                    (np.linalg.norm(CP, axis=0) <= t.btol * scale).all():
+                break
+            P = P - self._CT @ solve(CP)
+            CP = self.C @ P
+        self.last_projection_residual = float((np.linalg.norm(CP, axis=0) / scale).max())
+        return P
+
 
 def _norm(a: FloatArray) -> float:
     """Euclidean norm without BLAS (see :func:`single_threaded_numpy_blas`)."""
@@ -909,6 +944,30 @@ class NormalEquations:
         for _ in range(passes):
             p = self.regularization * self._solve_refined(p, refinements)
         return p
+
+    def project_block(self, V: NDArray, *, refinements: int | None = None,
+                      passes: int = 2) -> FloatArray:
+        """:meth:`project` of every column of ``V`` (n, k) at once (multi-column solves;
+        the same filter, passes and refinements)."""
+        m, n = self.shape
+        V = np.asarray(V, dtype=np.float64)
+        if V.ndim != 2 or V.shape[0] != n:
+            raise InputError(f"V must have shape ({n}, k), got {V.shape}")
+        if m == 0 or V.shape[1] == 0:
+            return V.copy()
+        if refinements is None:
+            refinements = 2 if self.backend == "superlu" else 1
+
+        def solve(B: FloatArray) -> FloatArray:
+            return np.asarray(self._solve(np.ascontiguousarray(B)),
+                              dtype=np.float64).reshape(B.shape)
+        P = V
+        for _ in range(passes):
+            X = solve(P)
+            for _ in range(refinements):
+                X = X + solve(P - self._CT @ (self.C @ X) - self.regularization * X)
+            P = self.regularization * X
+        return P
 
 
 #: The former names of :class:`NormalEquations` (the column form of the path's least-norm

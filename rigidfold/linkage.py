@@ -99,7 +99,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.sparse import csgraph
 
 from .errors import InputError
-from .linalg import LeastNorm, least_norm, single_threaded_numpy_blas
+from .linalg import (LeastNorm, NormalEquations, least_norm, least_norm_columns,
+                     single_threaded_numpy_blas)
 from .pattern import Pattern
 
 __all__ = [
@@ -752,7 +753,7 @@ class DegreesOfFreedom:
 
 def _dof_from(L: Linkage, rho: FloatArray, rtol: float, method: str,
               dense_limit: int, C: sp.csr_matrix | None = None,
-              ln: LeastNorm | None = None) -> DegreesOfFreedom:
+              ln: LeastNorm | NormalEquations | None = None) -> DegreesOfFreedom:
     if C is None:
         _, C, _ = L.evaluate(rho)
     m, n = C.shape
@@ -775,13 +776,23 @@ def _dof_from(L: Linkage, rho: FloatArray, rtol: float, method: str,
         return DegreesOfFreedom(n - rank, rank, n, m, "svd", rtol, kept, dropped, flat)
     # projection: P = I - C+ C is a projector onto null(C), so P Z for a Gaussian block
     # Z (n x k, k > dof) has exactly dof singular values of order 1 and the rest at
-    # the projection's rounding; oversample by >= 8 and double k until it is enough.
-    ln = ln if ln is not None else least_norm(C)
+    # the projection's rounding; oversample by >= 8 and double k until it is enough
+    # (the columns already projected are kept: P Z for the wider Gaussian block is the
+    # old columns and the new ones)
+    # a tall C (more loop rows than creases, as with rigid panels) through CᵀC + λI,
+    # whose factor is the smaller one (NormalEquations), a wide one through C Cᵀ + λI;
+    # blocks of columns per solve (10k-face Miura at flat, dof 140: 3.5 s one vector at
+    # a time through C Cᵀ, 0.7 s so)
+    if ln is None:
+        ln = least_norm_columns(C) if m >= n else least_norm(C)
     rng = np.random.default_rng(0)
     k = min(n, 16)
+    blocks: list[FloatArray] = []
+    done = 0
     while True:
-        Z = rng.standard_normal((n, k))
-        PZ = np.stack([ln.project(Z[:, j]) for j in range(k)], axis=1)
+        blocks.append(ln.project_block(rng.standard_normal((n, k - done))))
+        done = k
+        PZ = np.hstack(blocks)
         with single_threaded_numpy_blas():
             s = np.linalg.svd(PZ, compute_uv=False)
         keep = s > _PROJECTION_TOL

@@ -363,9 +363,10 @@ def fold_with_collisions(pattern: Pattern, *, to: float | ArrayLike = 0.0,
 
 
 def _dof_flat(path: motion.FoldPath, options: motion.FoldOptions | None) -> int | None:
-    """First-order DOF of the flat state when the path starts there (else None)."""
+    """First-order DOF of the flat state when the path starts there (else None, and
+    None when ``options.compute_dof`` is off, as for the path's own DOF)."""
     o = options or motion.FoldOptions()
-    if path.n_keyframes == 0 or path.pattern.n_faces == 0:
+    if not o.compute_dof or path.n_keyframes == 0 or path.pattern.n_faces == 0:
         return None
     L = linkage.linkage(path.pattern, held=o.held)
     rho0 = path.fold_angles[0]

@@ -465,3 +465,15 @@ def test_quaternion_loop_products_match_the_rotation_matrices(design):
             assert abs(r1 - r0) < 1e-13 and r2 == r1 and r0 > 0.1
             Q, _ = L.loop_matrices(rho)
             np.testing.assert_allclose(g1, linkage._vee_skew(Q).ravel(), atol=1e-13)
+
+
+@pytest.mark.parametrize("m,n", [(4, 4), (9, 6)])
+def test_flat_miura_first_order_dof_is_its_straight_lines(m, n):
+    """At the flat state every interior crease line of an m x n Miura sheet folds on
+    its own at first order (m - 1 zigzag columns, n - 1 straight rows: m + n - 2),
+    counted alike by the dense SVD and by the block projections."""
+    p = miura(m, n)
+    for method in ("svd", "projection"):
+        d = linkage.degrees_of_freedom(p, np.zeros(p.n_edges), method=method)
+        assert d.flat and d.dof == m + n - 2, (method, d)
+        assert d.smallest_kept > 1e3 * max(d.largest_dropped, 1e-16)

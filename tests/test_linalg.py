@@ -453,3 +453,37 @@ def test_column_form_rejects_bad_input():
         ln.newton_step(np.ones(2))
     with pytest.raises(InputError, match="shape"):
         ln.project(np.ones(3))
+
+
+@pytest.mark.parametrize("cholmod", [True, False], ids=["cholmod", "superlu"])
+@pytest.mark.parametrize("form", ["rows", "columns"])
+def test_block_projection_is_the_projection_of_every_column(monkeypatch, cholmod, form):
+    """project_block (the DOF count's multi-column solves) against the dense
+    pseudo-inverse and against project column by column, on a tall rank-deficient
+    matrix with redundant rows (the row form on its transpose's wide shape too)."""
+    if cholmod and not linalg._backend_importable("cholmod"):
+        pytest.skip("scikit-sparse not installed")
+    if not cholmod:
+        monkeypatch.setattr(linalg, "_backend_importable", lambda name: False)
+    C = _tall_rank_deficient(60, 40, 33, 7)
+    if form == "rows":
+        C = sp.csr_matrix(C.T)                # wide: 40 x 60, rank 33
+        ln = least_norm(C)                    # "auto": the backend chosen above
+    else:
+        ln = linalg.least_norm_columns(C)
+    A = C.toarray()
+    n = A.shape[1]
+    exact_P = np.eye(n) - np.linalg.pinv(A) @ A
+    V = np.random.default_rng(3).standard_normal((n, 32))   # more than the null space
+    P = ln.project_block(V)
+    assert P.shape == V.shape
+    # the column form's filter keeps null(C) to ~1e-6 (NormalEquations' notes)
+    assert rel(P, exact_P @ V) < (1e-8 if form == "rows" else 1e-5)
+    assert np.linalg.norm(A @ P) < 1e-10 * np.linalg.norm(A) * np.linalg.norm(V)
+    for j in (0, 11, 31):
+        assert rel(P[:, j], ln.project(V[:, j])) < 1e-8
+    # the rank of the block is the null space's dimension
+    s = np.linalg.svd(P, compute_uv=False)
+    assert int((s > 1e-4 * s[0]).sum()) == n - 33
+    with pytest.raises(InputError):
+        ln.project_block(V[:-1])
