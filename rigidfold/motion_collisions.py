@@ -276,22 +276,39 @@ class _Interpolator:
             # The Jacobian only where a step follows: a trial is judged by its residual
             # (Linkage.closure: the same quaternion chain as Linkage.evaluate, so the
             # same g and residual to the bit; tests/test_intersect_checker.py)
+            # Chord iterations: the Jacobian is factored at the interpolated start and
+            # kept while each step at least quarters the residual (from a <= 5 deg
+            # interpolation that is the common case: 10k-face Miura, 3.3 factorisations
+            # per state with a fresh one every step); a step that contracts less is
+            # followed by a fresh factorisation (a Newton step), and a fresh Newton step
+            # that does not lower the residual ends the polish. At most
+            # polish_iterations factorisations, 3 x as many steps.
             g, res = self.L.closure(rho)
-            ln = self.states.factorisations.get(self._key)
-            for _ in range(self.o.polish_iterations):
+            prev = self.states.factorisations.get(self._key)
+            ln, fresh, factored = None, False, 0
+            for _ in range(3 * self.o.polish_iterations):
                 if res <= self.o.polish_tol or not np.isfinite(res):
                     break
-                _, C, _ = self.L.evaluate(rho)
-                ln = motion._least_norm_for(C, ln)
+                if ln is None:
+                    if factored == self.o.polish_iterations:
+                        break
+                    _, C, _ = self.L.evaluate(rho)
+                    ln = prev = motion._least_norm_for(C, prev)
+                    fresh, factored = True, factored + 1
                 dx = ln.newton_step(g) if isinstance(ln, ColumnLeastNorm) else ln.step(g)
                 trial = rho.copy()
                 trial[self.L.free_edges] -= dx
                 g2, res2 = self.L.closure(trial)
                 if not res2 < res:
-                    break
-                rho, g, res = trial, g2, res2
-            if ln is not None:
-                self.states.factorisations[self._key] = ln
+                    if fresh:
+                        break
+                    ln = None               # a stale chord: refactor here, try again
+                    continue
+                if res2 > 0.25 * res:
+                    ln = None               # slow: the next step is a Newton step
+                rho, g, res, fresh = trial, g2, res2, False
+            if prev is not None:
+                self.states.factorisations[self._key] = prev
         X = self.states.coords(rho)
         return rho, X, float(res), _isometry(self.pattern, X)
 

@@ -270,3 +270,33 @@ def test_the_polish_judges_trials_by_closure_which_is_evaluates_residual():
         g2, _, res2 = L.evaluate(rho)
         np.testing.assert_array_equal(g, g2)
         assert res == res2
+
+
+def test_interpolated_states_are_on_the_loops_and_near_their_chord():
+    """The states checked between keyframes (fold_with_collisions' interpolation, its
+    chord-then-Newton polish): loop residual at polish_tol, rebuilt coordinates
+    isometric, and the least change from the linear interpolation of the fold angles
+    (measured at most 0.0082 of the gap on this path)."""
+    from benchmarks.bench_kinematics import miura
+
+    p = miura(8, 8)
+    o = mc.CollisionOptions()
+    path = motion.fold_path(p, to=1.0, options=motion.FoldOptions(
+        max_steps=30, compute_dof=False, monitor_rank=False))
+    states = mc._States(p)
+    seen = 0
+    for k in range(1, path.n_keyframes):
+        a, b = path.fold_angles[k - 1], path.fold_angles[k]
+        gap = float(np.abs(b - a).max())
+        if gap <= o.max_check_step:
+            continue
+        interp = mc._Interpolator(p, a, b, path.fraction[k - 1], path.fraction[k], o,
+                                  states)
+        for t in (0.25, 0.5, 0.75):
+            rho, X, res, iso = interp.state(t)
+            assert res <= o.polish_tol, (k, t, res)
+            assert iso <= 1e-9, (k, t, iso)
+            off = float(np.abs(rho - ((1 - t) * a + t * b)).max())
+            assert off < 0.02 * gap, (k, t, off, gap)      # measured <= 0.0082
+            seen += 1
+    assert seen >= 6
