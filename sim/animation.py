@@ -46,10 +46,14 @@ def _coords(sm: SheetModel, xpos: NDArray, xmat: NDArray) -> NDArray:
 
 def write_gif(sm: SheetModel, xpos: NDArray, xmat: NDArray, fractions: NDArray,
               path: str | Path, *, clash_panels: tuple[int, int] | None = None,
-              clash_frame: int | None = None, title: str = "", frames: int = 30) -> None:
+              clash_frame: int | None = None, clash_fraction: float | None = None,
+              title: str = "", frames: int = 30) -> None:
     """Write the animation of the poses (K, nbody, 3) / (K, nbody, 9) to ``path``
     through rigidfold's one renderer (:func:`rigidfold.render.write_animation`: fixed
-    camera over the path, shaded panels, M red, V blue, the clash in magenta)."""
+    camera over the path, shaded panels, M red, V blue, the clash in magenta).
+    ``clash_fraction``: where the clash begins (the bracket's end, between two
+    samples), named in the labels from the clash frame on, which is the first sample
+    past it and so shows a larger fraction."""
     from rigidfold.render import write_animation
 
     K = xpos.shape[0]
@@ -66,7 +70,8 @@ def write_gif(sm: SheetModel, xpos: NDArray, xmat: NDArray, fractions: NDArray,
     for i, k in enumerate(keys):
         label = f"{100 * fractions[k]:.1f} % of the path"
         if clash_from is not None and i >= clash_from:
-            label += " — clash (magenta)"
+            label += " — clash (magenta)" if clash_fraction is None else \
+                f" — clash (magenta) from {100 * clash_fraction:.1f} %"
         labels.append(f"{title}\n{label}" if title else label)
     ref = int(np.argmax(np.asarray(fractions)[keys]))        # the most folded state
     write_animation(sm.pattern, T, labels, path, clash_faces=hit, clash_from=clash_from,
@@ -94,4 +99,6 @@ def write_result_gif(result: Any, sm: SheetModel, run: Any, path: str | Path, *,
             clash_frame = int(np.argmin(np.abs(run.time - clash["time_s"])))
     write_gif(sm, P, R, fracs, path,
               clash_panels=None if clash is None else tuple(clash["panels"]),
-              clash_frame=clash_frame, title=title)
+              clash_frame=clash_frame,
+              clash_fraction=None if clash is None or result.mode != "kinematic"
+              else float(clash["fraction"]), title=title)

@@ -724,3 +724,25 @@ def test_bad_vertex_relief_exits_2_with_one_line(text, corpus, tmp_path, capsys)
     assert not (tmp_path / "out" / "sim.json").exists()
     with pytest.raises(InputError):
         ModelOptions(vertex_relief_mm=-1.0)
+
+
+def test_the_gif_names_where_the_clash_begins(miura_path_175, tmp_path, monkeypatch):
+    """sim.gif's clash frame is the first sample past the clash, so it shows a larger
+    fraction than the clash's own (bisected) one; its label names both, and no frame
+    before it says clash."""
+    import rigidfold.render as render
+    from sim.animation import write_result_gif
+
+    p, path = miura_path_175
+    r, sm, run = simulate(p, Sheet(2.0, material("steel")), path=path)
+    assert r.first_clash is not None and r.mode == "kinematic"
+    seen = {}
+    monkeypatch.setattr(render, "write_animation",
+                        lambda pattern, T, labels, out, **kw: seen.update(labels=labels, **kw))
+    write_result_gif(r, sm, run, tmp_path / "sim.gif")
+    labels, start = seen["labels"], seen["clash_from"]
+    want = f"clash (magenta) from {100 * r.first_clash['fraction']:.1f} %"
+    assert all("clash" not in s for s in labels[:start])
+    assert all(want in s for s in labels[start:]), labels[start:]
+    shown = float(labels[start].split(" %")[0])
+    assert shown >= round(100 * r.first_clash["fraction"], 1)
