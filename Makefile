@@ -28,7 +28,7 @@ CORPUS ?= $(firstword $(wildcard tests/data/corpus) ../shared/corpus)
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev,rig,sim,sweep]'
+	$(PY) -m pip install --quiet -e '.[dev,rig,sim,sweep,fast]'
 	@if command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ]; then \
 	  dpkg -s $(DEB_PACKAGES) >/dev/null 2>&1 || \
 	  { apt-get update -qq && DEBIAN_FRONTEND=noninteractive \

@@ -114,6 +114,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import _jit
 from .errors import InputError
 from .pattern import Pattern
 
@@ -137,6 +138,14 @@ DEFAULT_EPS = 1e-9
 _UNIT_ROUNDOFF = np.finfo(np.float64).eps / 2.0
 _EPS_RANGE = (1e-13, 1e-2)
 _BROAD_CHUNK = 1 << 21      # expanded sweep candidates per numpy chunk
+#: The compiled broad phase and pre-filter (rigidfold._jit) for sheets of at least this
+#: many faces when numba is installed (None: never); the numpy code otherwise (the same
+#: pairs and verdicts: tests/test_jit.py)
+_JIT_MIN_FACES: int | None = _jit.MIN_FACES if _jit.AVAILABLE else None
+
+
+def _jit_for(n_faces: int) -> bool:
+    return _JIT_MIN_FACES is not None and n_faces >= max(_JIT_MIN_FACES, 2)
 _NARROW_CHUNK = 1 << 16     # pairs classified per numpy chunk
 
 # internal verdict codes besides the ContactKind values
@@ -328,6 +337,15 @@ def _box_pairs(lo: FloatArray, hi: FloatArray, sort: bool = True) -> IntArray:
     nF = lo.shape[0]
     if nF < 2:
         return np.empty((0, 2), dtype=np.int64)
+    (ax, bx, cx), spread = _sweep_axes(lo, hi)
+    if _jit_for(nF):
+        pairs = _jit.box_pairs(lo, hi, (ax, bx, cx))
+        return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))] if sort else pairs
+    return _box_pairs_numpy(lo, hi, ax, bx, cx, spread, sort)
+
+
+def _sweep_axes(lo: FloatArray, hi: FloatArray) -> tuple[tuple[int, int, int], FloatArray]:
+    """The axes of the sweep, most discriminating first, and the spread of the minima."""
     spread = lo.max(axis=0) - lo.min(axis=0)
     # how many box widths the minima spread over: the most discriminating axes first
     # (a sheet folded almost flat has boxes thin in the stacking direction, which then
@@ -337,7 +355,13 @@ def _box_pairs(lo: FloatArray, hi: FloatArray, sort: bool = True) -> IntArray:
         ratio = np.where(spread > 0, spread / np.where(extent > 0, extent, 1.0), 0.0)
     ratio = np.where((spread > 0) & ~(extent > 0), np.inf, ratio)
     ax, bx, cx = (int(a) for a in np.lexsort((-spread, -ratio)))
+    return (ax, bx, cx), spread
 
+
+def _box_pairs_numpy(lo: FloatArray, hi: FloatArray, ax: int, bx: int, cx: int,
+                     spread: FloatArray, sort: bool) -> IntArray:
+    """:func:`_box_pairs` in numpy (no compiled kernels)."""
+    nF = lo.shape[0]
     # 1. strips along b
     origin = float(lo[:, bx].min())
     width = 2.0 * float(np.mean(hi[:, bx] - lo[:, bx]))
@@ -970,6 +994,8 @@ class ContactChecker:
         longest = np.linalg.norm(np.roll(T, -1, axis=1) - T, axis=2).max(axis=1)
         planes = (n, r, area, longest, ok)
         pad = eps * float(longest.max())
+        if _jit_for(F.shape[0]):
+            return self._call_compiled(X, T, n, r, ok, longest, planes, pad)
         far = _box_pairs(T.min(axis=1) - pad, T.max(axis=1) + pad, sort=False)
         if far.shape[0]:
             common = np.zeros(far.shape[0], dtype=bool)
@@ -1002,6 +1028,16 @@ class ContactChecker:
         keep = ~sep
         sep2 = cols.one_side(fF[keep, 1], ia[fr[keep]], ia[fr[keep]], ib[fr[keep]])
         rest = np.concatenate([rest_adj, other, fr[keep][~sep2]])
+        return self._classified(X, T, pairs, kind, depth, rest, planes, far.shape[0])
+
+    def _classified(self, X: FloatArray, T: FloatArray, pairs: IntArray,
+                    kind: NDArray[np.int8], depth: FloatArray, rest: IntArray,
+                    planes: tuple, n_far: int) -> Contacts:
+        """The full classification of the pairs ``rest`` the pre-filter left (rows of
+        ``pairs``: the vertex-adjacent ones, then ``n_far`` others), and the result."""
+        eps = self.eps
+        ia, ib = pairs[:, 0], pairs[:, 1]
+        nA = self._adj.shape[0]
         inA_all, inB_all = self._adj_masks
         for k0 in range(0, rest.size, _NARROW_CHUNK):
             m = rest[k0:k0 + _NARROW_CHUNK]
@@ -1014,13 +1050,37 @@ class ContactChecker:
                                    tuple(q[pb] for q in planes), eps)
             kind[m] = k
             depth[m] = d
-        shared = np.concatenate([self._adj_shared, np.zeros(far.shape[0], dtype=np.int8)])
+        shared = np.concatenate([self._adj_shared, np.zeros(n_far, dtype=np.int8)])
         hit = np.flatnonzero(kind > 0)
         order = hit[np.lexsort((pairs[hit, 1], pairs[hit, 0]))]
         deg = np.flatnonzero(kind == _DEGENERATE)
         deg = deg[np.lexsort((pairs[deg, 1], pairs[deg, 0]))]
         c = Contacts(pairs[order], kind[order], shared[order], depth[order], pairs[deg], eps)
         return self._with_folded_through(c, X)
+
+    def _call_compiled(self, X: FloatArray, T: FloatArray, n: FloatArray, r: FloatArray,
+                       ok: NDArray[np.bool_], longest: FloatArray, planes: tuple,
+                       pad: float) -> Contacts:
+        """:meth:`__call__` from the planes on, the broad phase, the shared-vertex
+        filter and the pre-filter in compiled loops (rigidfold._jit: the same pairs, the
+        same expressions, so the same verdicts), the classification as there."""
+        eps = self.eps
+        tol_face = eps * longest
+        lo, hi = T.min(axis=1) - pad, T.max(axis=1) + pad
+        axes, _ = _sweep_axes(lo, hi)
+        far, far_live = _jit.far_pairs(lo, hi, axes, self.faces, X, n, r, tol_face, ok)
+        adj, nA = self._adj, self._adj.shape[0]
+        pairs = np.concatenate([adj, far])
+        ia, ib = pairs[:, 0], pairs[:, 1]
+        okp = ok[ia] & ok[ib]
+        kind = np.where(okp, 0, _DEGENERATE).astype(np.int8)
+        depth = np.zeros(pairs.shape[0])
+        adj_live = _jit.adjacent_live(adj, self._adj_simple, self._adj_a, self._adj_b, X,
+                                      n, r, tol_face, ok)
+        other = self._adj_other[okp[self._adj_other]]
+        rest = np.concatenate([self._adj_simple[adj_live], other,
+                               nA + np.flatnonzero(far_live)])
+        return self._classified(X, T, pairs, kind, depth, rest, planes, far.shape[0])
 
     def _with_folded_through(self, c: Contacts, X: FloatArray) -> Contacts:
         if self.pattern is None:

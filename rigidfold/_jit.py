@@ -1,0 +1,228 @@
+"""Compiled kernels (numba) for the hot loops of the collision check.
+
+Optional and lazy: :data:`AVAILABLE` says whether numba is installed (nothing is imported
+until a kernel is first needed), and callers use the kernels only for sheets of at least
+:data:`MIN_FACES` faces, keeping their numpy code otherwise (the reference the kernels
+are tested against, tests/test_jit.py). Kernels are compiled on first use and cached
+beside this file (``cache=True``): about 10 s once per installation, then about 0.5 s
+per process to load them (numba's import included), which a small sheet's check would
+not earn back.
+
+Why numba here: the broad phase, the shared-vertex filter and the one-side pre-filter of
+:class:`rigidfold.intersect.ContactChecker` are a dozen numpy passes of ``repeat``,
+``searchsorted``, fancy indexing and temporaries over arrays several times the face count
+(about 35 ms of a 75 ms check of a folded 10k-face Miura sheet); one compiled pass over a
+uniform grid does them in a few milliseconds, with the same floating-point expressions
+in the same order, so the verdicts are the same bit for bit.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib.util
+import math
+
+import numpy as np
+
+#: numba is installed (not imported: see :func:`_compile`)
+AVAILABLE = importlib.util.find_spec("numba") is not None
+#: the smallest sheet the callers use the kernels for (the compiled check of a 10k-face
+#: Miura sheet saves ~27 ms a state, ~1.6 s over a 60-check fold; at 1k faces ~1 ms)
+MIN_FACES = 4000
+
+__all__ = ["AVAILABLE", "MIN_FACES", "adjacent_live", "box_pairs", "far_pairs"]
+
+
+@functools.lru_cache(maxsize=None)
+def _compile() -> None:
+    """Import numba and replace the kernels below by their compiled dispatchers, callees
+    first (a kernel's calls resolve these globals when it is compiled)."""
+    import numba
+
+    g = globals()
+    for name in ("_one_side", "_grid_box_pairs", "_adjacent_live", "_far_pairs"):
+        g[name] = numba.njit(cache=True, nogil=True)(g[name])
+
+
+def _grid_box_pairs(lo, hi, ax, bx, cx):                # pragma: no cover - compiled
+    nF = lo.shape[0]
+    oa, ob = lo[0, ax], lo[0, bx]
+    ma, mb = lo[0, ax], lo[0, bx]
+    ea, eb = 0.0, 0.0
+    for i in range(nF):
+        oa = min(oa, lo[i, ax])
+        ob = min(ob, lo[i, bx])
+        ma = max(ma, lo[i, ax])
+        mb = max(mb, lo[i, bx])
+        ea += hi[i, ax] - lo[i, ax]
+        eb += hi[i, bx] - lo[i, bx]
+    # cells of twice the mean box extent (at least 1/4096 of the spread; one cell on an
+    # axis the minima do not spread along), widened until the boxes make at most 4 F
+    # (cell, box) entries
+    wa = max(2.0 * ea / nF, (ma - oa) / 4096.0)
+    wb = max(2.0 * eb / nF, (mb - ob) / 4096.0)
+    if not wa > 0.0:
+        wa = 1.0
+    if not wb > 0.0:
+        wb = 1.0
+    a0 = np.empty(nF, np.int64)
+    a1 = np.empty(nF, np.int64)
+    b0 = np.empty(nF, np.int64)
+    b1 = np.empty(nF, np.int64)
+    while True:
+        na = int(math.floor((ma - oa) / wa)) + 1
+        nb = int(math.floor((mb - ob) / wb)) + 1
+        entries = 0
+        for i in range(nF):
+            a0[i] = int(math.floor((lo[i, ax] - oa) / wa))
+            a1[i] = min(int(math.floor((hi[i, ax] - oa) / wa)), na - 1)
+            b0[i] = int(math.floor((lo[i, bx] - ob) / wb))
+            b1[i] = min(int(math.floor((hi[i, bx] - ob) / wb)), nb - 1)
+            entries += (a1[i] - a0[i] + 1) * (b1[i] - b0[i] + 1)
+        if entries <= 4 * nF and na * nb <= 4 * nF:
+            break
+        if na * nb > 4 * nF:                # too many cells: widen the finer axis
+            if na >= nb:
+                wa *= 2.0
+            else:
+                wb *= 2.0
+        else:                                 # boxes spanning many cells: widen both
+            wa *= 2.0
+            wb *= 2.0
+    # boxes by cell, each cell's boxes in increasing minimum along c
+    order = np.argsort(lo[:, cx], kind="mergesort")
+    start = np.zeros(na * nb + 1, np.int64)
+    for i in range(nF):
+        for a in range(a0[i], a1[i] + 1):
+            for b in range(b0[i], b1[i] + 1):
+                start[a * nb + b + 1] += 1
+    for k in range(na * nb):
+        start[k + 1] += start[k]
+    fill = start[:-1].copy()
+    cell = np.empty(start[-1], np.int64)
+    for r in range(nF):
+        i = order[r]
+        for a in range(a0[i], a1[i] + 1):
+            for b in range(b0[i], b1[i] + 1):
+                k = a * nb + b
+                cell[fill[k]] = i
+                fill[k] += 1
+    # a sweep along c in every cell; a pair is kept in the cell holding the larger of
+    # its two minima on a and on b (a cell both boxes enter), so once
+    out = np.empty((0, 2), np.int64)
+    for phase in range(2):
+        n_out = 0
+        for k in range(na * nb):
+            ka, kb = k // nb, k % nb
+            for p in range(start[k], start[k + 1]):
+                i = cell[p]
+                for q in range(p + 1, start[k + 1]):
+                    j = cell[q]
+                    if lo[j, cx] > hi[i, cx]:
+                        break
+                    if max(a0[i], a0[j]) != ka or max(b0[i], b0[j]) != kb:
+                        continue
+                    if lo[j, ax] <= hi[i, ax] and lo[i, ax] <= hi[j, ax] and \
+                            lo[j, bx] <= hi[i, bx] and lo[i, bx] <= hi[j, bx] and \
+                            lo[i, cx] <= hi[j, cx]:
+                        if phase == 1:
+                            out[n_out, 0] = min(i, j)
+                            out[n_out, 1] = max(i, j)
+                        n_out += 1
+        if phase == 0:
+            out = np.empty((n_out, 2), np.int64)
+    return out
+
+
+def _one_side(X, n, r, tol, verts, face):               # pragma: no cover - compiled
+    """Every vertex of ``verts`` farther than ``tol`` from the plane of ``face``, all on
+    one side: the expression of rigidfold.intersect._Columns.one_side, in its order."""
+    above = True
+    below = True
+    for v in verts:
+        d = (X[v, 0] - r[face, 0]) * n[face, 0] + (X[v, 1] - r[face, 1]) * n[face, 1]
+        d += (X[v, 2] - r[face, 2]) * n[face, 2]
+        above = above and d > tol
+        below = below and d < -tol
+    return above or below
+
+
+def _adjacent_live(adj, simple, other_a, other_b, X, n, r, tol_face, ok
+                   ):                                    # pragma: no cover - compiled
+    keep = np.zeros(simple.size, np.bool_)
+    for s in range(simple.size):
+        a, b = adj[simple[s], 0], adj[simple[s], 1]
+        if not (ok[a] and ok[b]):
+            continue
+        tol = max(tol_face[a], tol_face[b])
+        if _one_side(X, n, r, tol, other_a[s], b):
+            continue
+        if _one_side(X, n, r, tol, other_b[s], a):
+            continue
+        keep[s] = True
+    return keep
+
+
+def _far_pairs(lo, hi, ax, bx, cx, faces, X, n, r, tol_face, ok
+               ):                                        # pragma: no cover - compiled
+    pairs = _grid_box_pairs(lo, hi, ax, bx, cx)
+    keep = np.zeros(pairs.shape[0], np.bool_)
+    far = np.zeros(pairs.shape[0], np.bool_)
+    for p in range(pairs.shape[0]):
+        i, j = pairs[p, 0], pairs[p, 1]
+        common = False
+        for u in range(3):
+            for v in range(3):
+                if faces[i, u] == faces[j, v]:
+                    common = True
+        if common:
+            continue
+        far[p] = True
+        if not (ok[i] and ok[j]):
+            continue
+        tol = max(tol_face[i], tol_face[j])
+        if _one_side(X, n, r, tol, faces[i], j):
+            continue
+        if _one_side(X, n, r, tol, faces[j], i):
+            continue
+        keep[p] = True
+    idx = np.flatnonzero(far)
+    return pairs[idx], keep[idx]
+
+
+def adjacent_live(adj, simple, other_a, other_b, X, n, r, tol_face, ok) -> np.ndarray:
+    """(len(simple),) the vertex-adjacent pairs ``adj[simple]`` (each face's two other
+    vertices ``other_a``, ``other_b``) with both faces non-degenerate that the
+    pre-filter of :class:`rigidfold.intersect.ContactChecker` does not separate."""
+    _compile()
+    c = np.ascontiguousarray
+    return _adjacent_live(c(adj), c(simple), c(other_a), c(other_b), c(X), c(n), c(r),
+                          c(tol_face), c(ok))
+
+
+def far_pairs(lo, hi, axes, faces, X, n, r, tol_face, ok) -> tuple[np.ndarray, np.ndarray]:
+    """The box pairs (:func:`box_pairs`) that share no vertex, and which of them have
+    both faces non-degenerate and are not separated by the pre-filter."""
+    c = np.ascontiguousarray
+    lo = c(lo, dtype=np.float64)
+    hi = c(hi, dtype=np.float64)
+    if lo.shape[0] < 2:
+        return np.empty((0, 2), dtype=np.int64), np.zeros(0, dtype=bool)
+    ax, bx, cx = (int(a) for a in axes)
+    _compile()
+    return _far_pairs(lo, hi, ax, bx, cx, c(faces), c(X), c(n), c(r), c(tol_face), c(ok))
+
+
+def box_pairs(lo: np.ndarray, hi: np.ndarray, axes: tuple[int, int, int]) -> np.ndarray:
+    """Every pair ``i < j`` of boxes ``lo``, ``hi`` (F, 3) whose closed boxes overlap on
+    all three axes, each once, unsorted: a uniform grid on ``axes[0]`` and ``axes[1]``
+    (cells of twice the mean box extent, widened until the boxes make at most 4 F
+    entries), a sweep along ``axes[2]`` in each cell, and each pair kept only in the cell
+    holding the larger of its two minima on both grid axes."""
+    lo = np.ascontiguousarray(lo, dtype=np.float64)
+    hi = np.ascontiguousarray(hi, dtype=np.float64)
+    if lo.shape[0] < 2:
+        return np.empty((0, 2), dtype=np.int64)
+    ax, bx, cx = (int(a) for a in axes)
+    _compile()
+    return _grid_box_pairs(lo, hi, ax, bx, cx)

@@ -1,0 +1,162 @@
+"""The compiled kernels of the collision check (rigidfold._jit) against the numpy code
+they replace: the same box pairs as a set, and ContactChecker / find_intersections equal
+field by field, bit for bit, with and without them (random motions through touching,
+coplanar and degenerate states; a fold path; a drawing from another tool)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rigidfold import _jit, intersect, motion
+from rigidfold.intersect import ContactChecker, find_intersections
+
+from test_intersect_checker import assert_same, grid_pattern, smooth_field
+
+pytestmark = pytest.mark.skipif(not _jit.AVAILABLE, reason="numba not installed")
+
+
+def _both(monkeypatch, f):
+    """f() with the compiled kernels (at any size), then with the numpy code."""
+    monkeypatch.setattr(intersect, "_JIT_MIN_FACES", 0)
+    a = f()
+    monkeypatch.setattr(intersect, "_JIT_MIN_FACES", None)
+    b = f()
+    monkeypatch.setattr(intersect, "_JIT_MIN_FACES", 0)
+    return a, b
+
+
+def _pair_set(P: np.ndarray) -> set[tuple[int, int]]:
+    return set(map(tuple, P.tolist()))
+
+
+def _brute_pairs(lo: np.ndarray, hi: np.ndarray) -> set[tuple[int, int]]:
+    ov = np.all((lo[:, None, :] <= hi[None, :, :]) & (lo[None, :, :] <= hi[:, None, :]),
+                axis=2)
+    i, j = np.nonzero(np.triu(ov, 1))
+    return set(zip(i.tolist(), j.tolist()))
+
+
+@pytest.mark.parametrize("case", ["random", "lattice", "flat", "stacked", "outliers",
+                                  "one-point"])
+def test_box_pairs_are_the_overlapping_pairs(case, monkeypatch):
+    """Every pair of closed boxes overlapping on all three axes, each once, i < j, the
+    same as the numpy sweep and as brute force: random boxes; boxes on a lattice that
+    touch exactly; zero-thickness boxes of a flat sheet; thin layers stacked along one
+    axis (told apart only there); a few boxes spanning everything; all boxes one point."""
+    rng = np.random.default_rng(hash(case) % 2**32)
+    n = 400
+    if case == "random":
+        lo = rng.uniform(0, 10, (n, 3))
+        hi = lo + rng.uniform(0, 1.0, (n, 3))
+    elif case == "lattice":
+        lo = rng.integers(0, 8, (n, 3)).astype(float)
+        hi = lo + rng.integers(0, 3, (n, 3))
+    elif case == "flat":
+        lo = np.c_[rng.uniform(0, 10, (n, 2)), np.zeros(n)]
+        hi = lo + np.c_[rng.uniform(0, 0.8, (n, 2)), np.zeros(n)]
+    elif case == "stacked":
+        lo = np.c_[rng.uniform(0, 1, (n, 2)), rng.integers(0, 40, n) * 1e-3]
+        hi = lo + np.c_[np.full((n, 2), 2.0), np.full(n, 1e-4)]
+    elif case == "outliers":
+        lo = rng.uniform(0, 10, (n, 3))
+        hi = lo + 0.3
+        lo[:5], hi[:5] = -1.0, 11.0
+    else:
+        lo = np.ones((n, 3))
+        hi = lo.copy()
+    monkeypatch.setattr(intersect, "_JIT_MIN_FACES", 0)
+    P = intersect._box_pairs(lo, hi)
+    assert np.all(P[:, 0] < P[:, 1])
+    assert len(_pair_set(P)) == P.shape[0]                             # each once
+    assert _pair_set(P) == _brute_pairs(lo, hi)
+    a, b = _both(monkeypatch, lambda: intersect._box_pairs(lo, hi))
+    np.testing.assert_array_equal(a, b)                                # sorted alike
+    unsorted, _ = _both(monkeypatch, lambda: intersect._box_pairs(lo, hi, sort=False))
+    assert _pair_set(unsorted) == _pair_set(P)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_checker_is_the_same_with_and_without_the_kernels(seed, monkeypatch):
+    """The random motion of tests/test_intersect_checker.py (pairs entering and leaving
+    the broad phase; lattice states with exact contacts; zero-area faces; the flat and
+    flat-folded states): the checker with the kernels, without them, and
+    find_intersections without them agree field by field at every state."""
+    rng = np.random.default_rng(seed)
+    p = grid_pattern(6)
+    check = ContactChecker(p)
+    X0 = p.vertices_coords
+    field = smooth_field(X0, rng, 6.0)
+    states = [X0, np.where(X0 > 3, 6 - X0, X0)]
+    amp = 0.0
+    for k in range(30):
+        amp = max(0.0, amp + rng.normal(0.0, 0.6))
+        X = X0 + amp * field + 0.05 * rng.normal(size=X0.shape)
+        if k % 5 == 0:
+            X = np.round(X * 2) / 2
+        if k % 7 == 0:
+            f = p.faces_vertices[rng.integers(p.n_faces)]
+            X[f[2]] = 0.5 * (X[f[0]] + X[f[1]])
+        states.append(X)
+    kinds: set[int] = set()
+    for X in states:
+        a, b = _both(monkeypatch, lambda: check(X))
+        assert_same(a, b)
+        monkeypatch.setattr(intersect, "_JIT_MIN_FACES", None)
+        assert_same(a, find_intersections(p.with_coords(X), include_adjacent=True))
+        monkeypatch.setattr(intersect, "_JIT_MIN_FACES", 0)
+        kinds |= set(a.kind.tolist())
+    assert len(kinds) >= 2                  # the walk met more than one kind of contact
+
+
+def test_a_fold_path_and_a_drawn_waterbomb_check_alike(corpus, monkeypatch):
+    """Every keyframe of a Miura path and of Origami Simulator's waterbomb folding
+    until its collision: the same contacts with and without the kernels."""
+    from benchmarks.bench_kinematics import miura
+    from rigidfold.motion_collisions import fold_with_collisions
+    from rigidfold.svgread import read_svg
+
+    p = miura(12, 12)
+    path = motion.fold_path(p, to=1.0, options=motion.FoldOptions(
+        max_steps=30, compute_dof=False, monitor_rank=False))
+    check = ContactChecker(p)
+    for X in path.coords:
+        assert_same(*_both(monkeypatch, lambda: check(X)))
+    imp = read_svg(corpus / "origamisimulator" / "waterbomb.svg")
+    wb, target = imp.pattern, np.radians(imp.fold_angles_deg)
+    opts = motion.FoldOptions(held="", stiff="J", max_steps=2000)
+    rep_jit, rep_np = _both(monkeypatch, lambda: fold_with_collisions(
+        wb, to=1.0, target=target, start="flat", options=opts))
+    assert rep_jit.status == rep_np.status == motion.FoldStatus.COLLISION
+    assert rep_jit.first_collision == rep_np.first_collision
+    assert rep_jit.checks == rep_np.checks
+    np.testing.assert_array_equal(rep_jit.path.fold_angles, rep_np.path.fold_angles)
+
+
+def test_a_small_sheet_never_loads_numba(tmp_path):
+    """Below MIN_FACES the check is the numpy code and numba is not even imported (its
+    import and the cached kernels cost ~0.5 s a process, more than a small sheet's
+    whole check); a large sheet's check compiles or loads them."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from benchmarks.bench_kinematics import miura\n"
+        "from rigidfold import _jit\n"
+        "from rigidfold.intersect import ContactChecker, find_intersections\n"
+        "small = miura(10, 10)\n"
+        "ContactChecker(small)(small.vertices_coords)\n"
+        "find_intersections(small)\n"
+        "print('numba' in sys.modules)\n"
+        "big = miura(50, 50)\n"
+        "assert big.n_faces >= _jit.MIN_FACES\n"
+        "ContactChecker(big)(big.vertices_coords)\n"
+        "print('numba' in sys.modules)\n")
+    import rigidfold
+    from pathlib import Path
+    root = Path(rigidfold.__file__).resolve().parent.parent
+    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["False", "True"]
