@@ -40,7 +40,7 @@ def _compile() -> None:
     import numba
 
     g = globals()
-    for name in ("_one_side", "_grid_box_pairs", "_adjacent_live", "_far_pairs"):
+    for name in ("_one_side", "_live", "_grid_box_pairs", "_adjacent_live", "_far_pairs"):
         g[name] = numba.njit(cache=True, nogil=True)(g[name])
 
 
@@ -147,19 +147,21 @@ def _one_side(X, n, r, tol, verts, face):               # pragma: no cover - com
     return above or below
 
 
+def _live(X, n, r, tol_face, ok, a, b, verts_a, verts_b):  # pragma: no cover - compiled
+    """Faces a and b both non-degenerate and neither's ``verts`` strictly on one side of
+    the other's plane (the pair goes on to the full classification)."""
+    if not (ok[a] and ok[b]):
+        return False
+    tol = max(tol_face[a], tol_face[b])
+    return not (_one_side(X, n, r, tol, verts_a, b) or _one_side(X, n, r, tol, verts_b, a))
+
+
 def _adjacent_live(adj, simple, other_a, other_b, X, n, r, tol_face, ok
                    ):                                    # pragma: no cover - compiled
     keep = np.zeros(simple.size, np.bool_)
     for s in range(simple.size):
         a, b = adj[simple[s], 0], adj[simple[s], 1]
-        if not (ok[a] and ok[b]):
-            continue
-        tol = max(tol_face[a], tol_face[b])
-        if _one_side(X, n, r, tol, other_a[s], b):
-            continue
-        if _one_side(X, n, r, tol, other_b[s], a):
-            continue
-        keep[s] = True
+        keep[s] = _live(X, n, r, tol_face, ok, a, b, other_a[s], other_b[s])
     return keep
 
 
@@ -178,14 +180,7 @@ def _far_pairs(lo, hi, ax, bx, cx, faces, X, n, r, tol_face, ok
         if common:
             continue
         far[p] = True
-        if not (ok[i] and ok[j]):
-            continue
-        tol = max(tol_face[i], tol_face[j])
-        if _one_side(X, n, r, tol, faces[i], j):
-            continue
-        if _one_side(X, n, r, tol, faces[j], i):
-            continue
-        keep[p] = True
+        keep[p] = _live(X, n, r, tol_face, ok, i, j, faces[i], faces[j])
     idx = np.flatnonzero(far)
     return pairs[idx], keep[idx]
 

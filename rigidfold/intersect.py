@@ -1005,13 +1005,9 @@ class ContactChecker:
                     common |= fi == self._face_columns[j][far[:, 1]]
             far = far[~common]
         cols = _Columns(X, n, r, eps * longest)
-        adj, nA = self._adj, self._adj.shape[0]
-        # verdicts: 0 separate, -1 degenerate, else ContactKind; rows adj then far
-        pairs = np.concatenate([adj, far])
+        nA = self._adj.shape[0]
+        pairs, okp, kind, depth = self._rows(far, ok)
         ia, ib = pairs[:, 0], pairs[:, 1]
-        okp = ok[ia] & ok[ib]
-        kind = np.where(okp, 0, _DEGENERATE).astype(np.int8)
-        depth = np.zeros(pairs.shape[0])
         # pre-filter (_classify_chunk's first test, on the same expressions): a triangle
         # strictly on one side of the other's plane, but for its shared vertex
         live = okp[self._adj_simple]
@@ -1029,6 +1025,15 @@ class ContactChecker:
         sep2 = cols.one_side(fF[keep, 1], ia[fr[keep]], ia[fr[keep]], ib[fr[keep]])
         rest = np.concatenate([rest_adj, other, fr[keep][~sep2]])
         return self._classified(X, T, pairs, kind, depth, rest, planes, far.shape[0])
+
+    def _rows(self, far: IntArray, ok: NDArray[np.bool_]) -> tuple:
+        """The rows of a check: the vertex-adjacent pairs then ``far``; both faces
+        non-degenerate; the verdicts so far (0 separate, -1 degenerate, else a
+        ContactKind) and depths."""
+        pairs = np.concatenate([self._adj, far])
+        okp = ok[pairs[:, 0]] & ok[pairs[:, 1]]
+        return pairs, okp, np.where(okp, 0, _DEGENERATE).astype(np.int8), \
+            np.zeros(pairs.shape[0])
 
     def _classified(self, X: FloatArray, T: FloatArray, pairs: IntArray,
                     kind: NDArray[np.int8], depth: FloatArray, rest: IntArray,
@@ -1070,11 +1075,7 @@ class ContactChecker:
         axes, _ = _sweep_axes(lo, hi)
         far, far_live = _jit.far_pairs(lo, hi, axes, self.faces, X, n, r, tol_face, ok)
         adj, nA = self._adj, self._adj.shape[0]
-        pairs = np.concatenate([adj, far])
-        ia, ib = pairs[:, 0], pairs[:, 1]
-        okp = ok[ia] & ok[ib]
-        kind = np.where(okp, 0, _DEGENERATE).astype(np.int8)
-        depth = np.zeros(pairs.shape[0])
+        pairs, okp, kind, depth = self._rows(far, ok)
         adj_live = _jit.adjacent_live(adj, self._adj_simple, self._adj_a, self._adj_b, X,
                                       n, r, tol_face, ok)
         other = self._adj_other[okp[self._adj_other]]

@@ -433,6 +433,22 @@ def _cholespy_factorise_matrix(M: sp.csr_matrix) -> Callable[[FloatArray], Float
     return solve
 
 
+def _own_csr(C: sp.spmatrix | sp.sparray, regularization: float) -> sp.csr_matrix:
+    """A read-only canonical CSR copy of ``C`` (ours: the factor must match it), its
+    values finite, and ``regularization > 0`` (else an error saying which)."""
+    C = sp.csr_matrix(C, dtype=np.float64, copy=True)
+    if not C.has_canonical_format:
+        C.sum_duplicates()                               # also sorts the indices
+    for a in (C.data, C.indices, C.indptr):
+        a.flags.writeable = False
+    bad = _non_finite(C)
+    if bad is not None:
+        raise bad
+    if not regularization > 0:
+        raise InputError(f"regularization must be > 0, got {regularization}")
+    return C
+
+
 # ============================================================================ analysis
 def _pattern_digest(C: sp.csr_matrix) -> bytes:
     """Hash of the shape and the canonical CSR pattern (``indptr``, sorted ``indices``)."""
@@ -1000,16 +1016,7 @@ def _first_kind(C: sp.spmatrix | sp.sparray, regularization: float, backend: str
     (``per="rows"``) or of ``CᵀC`` (``per="columns"``), escalated on failure."""
     if not sp.issparse(C):
         raise InputError(f"C must be a scipy sparse matrix, got {type(C).__name__}")
-    C = sp.csr_matrix(C, dtype=np.float64, copy=True)   # ours: the factor must match it
-    if not C.has_canonical_format:
-        C.sum_duplicates()                               # also sorts the indices
-    for a in (C.data, C.indices, C.indptr):
-        a.flags.writeable = False
-    bad = _non_finite(C)
-    if bad is not None:
-        raise bad
-    if not regularization > 0:
-        raise InputError(f"regularization must be > 0, got {regularization}")
+    C = _own_csr(C, regularization)
     if previous is not None and backend == "auto":
         name = previous.backend
     else:
@@ -1186,16 +1193,7 @@ def least_norm(C: sp.spmatrix | sp.sparray, *, regularization: float = 1e-12,
     """
     if not sp.issparse(C):
         raise InputError(f"C must be a scipy sparse matrix, got {type(C).__name__}")
-    C = sp.csr_matrix(C, dtype=np.float64, copy=True)  # ours: the factor must match it
-    if not C.has_canonical_format:
-        C.sum_duplicates()  # also sorts the indices
-    for a in (C.data, C.indices, C.indptr):
-        a.flags.writeable = False
-    bad = _non_finite(C)
-    if bad is not None:
-        raise bad
-    if not regularization > 0:
-        raise InputError(f"regularization must be > 0, got {regularization}")
+    C = _own_csr(C, regularization)
     if previous is not None and backend == "auto":
         name = previous.backend
     else:
