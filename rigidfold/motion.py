@@ -1211,13 +1211,13 @@ class _Integrator:
                     "singular state (a bifurcation or a locked configuration)")
         self.rho = rho
         self.objectives.append(self.objective(rho))
+        info = {"step": step, "h": float(alpha * tmax), "alpha": float(alpha),
+                "limited_by": why, "newton": it, "factorisations": nfac}
         w = o.progress_window
         if len(self.objectives) > w and not self.changed_recently(w):
             f0, f1 = self.objectives[-w - 1], self.objectives[-1]
             if f0 - f1 <= o.progress_rtol * f0:
-                self.record(rho, res, {"step": step, "h": float(alpha * tmax),
-                                       "alpha": float(alpha), "limited_by": why,
-                                       "newton": it, "factorisations": nfac})
+                self.record(rho, res, info)
                 return self.closest_or_stalled(t, d, (
                     f"no progress over the last {w} steps (distance to the target down "
                     f"by {(f0 - f1) / f0:.2g} of itself), max |rho - target| = "
@@ -1227,17 +1227,13 @@ class _Integrator:
             f0, f1 = self.objectives[-w - 1], self.objectives[-1]
             need = f1 * w / (f0 - f1) if f0 > f1 else np.inf    # steps at this rate
             if need > o.creep_factor * o.max_steps:
-                self.record(rho, res, {"step": step, "h": float(alpha * tmax),
-                                       "alpha": float(alpha), "limited_by": why,
-                                       "newton": it, "factorisations": nfac})
+                self.record(rho, res, info)
                 return self.closest_or_stalled(t, d, (
                     f"creeping: at the rate of the last {w} steps (steps of "
                     f"{alpha * tmax:.2g} rad) the target is about {need:.2g} steps away, "
                     f"max |rho - target| = {dmax:.3g} rad, fraction "
                     f"{self.fraction(rho):.4f}"))
-        self.record(rho, res, {"step": step, "h": float(alpha * tmax),
-                               "alpha": float(alpha), "limited_by": why, "newton": it,
-                               "factorisations": nfac})
+        self.record(rho, res, info)
         if why in ("trust", "target", "damping") and nfac <= 1:
             self.h = min(self.h * o.grow, o.max_step)   # easy: the chord sufficed
         # creases that arrived at zero while the rest is folded are held flat
