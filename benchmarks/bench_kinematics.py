@@ -24,6 +24,13 @@ Measured before that work (quiet machine, results in the coordinator's notes):
 1.84 factorisations per step), 49928 faces 0.50 steps/s (step/factor 5.2), all without
 the collision check.
 
+Measured after it (2026-12-22, quiet machine, load 0.4 before and 0.9 after; column-form
+factorisation in CHOLMOD's simplicial mode, the compiled broad phase from 4000 faces,
+chord polish of the interpolated states): 968 / 10082 / 49928 faces 76.8 / 13.5 / 2.0
+steps/s without the collision check (step/factor 6.0 / 2.2 / 1.5; against the path's
+own column-form factorisation 33 / 11 / 4.3), 31.9 / 4.0 / 0.72 with it (a check
+5.9 / 43 / 278 ms, 2.0 / 2.5 / 1.9 checks per step; from scratch at 10k: 122 ms).
+
 Run: ``python -m benchmarks bench_kinematics`` (several minutes: the 50k-face collision
 check dominates).
 """
