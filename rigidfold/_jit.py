@@ -20,9 +20,12 @@ from __future__ import annotations
 
 import functools
 import importlib.util
+import logging
 import math
 
 import numpy as np
+
+log = logging.getLogger(__name__)
 
 #: numba is installed (not imported: see :func:`_compile`)
 AVAILABLE = importlib.util.find_spec("numba") is not None
@@ -30,7 +33,36 @@ AVAILABLE = importlib.util.find_spec("numba") is not None
 #: Miura sheet saves ~27 ms a state, ~1.6 s over a 60-check fold; at 1k faces ~1 ms)
 MIN_FACES = 4000
 
-__all__ = ["AVAILABLE", "MIN_FACES", "adjacent_live", "box_pairs", "far_pairs"]
+__all__ = ["AVAILABLE", "MIN_FACES", "adjacent_live", "box_pairs", "far_pairs", "ready"]
+
+
+@functools.lru_cache(maxsize=None)
+def ready() -> bool:
+    """The kernels compiled (or loaded from the cache) and run on a small case: False
+    when numba is missing or any of that fails (an incompatible numba and numpy, say),
+    which is logged once; the callers then keep their numpy code."""
+    if not AVAILABLE:
+        return False
+    try:
+        _compile()
+        lo = np.array([[0.0, 0, 0], [0.5, 0, 0], [3, 0, 0]])
+        pairs = box_pairs(lo, lo + 1.0, (0, 1, 2))
+        faces = np.array([[0, 1, 2], [3, 4, 5], [6, 7, 8]])
+        X = np.arange(27, dtype=np.float64).reshape(9, 3)
+        n = np.tile([0.0, 0, 1], (3, 1))
+        tol, ok = np.zeros(3), np.ones(3, dtype=bool)
+        far_pairs(lo, lo + 1.0, (0, 1, 2), faces, X, n, X[:3], tol, ok)
+        adjacent_live(np.array([[0, 1]]), np.array([0]), np.array([[1, 2]]),
+                      np.array([[4, 5]]), X, n, X[:3], tol, ok)
+    except Exception as exc:                  # noqa: BLE001 - any failure: numpy instead
+        log.warning("the compiled collision kernels are not used (%s: %s); the numpy "
+                    "code is", type(exc).__name__, exc)
+        return False
+    if sorted(map(tuple, pairs.tolist())) != [(0, 1)]:
+        log.warning("the compiled collision kernels are not used (a test case gave "
+                    "%s); the numpy code is", pairs.tolist())
+        return False
+    return True
 
 
 @functools.lru_cache(maxsize=None)

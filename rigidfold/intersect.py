@@ -145,7 +145,8 @@ _JIT_MIN_FACES: int | None = _jit.MIN_FACES if _jit.AVAILABLE else None
 
 
 def _jit_for(n_faces: int) -> bool:
-    return _JIT_MIN_FACES is not None and n_faces >= max(_JIT_MIN_FACES, 2)
+    return (_JIT_MIN_FACES is not None and n_faces >= max(_JIT_MIN_FACES, 2)
+            and _jit.ready())
 _NARROW_CHUNK = 1 << 16     # pairs classified per numpy chunk
 
 # internal verdict codes besides the ContactKind values

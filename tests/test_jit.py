@@ -160,3 +160,27 @@ def test_a_small_sheet_never_loads_numba(tmp_path):
                          text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["False", "True"]
+
+
+def test_kernels_that_fail_to_compile_leave_the_numpy_code(monkeypatch, caplog):
+    """A numba that cannot compile the kernels (here: its compile step raising) makes
+    ready() False with one logged warning, and the checker of a large sheet answers as
+    the numpy code does instead of raising."""
+    from benchmarks.bench_kinematics import miura
+
+    def broken():
+        raise RuntimeError("no LLVM today")
+
+    monkeypatch.setattr(_jit, "_compile", broken)
+    _jit.ready.cache_clear()
+    try:
+        with caplog.at_level("WARNING", logger="rigidfold._jit"):
+            assert not _jit.ready()
+        assert "no LLVM today" in caplog.text
+        p = miura(10, 10)
+        monkeypatch.setattr(intersect, "_JIT_MIN_FACES", 0)      # would use them
+        c = ContactChecker(p)(p.vertices_coords)
+        monkeypatch.setattr(intersect, "_JIT_MIN_FACES", None)
+        assert_same(c, ContactChecker(p)(p.vertices_coords))
+    finally:
+        _jit.ready.cache_clear()
