@@ -4,16 +4,21 @@ Optional and lazy: :data:`AVAILABLE` says whether numba is installed (nothing is
 until a kernel is first needed), and callers use the kernels only for sheets of at least
 :data:`MIN_FACES` faces, keeping their numpy code otherwise (the reference the kernels
 are tested against, tests/test_jit.py). Kernels are compiled on first use and cached
-beside this file (``cache=True``): about 10 s once per installation, then about 0.5 s
+beside this file (``cache=True``): about 14 s once per installation, then about 0.5 s
 per process to load them (numba's import included), which a small sheet's check would
 not earn back.
 
-Why numba here: the broad phase, the shared-vertex filter and the one-side pre-filter of
-:class:`rigidfold.intersect.ContactChecker` are a dozen numpy passes of ``repeat``,
-``searchsorted``, fancy indexing and temporaries over arrays several times the face count
-(about 35 ms of a 75 ms check of a folded 10k-face Miura sheet); one compiled pass over a
-uniform grid does them in a few milliseconds, with the same floating-point expressions
-in the same order, so the verdicts are the same bit for bit.
+Why numba here: the per-face planes, the broad phase, the shared-vertex filter and the
+one-side pre-filter of :class:`rigidfold.intersect.ContactChecker` were a dozen numpy
+passes of ``roll``/``cross``/``repeat``/``searchsorted``, fancy indexing and
+temporaries over arrays several times the face count, and the pairs that pass the
+pre-filter (12 390 of 17 290 at a mid-fold state) went through the full vectorised
+classification although all were apart: 75 ms a check of a 10k-face Miura sheet. The
+same steps as single compiled passes (a uniform grid for the broad phase; the planes and
+the pre-filter in the same expressions and order, so bit for bit the same; a
+certainly-apart interval test with a margin, so the exact test's verdicts stand) take
+20 ms there, and a whole ``rigidfold fold`` of that sheet 5.5-6.3 s instead of 7.7-9.9 s
+(the rest is the path and its interpolated states).
 """
 
 from __future__ import annotations
@@ -30,10 +35,12 @@ log = logging.getLogger(__name__)
 #: numba is installed (not imported: see :func:`_compile`)
 AVAILABLE = importlib.util.find_spec("numba") is not None
 #: the smallest sheet the callers use the kernels for (the compiled check of a 10k-face
-#: Miura sheet saves ~27 ms a state, ~1.6 s over a 60-check fold; at 1k faces ~1 ms)
+#: Miura sheet saves ~50 ms a state, ~2.5 s over a 60-check fold; at 1k faces ~1 ms a
+#: state, less than loading them)
 MIN_FACES = 4000
 
-__all__ = ["AVAILABLE", "MIN_FACES", "adjacent_live", "box_pairs", "far_pairs", "ready"]
+__all__ = ["AVAILABLE", "MIN_FACES", "adjacent_live", "apart", "box_pairs",
+           "face_geometry", "far_pairs", "ready"]
 
 
 @functools.lru_cache(maxsize=None)
@@ -72,7 +79,8 @@ def _compile() -> None:
     import numba
 
     g = globals()
-    for name in ("_one_side", "_live", "_grid_box_pairs", "_adjacent_live", "_far_pairs"):
+    for name in ("_one_side", "_live", "_grid_box_pairs", "_adjacent_live", "_far_pairs",
+                 "_interval_end", "_apart", "_face_geometry"):
         g[name] = numba.njit(cache=True, nogil=True)(g[name])
 
 
@@ -215,6 +223,134 @@ def _far_pairs(lo, hi, ax, bx, cx, faces, X, n, r, tol_face, ok
         keep[p] = _live(X, n, r, tol_face, ok, i, j, faces[i], faces[j])
     idx = np.flatnonzero(far)
     return pairs[idx], keep[idx]
+
+
+def _interval_end(d, t, lo, hi):                         # pragma: no cover - compiled
+    """rigidfold.intersect._interval for one triangle: (lo, hi) of its zero set."""
+    for i in range(3):
+        j = (i + 1) % 3
+        if d[i] == 0.0:
+            lo = min(lo, t[i])
+            hi = max(hi, t[i])
+        if d[i] * d[j] < 0.0:
+            tc = t[i] + (t[j] - t[i]) * (d[i] / (d[i] - d[j]))
+            lo = min(lo, tc)
+            hi = max(hi, tc)
+    return lo, hi
+
+
+def _apart(pairs, faces, X, n, r, tol_face, margin):   # pragma: no cover - compiled
+    out = np.zeros(pairs.shape[0], np.bool_)
+    dA = np.empty(3)
+    dB = np.empty(3)
+    tA = np.empty(3)
+    tB = np.empty(3)
+    for p in range(pairs.shape[0]):
+        a, b = pairs[p, 0], pairs[p, 1]
+        tol = max(tol_face[a], tol_face[b])
+        lo_guard, hi_guard = tol * (1.0 - 1e-6), tol * (1.0 + 1e-6)
+        unsure = False
+        flat_a = True
+        flat_b = True
+        for k in range(3):
+            u, v = faces[a, k], faces[b, k]
+            da = (X[u, 0] - r[b, 0]) * n[b, 0] + (X[u, 1] - r[b, 1]) * n[b, 1]
+            da += (X[u, 2] - r[b, 2]) * n[b, 2]
+            db = (X[v, 0] - r[a, 0]) * n[a, 0] + (X[v, 1] - r[a, 1]) * n[a, 1]
+            db += (X[v, 2] - r[a, 2]) * n[a, 2]
+            if lo_guard <= abs(da) <= hi_guard or lo_guard <= abs(db) <= hi_guard:
+                unsure = True
+            dA[k] = 0.0 if abs(da) <= tol else da
+            dB[k] = 0.0 if abs(db) <= tol else db
+            flat_a = flat_a and dA[k] == 0.0
+            flat_b = flat_b and dB[k] == 0.0
+        if unsure or flat_a or flat_b:
+            continue
+        D0 = n[a, 1] * n[b, 2] - n[a, 2] * n[b, 1]
+        D1 = n[a, 2] * n[b, 0] - n[a, 0] * n[b, 2]
+        D2 = n[a, 0] * n[b, 1] - n[a, 1] * n[b, 0]
+        Dn = math.sqrt(D0 * D0 + D1 * D1 + D2 * D2)
+        if not Dn > 1e-6:                   # nearly parallel planes: the exact test
+            continue
+        D0, D1, D2 = D0 / Dn, D1 / Dn, D2 / Dn
+        o = faces[a, 0]
+        for k in range(3):
+            u, v = faces[a, k], faces[b, k]
+            tA[k] = ((X[u, 0] - X[o, 0]) * D0 + (X[u, 1] - X[o, 1]) * D1
+                     + (X[u, 2] - X[o, 2]) * D2)
+            tB[k] = ((X[v, 0] - X[o, 0]) * D0 + (X[v, 1] - X[o, 1]) * D1
+                     + (X[v, 2] - X[o, 2]) * D2)
+        loA, hiA = _interval_end(dA, tA, np.inf, -np.inf)
+        loB, hiB = _interval_end(dB, tB, np.inf, -np.inf)
+        out[p] = min(hiA, hiB) - max(loA, loB) < -tol * (1.0 + margin)
+    return out
+
+
+def apart(pairs, faces, X, n, r, tol_face, margin: float = 1e-3) -> np.ndarray:
+    """(m,) pairs of faces sharing no vertex, both non-degenerate and each straddling
+    the other's plane (what :func:`far_pairs`' pre-filter leaves), that are *certainly*
+    separate: their intervals on the planes' common line (Möller's test, as
+    ``rigidfold.intersect._classify_chunk`` computes them) are farther apart than the
+    pair's tolerance by ``margin`` of it, so the exact classification, whose arithmetic
+    differs from this at rounding level, says separate too. Pairs with a distance
+    within 1e-6 of the tolerance (snapped either way), lying in the other's plane, or
+    whose planes are nearly parallel are not claimed: the exact test decides them."""
+    _compile()
+    c = np.ascontiguousarray
+    return _apart(c(pairs), c(faces), c(X), c(n), c(r), c(tol_face), float(margin))
+
+
+def _face_geometry(T, min_sine):                        # pragma: no cover - compiled
+    F = T.shape[0]
+    n = np.zeros((F, 3))
+    r = np.empty((F, 3))
+    area = np.empty(F)
+    ok = np.empty(F, np.bool_)
+    longest = np.empty(F)
+    lo = np.empty((F, 3))
+    hi = np.empty((F, 3))
+    c = np.empty((3, 3))
+    cn = np.empty(3)
+    en = np.empty(3)
+    for f in range(F):
+        for k in range(3):
+            kn, kp = (k + 1) % 3, (k + 2) % 3
+            a0 = T[f, kn, 0] - T[f, k, 0]
+            a1 = T[f, kn, 1] - T[f, k, 1]
+            a2 = T[f, kn, 2] - T[f, k, 2]
+            b0 = T[f, kp, 0] - T[f, k, 0]
+            b1 = T[f, kp, 1] - T[f, k, 1]
+            b2 = T[f, kp, 2] - T[f, k, 2]
+            c[k, 0] = a1 * b2 - a2 * b1
+            c[k, 1] = a2 * b0 - a0 * b2
+            c[k, 2] = a0 * b1 - a1 * b0
+            cn[k] = math.sqrt(c[k, 0] * c[k, 0] + c[k, 1] * c[k, 1] + c[k, 2] * c[k, 2])
+            en[k] = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+        best, kb = -1.0, 0
+        for k in range(3):
+            lens = en[k] * en[(k + 2) % 3]        # |e_next| |e_prev| at corner k
+            sine = cn[k] / lens if lens > 0 else 0.0
+            if sine > best:
+                best, kb = sine, k
+        ok[f] = best >= min_sine
+        if ok[f]:
+            for i in range(3):
+                n[f, i] = c[kb, i] / cn[kb]
+        for i in range(3):
+            r[f, i] = T[f, kb, i]
+            lo[f, i] = min(T[f, 0, i], T[f, 1, i], T[f, 2, i])
+            hi[f, i] = max(T[f, 0, i], T[f, 1, i], T[f, 2, i])
+        area[f] = 0.5 * cn[kb]
+        longest[f] = max(en[0], en[1], en[2])
+    return n, r, area, ok, longest, lo, hi
+
+
+def face_geometry(T, min_sine: float):
+    """Per face of ``T`` (F, 3, 3): rigidfold.intersect._planes' unit normal, plane
+    point, area and non-degenerate flag, the longest edge, and the box (min, max), in
+    the same expressions and order (so bit for bit the same)."""
+    _compile()
+    return _face_geometry(np.ascontiguousarray(T, dtype=np.float64), float(min_sine))
 
 
 def adjacent_live(adj, simple, other_a, other_b, X, n, r, tol_face, ok) -> np.ndarray:

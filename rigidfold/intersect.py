@@ -474,6 +474,8 @@ def _planes(T: FloatArray, min_sine: float) -> tuple[FloatArray, FloatArray, Flo
     best-conditioned one); all three corners give the same CCW front normal in exact
     arithmetic.
     """
+    if _jit_for(T.shape[0]):
+        return _jit.face_geometry(T, min_sine)[:4]
     e_next = np.roll(T, -1, axis=1) - T
     e_prev = np.roll(T, 1, axis=1) - T
     c = np.cross(e_next, e_prev)
@@ -989,14 +991,14 @@ class ContactChecker:
             c = Contacts(np.empty((0, 2)), e, e, e, np.empty((0, 2)), eps)
             return self._with_folded_through(c, X)
         T = X[F]
+        if _jit_for(F.shape[0]):
+            return self._call_compiled(X, T)
         # the planes of classify_pairs (_face_planes, row by row) and find_intersections'
         # pad (its longest edge is the max of these rows)
         n, r, area, ok = _planes(T, self._min_sine)
         longest = np.linalg.norm(np.roll(T, -1, axis=1) - T, axis=2).max(axis=1)
         planes = (n, r, area, longest, ok)
         pad = eps * float(longest.max())
-        if _jit_for(F.shape[0]):
-            return self._call_compiled(X, T, n, r, ok, longest, planes, pad)
         far = _box_pairs(T.min(axis=1) - pad, T.max(axis=1) + pad, sort=False)
         if far.shape[0]:
             common = np.zeros(far.shape[0], dtype=bool)
@@ -1064,15 +1066,18 @@ class ContactChecker:
         c = Contacts(pairs[order], kind[order], shared[order], depth[order], pairs[deg], eps)
         return self._with_folded_through(c, X)
 
-    def _call_compiled(self, X: FloatArray, T: FloatArray, n: FloatArray, r: FloatArray,
-                       ok: NDArray[np.bool_], longest: FloatArray, planes: tuple,
-                       pad: float) -> Contacts:
-        """:meth:`__call__` from the planes on, the broad phase, the shared-vertex
-        filter and the pre-filter in compiled loops (rigidfold._jit: the same pairs, the
-        same expressions, so the same verdicts), the classification as there."""
+    def _call_compiled(self, X: FloatArray, T: FloatArray) -> Contacts:
+        """:meth:`__call__` with the face planes, the broad phase, the shared-vertex
+        filter, the pre-filter and the certainly-apart test of the pairs it leaves in
+        compiled loops (rigidfold._jit: the same expressions, so the same planes, pairs
+        and verdicts; the apart test claims only pairs apart by more than the tolerance),
+        the classification of the rest as there."""
         eps = self.eps
+        n, r, area, ok, longest, lo, hi = _jit.face_geometry(T, self._min_sine)
+        planes = (n, r, area, longest, ok)
+        pad = eps * float(longest.max())
         tol_face = eps * longest
-        lo, hi = T.min(axis=1) - pad, T.max(axis=1) + pad
+        lo, hi = lo - pad, hi + pad
         axes, _ = _sweep_axes(lo, hi)
         far, far_live = _jit.far_pairs(lo, hi, axes, self.faces, X, n, r, tol_face, ok)
         adj, nA = self._adj, self._adj.shape[0]
@@ -1080,8 +1085,9 @@ class ContactChecker:
         adj_live = _jit.adjacent_live(adj, self._adj_simple, self._adj_a, self._adj_b, X,
                                       n, r, tol_face, ok)
         other = self._adj_other[okp[self._adj_other]]
-        rest = np.concatenate([self._adj_simple[adj_live], other,
-                               nA + np.flatnonzero(far_live)])
+        far_rest = np.flatnonzero(far_live)
+        far_rest = far_rest[~_jit.apart(far[far_rest], self.faces, X, n, r, tol_face)]
+        rest = np.concatenate([self._adj_simple[adj_live], other, nA + far_rest])
         return self._classified(X, T, pairs, kind, depth, rest, planes, far.shape[0])
 
     def _with_folded_through(self, c: Contacts, X: FloatArray) -> Contacts:

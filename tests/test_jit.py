@@ -184,3 +184,56 @@ def test_kernels_that_fail_to_compile_leave_the_numpy_code(monkeypatch, caplog):
         assert_same(c, ContactChecker(p)(p.vertices_coords))
     finally:
         _jit.ready.cache_clear()
+
+
+def test_face_geometry_is_the_numpy_planes_bit_for_bit(monkeypatch):
+    """The compiled per-face geometry (normals, plane points, areas, the degenerate flag,
+    longest edges, boxes) equals intersect._planes and the numpy expressions exactly, on
+    a folding Miura, random and lattice triangles, tiny ones and slivers."""
+    from benchmarks.bench_kinematics import miura
+
+    rng = np.random.default_rng(0)
+    p = miura(12, 12)
+    path = motion.fold_path(p, to=1.0, options=motion.FoldOptions(
+        max_steps=12, compute_dof=False, monitor_rank=False))
+    cases = [X[p.faces_vertices] for X in path.coords]
+    sliver = rng.normal(size=(200, 3, 3))
+    sliver[:, 2] = sliver[:, 0] + 1e-9 * (sliver[:, 1] - sliver[:, 0])
+    cases += [rng.normal(size=(2000, 3, 3)), np.round(rng.normal(size=(2000, 3, 3)) * 2) / 2,
+              rng.normal(size=(50, 3, 3)) * 1e-30, sliver]
+    min_sine = 48.0 * np.finfo(float).eps / 1e-9
+    monkeypatch.setattr(intersect, "_JIT_MIN_FACES", None)        # numpy's _planes
+    for T in cases:
+        want = list(intersect._planes(T, min_sine))
+        want += [np.linalg.norm(np.roll(T, -1, axis=1) - T, axis=2).max(axis=1),
+                 T.min(axis=1), T.max(axis=1)]
+        got = _jit.face_geometry(T, min_sine)
+        for w, g in zip(want, got):
+            np.testing.assert_array_equal(w, g)
+    assert not got[3].any()                            # the slivers are degenerate
+
+
+def test_pairs_claimed_apart_are_separate_by_the_exact_test():
+    """_jit.apart claims a pair only when the exact classification says separate: random
+    close triangle pairs (straddling each other's planes, near-touching, exactly
+    touching on a lattice), none sharing a vertex."""
+    from rigidfold.intersect import classify_pairs
+
+    rng = np.random.default_rng(5)
+    m = 4000
+    A = rng.normal(size=(m, 3, 3))
+    B = A.mean(axis=1, keepdims=True) + rng.normal(size=(m, 3, 3)) * 0.8 \
+        + rng.normal(size=(m, 1, 3)) * 0.6
+    B[: m // 4] = np.round(B[: m // 4] * 4) / 4
+    A[: m // 4] = np.round(A[: m // 4] * 4) / 4
+    X = np.concatenate([A, B]).reshape(-1, 3)
+    faces = np.arange(2 * m * 3).reshape(-1, 3)
+    pairs = np.stack([np.arange(m), m + np.arange(m)], axis=1)
+    eps = 1e-9
+    n, r, area, ok, longest, lo, hi = _jit.face_geometry(X[faces], 48 * 2.0**-52 / eps)
+    claimed = _jit.apart(pairs, faces, X, n, r, eps * longest)
+    exact = classify_pairs(X, faces, pairs, eps=eps)
+    hit = _pair_set(np.concatenate([exact.pairs, exact.degenerate]))
+    assert claimed.sum() > m // 4                          # it claims a good share
+    assert not any(tuple(pr) in hit for pr in pairs[claimed].tolist())
+    assert len(hit) > 100                                 # and there were contacts
