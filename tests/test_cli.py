@@ -370,11 +370,13 @@ def test_design_time_cap_is_honest_and_bounds_the_command(tmp_path, capsys):
 @pytest.mark.slow
 def test_design_max_seconds_bounds_the_wall_clock(tmp_path):
     """A design that needs far longer than its budget ends near its budget from a shell:
-    within 20 s plus 25 % for what the reserve after the solve cannot foresee. The solve
-    itself never runs past its share. dome:n=45 with 20 s: the solve gets 8.6 s of them
-    and stops at "time limit", 14.2 s in all, on an idle machine (2 cores). The test used
-    dome:n=30 with 30 s until the solver's fast path (issue 18) made that design converge
-    in 11.5 s, so that it no longer needed longer than its budget."""
+    within 25 s plus 25 % for what the reserve after the solve cannot foresee. The solve
+    itself never runs past its share. dome:n=60 with 25 s: the solve gets 5.5 s of them
+    and stops at "time limit" after 7 iterations, 18.5 s in all, on an idle machine (2
+    cores). The test used dome:n=30 with 30 s until the solver's fast path (issue 18) made
+    that design converge in 11.5 s, then dome:n=45 with 20 s until it converged within
+    its 8.2 s share (18 iterations, 11 s, on a quiet machine; exit 0 once in the slow
+    suite), so that neither needed longer than its budget any more."""
     import subprocess
     import sys
     import time
@@ -382,12 +384,15 @@ def test_design_max_seconds_bounds_the_wall_clock(tmp_path):
     out = tmp_path / "d"
     t0 = time.monotonic()
     proc = subprocess.run([sys.executable, "-m", "rigidfold", "design", "--example",
-                           "dome:n=45", "--max-seconds", "20", "-q", "-o", str(out)],
+                           "dome:n=60", "--max-seconds", "25", "-q", "-o", str(out)],
                           capture_output=True, text=True, timeout=300)
     wall = time.monotonic() - t0
     assert proc.returncode == 3, proc.stderr
     report = json.loads((out / "solve.json").read_text())
     assert report["status"] == "time limit"
     sec = report["seconds"]
-    assert sec["solve"] <= sec["solve_budget"] + 2.0, sec       # one iteration's slack
-    assert wall < 20 * 1.25, (wall, sec)
+    # the budget is checked between iterations: at most one iteration's overshoot
+    # (about 1 s each here, quiet; 1.5 x the mean for a loaded machine's variance)
+    per_iteration = sec["solve"] / max(report["iterations"], 1)
+    assert sec["solve"] <= sec["solve_budget"] + 1.5 * per_iteration, sec
+    assert wall < 25 * 1.25, (wall, sec)
