@@ -169,6 +169,23 @@ def _polish(L: linkage.Linkage, rho: FloatArray, tol: float, iterations: int) ->
     return rho
 
 
+def rigid_run(pattern: Pattern, target: ArrayLike, *, fold_limit: float = math.pi,
+              rigid: str = "JF", stiff_panels: bool = False
+              ) -> tuple[motion.FoldOptions, FloatArray]:
+    """The options and target (E,) of :func:`rigid_path`'s motion from flat: the target
+    cropped to the fold limit, 0 on the boundary; coordinates rebuilt at every step so
+    that the path's isometry check runs."""
+    if stiff_panels:
+        opts = motion.FoldOptions(held="", stiff=rigid, fold_limit=fold_limit,
+                                  max_steps=4000, compute_dof=False, record_coords=True,
+                                  monitor_rank=False)
+    else:
+        opts = motion.FoldOptions(held=rigid, fold_limit=fold_limit, compute_dof=False,
+                                  record_coords=True, monitor_rank=False)
+    tgt = np.clip(np.asarray(target, dtype=np.float64), -fold_limit, fold_limit)
+    return opts, np.where(pattern.edges_faces[:, 1] >= 0, tgt, 0.0)
+
+
 def rigid_path(pattern: Pattern, target: ArrayLike, *, fold_limit: float = math.pi,
                rigid: str = "JF", max_step: float = math.radians(1.0),
                stiff_panels: bool = False) -> SimPath:
@@ -177,15 +194,8 @@ def rigid_path(pattern: Pattern, target: ArrayLike, *, fold_limit: float = math.
     ``stiff_panels`` (for drawn patterns that miss rigid-foldability by rounding) makes
     the panels' rigid edges stiff variables instead of held (see ``FoldOptions.stiff``).
     """
-    # coordinates are rebuilt at every step so that the path's isometry check runs
-    if stiff_panels:
-        opts = motion.FoldOptions(held="", stiff=rigid, fold_limit=fold_limit, max_steps=4000,
-                             compute_dof=False, record_coords=True, monitor_rank=False)
-    else:
-        opts = motion.FoldOptions(held=rigid, fold_limit=fold_limit, compute_dof=False,
-                             record_coords=True, monitor_rank=False)
-    tgt = np.clip(np.asarray(target, dtype=np.float64), -fold_limit, fold_limit)
-    tgt = np.where(pattern.edges_faces[:, 1] >= 0, tgt, 0.0)
+    opts, tgt = rigid_run(pattern, target, fold_limit=fold_limit, rigid=rigid,
+                          stiff_panels=stiff_panels)
     path = motion.fold_path(pattern, to=1.0, target=tgt, start="flat", options=opts)
     rho, res = densify(pattern, path.fold_angles, max_step=max_step,
                        rigid="" if stiff_panels else rigid)

@@ -113,3 +113,65 @@ def test_pipeline_fold_stage_carries_the_same_diagnosis(square_at_1, tmp_path):
     assert runs[-1]["model"] == "free joins" and runs[-1]["reached"]
     assert "panels allowed to bend" in stage["message"]
     assert f"{runs[-1]['max_bend_deg']:.3g}°" in stage["message"]
+
+
+def _two_by_two(tmp_path, angles_deg):
+    """2 x 2 squares of 50 mm (J diagonals through the centre), both midlines valleys,
+    written as a flat crease pattern with the target ``angles_deg`` (horizontal line,
+    vertical line)."""
+    from rigidfold.foldfile import write_fold
+    from rigidfold.pattern import Pattern
+
+    xy = np.array([[x, y] for y in (0, 50, 100) for x in (0, 50, 100)], float)
+    faces, assign = [], {}
+    for i in range(2):
+        for j in range(2):
+            a, b, c, d = j * 3 + i, j * 3 + i + 1, (j + 1) * 3 + i + 1, (j + 1) * 3 + i
+            if 4 in (a, c):
+                faces += [[a, b, c], [a, c, d]]
+                assign[(min(a, c), max(a, c))] = "J"
+            else:
+                faces += [[a, b, d], [b, c, d]]
+                assign[(min(b, d), max(b, d))] = "J"
+    lines = {(3, 4): 0, (4, 5): 0, (1, 4): 1, (4, 7): 1}
+    assign.update({e: "V" for e in lines})
+    p = Pattern.from_faces(xy, faces, assignment=assign)
+    ang = np.zeros(p.n_edges)
+    for e, which in lines.items():
+        k = int(np.flatnonzero((p.edges_vertices == e).all(axis=1)
+                               | (p.edges_vertices == e[::-1]).all(axis=1))[0])
+        ang[k] = angles_deg[which]
+    path = tmp_path / "cp.fold"
+    write_fold(path, p, frame_classes=("creasePattern",), fold_angles_deg=ang)
+    return path
+
+
+def test_simulate_says_what_bending_panels_would_do_as_fold_does(tmp_path, capsys):
+    """Four valleys at a degree-4 vertex of rigid squares cannot leave flat: `simulate`
+    says incomplete (exit 3) and, as `fold` does, how far panels allowed to bend get
+    (here: the stiff joins are blocked too, the free joins bend 32 deg to reach 0.61);
+    the two commands report the same runs. A sheet that folds (one line only) gets no
+    diagnosis."""
+    pytest.importorskip("mujoco")
+    cp = _two_by_two(tmp_path, (90.0, 90.0))
+    rc = cli.main(["simulate", str(cp), "--thickness", "0.01mm", "--material", "steel",
+                   "-o", str(tmp_path / "sim")])
+    text = capsys.readouterr().out
+    sim = json.loads((tmp_path / "sim" / "sim.json").read_text())
+    assert rc == 3 and sim["verdict"] == "incomplete" and sim["first_clash"] is None
+    assert "panels allowed to bend" in text and "sim.json: panel_bending" in text
+    assert cli.main(["fold", str(cp), "-q", "-o", str(tmp_path / "fold")]) == 3
+    fold = json.loads((tmp_path / "fold" / "fold.json").read_text())
+    keys = ("model", "status", "reached", "final_fraction", "max_bend_deg", "edge")
+    assert [{k: r[k] for k in keys} for r in sim["panel_bending"]] == \
+        [{k: r[k] for k in keys} for r in fold["panel_bending"]]
+    stiff, free = sim["panel_bending"]
+    assert stiff["final_fraction"] == 0.0 and not free["reached"]
+    assert 0.5 < free["final_fraction"] < 1.0 and free["max_bend_deg"] > 10.0
+
+    (tmp_path / "one").mkdir()
+    one = _two_by_two(tmp_path / "one", (90.0, 0.0))
+    rc = cli.main(["simulate", str(one), "--thickness", "0.01mm", "--material", "steel",
+                   "-q", "-o", str(tmp_path / "sim1")])
+    sim1 = json.loads((tmp_path / "sim1" / "sim.json").read_text())
+    assert rc == 0 and sim1["verdict"] == "feasible" and "panel_bending" not in sim1

@@ -145,6 +145,7 @@ def _simulate_command(args: argparse.Namespace) -> int:
     from sim.materials import Sheet, material
     from sim.model import ModelOptions
     from sim.paths import path_from_fold
+    from sim.result import Verdict
     from sim.simulate import SimOptions, simulate
     from rigidfold.atomic import write_text_atomic
 
@@ -165,15 +166,33 @@ def _simulate_command(args: argparse.Namespace) -> int:
                       model=ModelOptions(vertex_relief_mm=relief),
                       dynamic=DynamicOptions(duration=args.duration, drive=args.drive))
     result, sm, run = simulate(pattern, sheet, target=target, path=path, options=opts)
+    # the rigid-panel path stopped short of the fold asked for (no clash): would panels
+    # that bend get there? (rigidfold.bending, as `fold` says it; the verdict stands)
+    bending = None
+    if path is None and result.verdict is Verdict.INCOMPLETE and result.first_clash is None:
+        from rigidfold.bending import panel_bending
+        from sim.paths import rigid_run
+
+        fold_opts, tgt = rigid_run(pattern, target, fold_limit=sheet.fold_limit,
+                                   rigid=opts.model.rigid)
+        bending = panel_bending(pattern, to=1.0, target=tgt, start="flat",
+                                options=fold_opts)
+    doc = result.to_json()
+    if bending is not None:
+        doc["panel_bending"] = ([b.to_json() for b in bending] if isinstance(bending, tuple)
+                                else {"not_run": bending})
     out = Path(args.output) if args.output else Path(src).resolve().parent
     from rigidfold.atomic import make_output_dir
 
     make_output_dir(out)
-    write_text_atomic(out / "sim.json", json.dumps(result.to_json(), indent=1,
-                                                   allow_nan=False) + "\n")
+    write_text_atomic(out / "sim.json", json.dumps(doc, indent=1, allow_nan=False) + "\n")
     write_text_atomic(out / "model.xml", sm.to_xml())
     write_result_gif(result, sm, run, out / "sim.gif",
                      title=f"{thickness:g} mm {mat.name}: {result.verdict.value}")
     if not getattr(args, "quiet", False):
         print(result.message)
+        if isinstance(bending, tuple):
+            print("panels allowed to bend (a diagnosis: the verdict above stands): "
+                  + "; ".join(b.sentence() for b in bending)
+                  + " (collisions not checked; sim.json: panel_bending)")
     return 0 if result.success else 3
