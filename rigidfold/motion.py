@@ -438,12 +438,16 @@ level and sent it through deflation: 12 triangular solves per step instead of 2 
 #: accurate along null(C) (1e-10 against 1e-7 relative), and with the column form that
 #: stalled path took another branch out of flat and stalled at 0.07 % instead of 0.10 %.
 _COLUMN_FORM_RATIO = 1.2
-#: ... and at least this many columns: below it a factorisation costs little either way,
-#: and the row form keeps small paths as they were. A rounded 6 × 5 Miura drawing (60 ×
-#: 49) went near-singular at keyframe 17 by either form, and from the state the column
-#: form's steps had reached, the near-null corrector (rigidfold.nearnull) cycled and the
-#: path stalled at fold fraction 0.43 instead of reaching 0.95 (not understood yet).
-_COLUMN_FORM_MIN_COLUMNS = 2000
+#: ... and at least this many columns. It was 2000 (dfad5c3): a rounded 6 × 5 Miura
+#: drawing (60 × 49) went near-singular at keyframe 17 by either form, and from the
+#: state the column form's steps had reached the near-null corrector (rigidfold.nearnull)
+#: cycled and the path stalled at fold fraction 0.43 instead of reaching 0.95. Since the
+#: near-null block cap and the sign check after holding creases flat (9c0d61b, f0eb878)
+#: that drawing reaches 0.95 in either form (tests/test_sheet_routes.py), and the row
+#: form cost small sheets most of their time: its right-hand sides are inconsistent at
+#: rounding level, so every solve deflates (about 9 solves a solve at 1k faces). 1k-face
+#: Miura: 145 steps/s against 62-82, a step 3.1 factorisations of C Cᵀ against 3-7.
+_COLUMN_FORM_MIN_COLUMNS = 0
 
 
 def _least_norm_for(C: sp.csr_matrix, previous: LeastNorm | NormalEquations | None,
