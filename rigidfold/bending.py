@@ -163,3 +163,18 @@ def panel_bending(pattern: Pattern, *, to: float | ArrayLike = 0.0,
         if runs[-1].reached:
             break
     return tuple(runs)
+
+
+def bending_json(bending: tuple[PanelBending, ...] | str) -> dict[str, Any]:
+    """The ``panel_bending`` entry of ``fold.json``, ``sim.json`` and the pipeline's fold
+    stage: the runs, or ``{"not_run": why}``."""
+    return {"panel_bending": [b.to_json() for b in bending]
+            if isinstance(bending, tuple) else {"not_run": bending}}
+
+
+def bending_summary(bending: tuple[PanelBending, ...] | str) -> str | None:
+    """The runs, one clause each (:meth:`PanelBending.sentence`), joined; None when
+    none was run."""
+    if not isinstance(bending, tuple):
+        return None
+    return "; ".join(b.sentence() for b in bending)

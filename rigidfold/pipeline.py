@@ -495,7 +495,7 @@ def _fold(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> StageR
     from . import motion as K
     from .motion_collisions import fold_with_collisions, write_fold_outputs
 
-    from .bending import panel_bending
+    from .bending import bending_json, bending_summary, panel_bending
 
     if sheet.folded is not None:
         run = dict(pattern=sheet.folded, to=0.0)     # as `rigidfold fold` does
@@ -514,12 +514,11 @@ def _fold(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> StageR
     extra = None
     if not ok and rep.first_collision is None:      # as `rigidfold fold`: a diagnosis
         bending = panel_bending(**run)
-        if isinstance(bending, tuple):
-            extra = {"panel_bending": [b.to_json() for b in bending]}
-            message += ("; panels allowed to bend (a diagnosis, the verdict stands): "
-                        + "; ".join(b.sentence() for b in bending))
-        else:
-            extra = {"panel_bending": {"not_run": bending}}
+        extra = bending_json(bending)
+        summary = bending_summary(bending)
+        if summary is not None:
+            message += "; panels allowed to bend (a diagnosis, the verdict stands): " \
+                + summary
     written = write_fold_outputs(rep, out, top_fold_angles_deg=top, frame_classes=classes,
                                  extra_json=extra) \
         if params.animation else _write_fold_without_animation(rep, out, top, classes, extra)

@@ -74,16 +74,14 @@ def cmd_fold(args: argparse.Namespace) -> int:
         or (report.status is FoldStatus.FOLD_LIMIT and folding_up))
     # stopped short with rigid panels: would bendable panels get there? (a diagnosis;
     # the verdict stands)
-    bending = None
+    bending = extra = None
     if not done and report.first_collision is None:
-        from ..bending import panel_bending
+        from ..bending import bending_json, panel_bending
 
         bending = panel_bending(pattern, to=to, target=target,
                                 start="flat" if target is not None else None,
                                 options=options)
-    extra = None if bending is None else {"panel_bending": (
-        [b.to_json() for b in bending] if isinstance(bending, tuple)
-        else {"not_run": bending})}
+        extra = bending_json(bending)
     write_fold_outputs(report, args.output, top_fold_angles_deg=top,
                        frame_classes=("creasePattern",) if target is not None
                        else ("foldedForm",), extra_json=extra)
@@ -92,8 +90,10 @@ def cmd_fold(args: argparse.Namespace) -> int:
               f"{float(path.fold_fraction[-1]):.4f} (asked {to:g}), largest fold angle "
               f"{np.degrees(path.max_fold_angle):.4g}°; {_dof_text(report)}")
         if isinstance(bending, tuple):
+            from ..bending import bending_summary
+
             print("panels allowed to bend (a diagnosis: the verdict above stands): "
-                  + "; ".join(b.sentence() for b in bending)
+                  + bending_summary(bending)
                   + " (collisions not checked; fold.json: panel_bending)")
     return 0 if done else 3
 

@@ -169,18 +169,16 @@ def _simulate_command(args: argparse.Namespace) -> int:
     # the rigid-panel path stopped short of the fold asked for (no clash): would panels
     # that bend get there? (rigidfold.bending, as `fold` says it; the verdict stands)
     bending = None
+    doc = result.to_json()
     if path is None and result.verdict is Verdict.INCOMPLETE and result.first_clash is None:
-        from rigidfold.bending import panel_bending
+        from rigidfold.bending import bending_json, panel_bending
         from sim.paths import rigid_run
 
         fold_opts, tgt = rigid_run(pattern, target, fold_limit=sheet.fold_limit,
                                    rigid=opts.model.rigid)
         bending = panel_bending(pattern, to=1.0, target=tgt, start="flat",
                                 options=fold_opts)
-    doc = result.to_json()
-    if bending is not None:
-        doc["panel_bending"] = ([b.to_json() for b in bending] if isinstance(bending, tuple)
-                                else {"not_run": bending})
+        doc.update(bending_json(bending))
     out = Path(args.output) if args.output else Path(src).resolve().parent
     from rigidfold.atomic import make_output_dir
 
@@ -192,7 +190,9 @@ def _simulate_command(args: argparse.Namespace) -> int:
     if not getattr(args, "quiet", False):
         print(result.message)
         if isinstance(bending, tuple):
+            from rigidfold.bending import bending_summary
+
             print("panels allowed to bend (a diagnosis: the verdict above stands): "
-                  + "; ".join(b.sentence() for b in bending)
+                  + bending_summary(bending)
                   + " (collisions not checked; sim.json: panel_bending)")
     return 0 if result.success else 3
