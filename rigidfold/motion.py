@@ -629,7 +629,7 @@ class _Integrator:
             if not flips.size or not more.size:
                 break
             held = np.union1d(held, more)
-        if not self.wrong_signs(rho2, before).size:
+        if not flips.size:                  # the last correction's flips
             self.rho = rho2
         return held
 

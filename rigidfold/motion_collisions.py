@@ -65,7 +65,7 @@ from .motion import FoldStatus
 from .errors import InputError
 from .clearance import Clashes, thick_clashes
 from .intersect import ContactChecker, ContactKind, Contacts, find_intersections
-from .linalg import ColumnLeastNorm
+from .linalg import NormalEquations
 from .pattern import Pattern
 
 __all__ = ["CollisionOptions", "FoldReport", "fold_with_collisions",
@@ -295,7 +295,7 @@ class _Interpolator:
                     _, C, _ = self.L.evaluate(rho)
                     ln = prev = motion._least_norm_for(C, prev)
                     fresh, factored = True, factored + 1
-                dx = ln.newton_step(g) if isinstance(ln, ColumnLeastNorm) else ln.step(g)
+                dx = ln.newton_step(g) if isinstance(ln, NormalEquations) else ln.step(g)
                 trial = rho.copy()
                 trial[self.L.free_edges] -= dx
                 g2, res2 = self.L.closure(trial)
