@@ -45,7 +45,7 @@ __all__ = ["AVAILABLE", "MIN_FACES", "adjacent_live", "apart", "box_pairs",
 
 @functools.lru_cache(maxsize=None)
 def ready() -> bool:
-    """The kernels compiled (or loaded from the cache) and run on a small case: False
+    """Every kernel compiled (or loaded from the cache) and run on a small case: False
     when numba is missing or any of that fails (an incompatible numba and numpy, say),
     which is logged once; the callers then keep their numpy code."""
     if not AVAILABLE:
@@ -61,6 +61,8 @@ def ready() -> bool:
         far_pairs(lo, lo + 1.0, (0, 1, 2), faces, X, n, X[:3], tol, ok)
         adjacent_live(np.array([[0, 1]]), np.array([0]), np.array([[1, 2]]),
                       np.array([[4, 5]]), X, n, X[:3], tol, ok)
+        apart(np.array([[0, 1]]), faces, X, n, X[:3], tol)
+        face_geometry(X[faces], 1e-6)
     except Exception as exc:                  # noqa: BLE001 - any failure: numpy instead
         log.warning("the compiled collision kernels are not used (%s: %s); the numpy "
                     "code is", type(exc).__name__, exc)
@@ -79,7 +81,7 @@ def _compile() -> None:
     import numba
 
     g = globals()
-    for name in ("_one_side", "_live", "_grid_box_pairs", "_adjacent_live", "_far_pairs",
+    for name in ("_distance", "_one_side", "_live", "_grid_box_pairs", "_adjacent_live", "_far_pairs",
                  "_interval_end", "_apart", "_face_geometry"):
         g[name] = numba.njit(cache=True, nogil=True)(g[name])
 
@@ -174,14 +176,21 @@ def _grid_box_pairs(lo, hi, ax, bx, cx):                # pragma: no cover - com
     return out
 
 
+def _distance(X, n, r, v, face):                         # pragma: no cover - compiled
+    """Signed distance of vertex ``v`` to the plane of ``face``: the expression of
+    rigidfold.intersect._Columns.one_side and _classify_chunk, in their order."""
+    d = (X[v, 0] - r[face, 0]) * n[face, 0] + (X[v, 1] - r[face, 1]) * n[face, 1]
+    d += (X[v, 2] - r[face, 2]) * n[face, 2]
+    return d
+
+
 def _one_side(X, n, r, tol, verts, face):               # pragma: no cover - compiled
     """Every vertex of ``verts`` farther than ``tol`` from the plane of ``face``, all on
-    one side: the expression of rigidfold.intersect._Columns.one_side, in its order."""
+    one side."""
     above = True
     below = True
     for v in verts:
-        d = (X[v, 0] - r[face, 0]) * n[face, 0] + (X[v, 1] - r[face, 1]) * n[face, 1]
-        d += (X[v, 2] - r[face, 2]) * n[face, 2]
+        d = _distance(X, n, r, v, face)
         above = above and d > tol
         below = below and d < -tol
     return above or below
@@ -253,11 +262,8 @@ def _apart(pairs, faces, X, n, r, tol_face, margin):   # pragma: no cover - comp
         flat_a = True
         flat_b = True
         for k in range(3):
-            u, v = faces[a, k], faces[b, k]
-            da = (X[u, 0] - r[b, 0]) * n[b, 0] + (X[u, 1] - r[b, 1]) * n[b, 1]
-            da += (X[u, 2] - r[b, 2]) * n[b, 2]
-            db = (X[v, 0] - r[a, 0]) * n[a, 0] + (X[v, 1] - r[a, 1]) * n[a, 1]
-            db += (X[v, 2] - r[a, 2]) * n[a, 2]
+            da = _distance(X, n, r, faces[a, k], b)
+            db = _distance(X, n, r, faces[b, k], a)
             if lo_guard <= abs(da) <= hi_guard or lo_guard <= abs(db) <= hi_guard:
                 unsure = True
             dA[k] = 0.0 if abs(da) <= tol else da

@@ -138,6 +138,7 @@ DEFAULT_EPS = 1e-9
 _UNIT_ROUNDOFF = np.finfo(np.float64).eps / 2.0
 _EPS_RANGE = (1e-13, 1e-2)
 _BROAD_CHUNK = 1 << 21      # expanded sweep candidates per numpy chunk
+_NARROW_CHUNK = 1 << 16     # pairs classified per numpy chunk
 #: The compiled broad phase and pre-filter (rigidfold._jit) for sheets of at least this
 #: many faces when numba is installed (None: never); the numpy code otherwise (the same
 #: pairs and verdicts: tests/test_jit.py)
@@ -147,7 +148,7 @@ _JIT_MIN_FACES: int | None = _jit.MIN_FACES if _jit.AVAILABLE else None
 def _jit_for(n_faces: int) -> bool:
     return (_JIT_MIN_FACES is not None and n_faces >= max(_JIT_MIN_FACES, 2)
             and _jit.ready())
-_NARROW_CHUNK = 1 << 16     # pairs classified per numpy chunk
+
 
 # internal verdict codes besides the ContactKind values
 _SEPARATE = 0
@@ -954,8 +955,6 @@ class ContactChecker:
             F = _as_index(faces, "faces", 3, self.n_vertices, "vertex")
         self.faces = np.ascontiguousarray(F, dtype=np.int64)
         self._face_columns = [np.ascontiguousarray(self.faces[:, k]) for k in range(3)]
-        nF = self.faces.shape[0]
-        self._nF = nF
         adj = _incident_pairs(self.faces, self.n_vertices)
         s = shared_vertex_counts(self.faces, adj)
         tested = adj[s < 2] if self.include_adjacent else adj[:0]
