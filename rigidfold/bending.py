@@ -22,6 +22,11 @@ each reporting how far it got and how much the panels bend on the way: the large
 |fold angle| of a join (a panel creased along its diagonal by that much; for sheet metal,
 how far the panel would have to twist). It is a diagnosis, not a result: the verdict of
 the rigid-panel run stands (exit 3), and these runs are not checked for collisions.
+
+``--panels triangulated`` (``fold`` and ``simulate``) takes the paper's model instead:
+:func:`crease_joins` makes the joins a free-join trial bends mountain or valley creases,
+and that pattern is folded (or simulated) as any other, with rigid triangles, collision
+checks and the ordinary verdict.
 """
 
 from __future__ import annotations
@@ -178,3 +183,125 @@ def bending_summary(bending: tuple[PanelBending, ...] | str) -> str | None:
     if not isinstance(bending, tuple):
         return None
     return "; ".join(b.sentence() for b in bending)
+
+
+# ============================================================================ creased joins
+@dataclass(frozen=True)
+class CreasedJoins:
+    """A pattern whose panels are triangulated for good: the joins a motion bends become
+    creases to score (``rigidfold fold --panels triangulated``).
+
+    Tachi's model of the tessellations (the paper counts their degrees of freedom with
+    every non-triangular facet triangulated): the joins are creases like the others. A
+    *trial* run with the joins free (either sign) finds which of them the motion bends
+    and which way; each join it bends by more than :data:`rigidfold.assignment.ZERO_TOL`
+    becomes a mountain or a valley by the sign of its larger excursion, the others stay
+    joins (held). The fold that follows is the ordinary rigid-panel fold of that pattern,
+    collision check, sign checks and verdict included, so nothing here is a verdict.
+
+    Attributes
+    ----------
+    pattern : Pattern
+        The input with the creased joins relabelled ``M``/``V``.
+    creased : (k,) int
+        Their edge indices.
+    mountains, valleys : int
+        How many of them became each.
+    both_ways : int
+        Creased joins the trial bent both ways (each by more than ``ZERO_TOL``): the fold
+        that follows holds them to one sign, so it may stop where the trial did not.
+    joins : int
+        Join edges of the input (interior).
+    max_bend_deg : float
+        Largest |fold angle| of a join over the trial, degrees.
+    trial : PanelBending
+        The trial run (model ``"free joins"``).
+    """
+
+    pattern: Pattern
+    creased: np.ndarray
+    mountains: int
+    valleys: int
+    both_ways: int
+    joins: int
+    max_bend_deg: float
+    trial: PanelBending
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``panels`` entry of ``fold.json`` (without the patterns)."""
+        return {"model": "triangulated", "joins": self.joins,
+                "creased_joins": int(self.creased.size), "mountains": self.mountains,
+                "valleys": self.valleys, "both_ways": self.both_ways,
+                "max_bend_deg": self.max_bend_deg, "creased_edges": self.creased.tolist(),
+                "trial": self.trial.to_json()}
+
+    def sentence(self) -> str:
+        """One line for the command's output."""
+        t = self.trial
+        how = t.message if t.reached else (
+            f"stopped at fraction {t.final_fraction:.4f}, {t.status.value}")
+        text = (f"panels triangulated: {self.creased.size} of {self.joins} joins creased "
+                f"({self.mountains} M, {self.valleys} V), bending by up to "
+                f"{self.max_bend_deg:.3g}° in a trial with the joins free ({how})")
+        if self.both_ways:
+            text += (f"; {self.both_ways} of them bent both ways in the trial and are held "
+                     f"to the sign of their larger bend")
+        return text
+
+
+def crease_joins(pattern: Pattern, *, to: float | ArrayLike = 0.0,
+                 target: ArrayLike | None = None, start: str | ArrayLike | None = None,
+                 options: FoldOptions | None = None) -> CreasedJoins | str:
+    """Triangulate the panels for good: the joins a motion with free joins bends become
+    mountain or valley creases (:class:`CreasedJoins`).
+
+    Parameters
+    ----------
+    pattern, to, target, start, options
+        As for the fold that follows (:func:`rigidfold.motion.fold_path`); the trial
+        frees the ``J`` edges of ``options.held`` and keeps everything else.
+
+    Returns
+    -------
+    CreasedJoins, or str
+        The relabelled pattern and what the trial measured; or why nothing was done (no
+        join edge, a pattern above :data:`MAX_EDGES` edges, joins not held).
+    """
+    from .assignment import ZERO_TOL
+
+    o = options or FoldOptions()
+    inner = pattern.edges_faces[:, 1] >= 0
+    joins = inner & (np.asarray(pattern.edges_assignment) == "J")
+    if "J" not in o.held:
+        return "the joins are not held in this run (panels already bend)"
+    if not joins.any():
+        return "no panel has a join edge (every panel is a triangle)"
+    if pattern.edges_vertices.shape[0] > MAX_EDGES:
+        return (f"not run: {pattern.edges_vertices.shape[0]} edges, more than the "
+                f"{MAX_EDGES} a trial is run for")
+    opts = dataclasses.replace(o, held=o.held.replace("J", ""), stiff="",
+                               max_steps=min(o.max_steps, MAX_STEPS))
+    t0 = time.perf_counter()
+    path = motion.fold_path(pattern, to=to, target=target, start=start, options=opts)
+    seconds = time.perf_counter() - t0
+    idx = np.flatnonzero(joins)
+    rho = np.asarray(path.fold_angles)[:, idx]                 # (keyframes, joins)
+    up, down = rho.max(axis=0, initial=0.0), -rho.min(axis=0, initial=0.0)
+    bent = np.maximum(up, down) > ZERO_TOL
+    valley = bent & (up >= down)
+    mountain = bent & ~valley
+    letters = np.array(pattern.edges_assignment, dtype=object)
+    letters[idx[valley]], letters[idx[mountain]] = "V", "M"
+    peak = float(np.maximum(up, down).max(initial=0.0))
+    k, j = np.unravel_index(int(np.argmax(np.abs(rho))), rho.shape) if rho.size else (0, 0)
+    trial = PanelBending(
+        model="free joins", status=path.status, message=path.message,
+        reached=path.status is FoldStatus.REACHED, final_fraction=float(path.fraction[-1]),
+        max_bend_deg=float(np.degrees(peak)), edge=int(idx[j]) if peak > 0.0 else None,
+        at_fraction=float(path.fraction[k]), steps=int(path.nit), seconds=float(seconds),
+        path=path)
+    return CreasedJoins(
+        pattern=pattern.replace(edges_assignment=letters.astype(str)),
+        creased=idx[bent], mountains=int(mountain.sum()), valleys=int(valley.sum()),
+        both_ways=int((bent & (np.minimum(up, down) > ZERO_TOL)).sum()),
+        joins=int(idx.size), max_bend_deg=float(np.degrees(peak)), trial=trial)

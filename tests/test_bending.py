@@ -16,7 +16,7 @@ import pytest
 
 from rigidfold import cli
 from rigidfold.bending import MODELS, panel_bending
-from rigidfold.foldfile import read_pattern
+from rigidfold.foldfile import read_fold, read_pattern
 from rigidfold.motion import FoldOptions, FoldStatus
 
 
@@ -175,3 +175,113 @@ def test_simulate_says_what_bending_panels_would_do_as_fold_does(tmp_path, capsy
                    "-q", "-o", str(tmp_path / "sim1")])
     sim1 = json.loads((tmp_path / "sim1" / "sim.json").read_text())
     assert rc == 0 and sim1["verdict"] == "feasible" and "panel_bending" not in sim1
+
+
+# ============================================================================ --panels triangulated
+def _pairs(pattern, edges):
+    return {tuple(sorted(map(int, pattern.edges_vertices[e]))) for e in edges}
+
+
+def test_triangulated_panels_crease_the_joins_the_motion_bends(square_at_1, tmp_path, capsys):
+    """`fold --panels triangulated` on the square tiling at 1, which rigid panels cannot
+    unfold: the joins a trial with free joins bends become M/V creases of path.fold, the
+    rigid-triangle fold of that pattern reaches flat (exit 0), and what was written is
+    checked on the keyframes' own coordinates: every creased join folds only to its
+    letter's side, the joins left alone stay flat, every edge keeps its length; `gcode`
+    of path.fold scores the creased joins and no other join."""
+    from rigidfold.assignment import ZERO_TOL
+
+    out = tmp_path / "fold"
+    rc = cli.main(["fold", str(square_at_1), "--panels", "triangulated", "-o", str(out)])
+    text = capsys.readouterr().out
+    doc = json.loads((out / "fold.json").read_text())
+    assert rc == 0 and doc["status"] == "reached" and "panel_bending" not in doc
+    panels = doc["panels"]
+    assert panels["model"] == "triangulated" and panels["trial"]["reached"]
+    creased = panels["creased_edges"]
+    assert 0 < len(creased) == panels["creased_joins"] == panels["mountains"] + \
+        panels["valleys"] <= panels["joins"]
+    assert f"panels triangulated: {len(creased)} of {panels['joins']} joins" in text
+
+    design = read_pattern(square_at_1)
+    folded = read_pattern(out / "path.fold")            # the start state, relabelled
+    a0, a = np.asarray(design.edges_assignment), np.asarray(folded.edges_assignment)
+    joins = np.flatnonzero(a0 == "J")
+    assert set(np.flatnonzero(np.isin(a, ["M", "V"]) & (a0 == "J"))) == set(creased)
+    assert np.array_equal(a[a0 != "J"], a0[a0 != "J"])  # nothing else relabelled
+    kept = np.setdiff1d(joins, creased)
+    assert np.all(a[kept] == "J")
+    sign = np.where(a == "V", 1.0, np.where(a == "M", -1.0, 0.0))
+    fd = read_fold(out / "path.fold")
+    ev = folded.edges_vertices
+    L0 = np.linalg.norm(np.diff(design.vertices_coords[ev], axis=1)[:, 0], axis=1)
+    peak = 0.0
+    for k in range(fd.n_frames):
+        X = np.asarray(fd.frame(k)["vertices_coords"], dtype=float)
+        rho = folded.with_coords(X).fold_angles          # measured from coordinates
+        assert np.all(sign[creased] * rho[creased] >= -ZERO_TOL), k
+        assert np.abs(rho[kept]).max(initial=0.0) < 1e-8, k
+        L = np.linalg.norm(X[ev[:, 1]] - X[ev[:, 0]], axis=1)
+        assert np.max(np.abs(L - L0) / L0) < 1e-9, k
+        peak = max(peak, float(np.abs(rho[creased]).max()))
+    assert np.degrees(peak) > 1.0                       # the creases are needed
+    assert np.abs(read_pattern(out / "path.fold", frame=fd.n_frames - 1)
+                  .fold_angles[folded.edges_faces[:, 1] >= 0]).max() < 1e-9   # flat
+
+    # scored: every creased join, no join left alone (a fresh read of path.fold)
+    job = tmp_path / "job"
+    assert cli.main(["gcode", str(out / "path.fold"), "--machine", "laser-grbl", "-q",
+                     "-o", str(job)]) == 0
+    sidecar = json.loads(job.with_suffix(".json").read_text())
+    scored = [e for p in sidecar["paths"] if p["kind"] == "crease" for e in p["edges"]]
+    cut = read_pattern(out / "path.fold")
+    assert _pairs(folded, creased) <= _pairs(cut, scored)
+    assert not _pairs(folded, kept) & _pairs(cut, scored)
+
+
+def test_rigid_fold_points_to_triangulated_panels_when_free_joins_get_there(square_at_1,
+                                                                             tmp_path, capsys):
+    rc = cli.main(["fold", str(square_at_1), "-o", str(tmp_path / "fold")])
+    text = capsys.readouterr().out
+    assert rc == 3 and "--panels triangulated" in text
+    doc = json.loads((tmp_path / "fold" / "fold.json").read_text())
+    assert doc["panels"] == {"model": "rigid"}
+
+
+def test_crease_joins_says_why_when_there_is_nothing_to_crease(square_at_1):
+    from rigidfold.bending import crease_joins
+
+    pattern = read_pattern(square_at_1)
+    tri = pattern.replace(edges_assignment=np.where(pattern.edges_assignment == "J", "V",
+                                                    pattern.edges_assignment))
+    said = crease_joins(tri)
+    assert isinstance(said, str) and "triangle" in said
+    said = crease_joins(pattern, options=FoldOptions(held="F"))
+    assert isinstance(said, str) and "not held" in said
+
+
+def test_simulate_with_triangulated_panels_hinges_the_creased_joins(tmp_path, capsys):
+    """The 2 x 2 rigid squares with both midlines valleys cannot leave flat (above);
+    with --panels triangulated, `simulate` creases the joins its trial bends and
+    simulates triangles hinged there: the same creases `fold --panels triangulated`
+    finds, and the sheet gets further than the rigid one (which stays at 0)."""
+    pytest.importorskip("mujoco")
+    cp = _two_by_two(tmp_path, (90.0, 90.0))
+    rc = cli.main(["simulate", str(cp), "--thickness", "0.01mm", "--panels",
+                   "triangulated", "-o", str(tmp_path / "sim")])
+    text = capsys.readouterr().out
+    sim = json.loads((tmp_path / "sim" / "sim.json").read_text())
+    assert "panels triangulated" in text and "panel_bending" not in sim
+    panels = sim["panels"]
+    assert panels["model"] == "triangulated" and panels["creased_joins"] > 0
+    cli.main(["fold", str(cp), "--panels", "triangulated", "-q", "-o",
+              str(tmp_path / "fold")])
+    fold = json.loads((tmp_path / "fold" / "fold.json").read_text())
+    assert fold["panels"]["creased_edges"] == panels["creased_edges"]
+    assert fold["final_fraction"] > 0.1
+    assert rc in (0, 3) and (rc == 0) == (sim["verdict"] == "feasible")
+    # --path fixes the creases already: refused, naming the input (exit 2)
+    assert cli.main(["simulate", str(cp), "--thickness", "0.01mm", "--panels",
+                     "triangulated", "--path", str(tmp_path / "fold" / "path.fold"),
+                     "-o", str(tmp_path / "sim2")]) == 2
+    assert "--panels triangulated" in capsys.readouterr().err

@@ -332,6 +332,31 @@ DESIGN_CASES = (
 @pytest.mark.parametrize("surface, scale, extra", DESIGN_CASES)
 def test_every_converged_design_unfolds_or_stops_at_a_confirmed_collision(surface, scale,
                                                                           extra, tmp_path):
+    _assert_design_unfolds(surface, scale, tmp_path)
+
+
+# The same must-hold in the model of Tachi's paper, which counts the tessellations'
+# degrees of freedom with every non-triangular facet triangulated: `fold --panels
+# triangulated` creases the joins a trial motion bends (rigidfold.bending.crease_joins)
+# and folds that pattern with rigid triangles. Measured (2026-12-22): quad-saddle 0.7,
+# the square and hex tilings at 1 reach flat; quad-saddle 0.8 and 0.9 stop at a
+# collision at fractions 0.261 and 0.167 of the way to flat. (The other designs have
+# triangular panels only: nothing to crease.)
+TRIANGULATED_CASES = [("quad-saddle", 0.7), ("quad-saddle", 0.8), ("quad-saddle", 0.9),
+                      ("square-tiling", 1.0), ("hex-tiling", 1.0)]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("surface, scale", TRIANGULATED_CASES)
+def test_every_converged_design_unfolds_with_triangulated_panels(surface, scale, tmp_path):
+    doc = _assert_design_unfolds(surface, scale, tmp_path, "--panels", "triangulated")
+    panels = doc["panels"]
+    assert panels["model"] == "triangulated" and panels["creased_joins"] > 0
+
+
+def _assert_design_unfolds(surface, scale, tmp_path, *fold_args) -> dict:
+    """Design ``surface`` at ``scale``, ``rigidfold fold`` it (with ``fold_args``) and
+    check the must-hold on what was written; fold.json."""
     from rigidfold import intersect
     from rigidfold.foldfile import read_pattern
     from rigidfold.linkage import fold_coords
@@ -339,11 +364,13 @@ def test_every_converged_design_unfolds_or_stops_at_a_confirmed_collision(surfac
     d = tmp_path / "design"
     assert cli.main(["design", "--example", surface, "--scale", str(scale), "-q", "-o",
                      str(d)]) == 0
-    solved = read_pattern(d / "pattern.fold")
     out = tmp_path / "fold"
-    rc = cli.main(["fold", str(d / "pattern.fold"), "-q", "-o", str(out)])
+    rc = cli.main(["fold", str(d / "pattern.fold"), "-q", "-o", str(out), *fold_args])
     report = json.loads((out / "fold.json").read_text())
     assert report["final_fraction"] > 1e-3, report["message"]          # left the design
+    # the pattern that was folded: the design, its joins creased with --panels
+    # triangulated (path.fold's top level is the start state with its assignment)
+    solved = read_pattern(out / "path.fold")
     # every written fold angle has its assignment's sign (path.fold, every frame)
     doc = read_fold(out / "path.fold")
     a = np.asarray(solved.edges_assignment)
@@ -355,7 +382,7 @@ def test_every_converged_design_unfolds_or_stops_at_a_confirmed_collision(surfac
         last = read_pattern(out / "path.fold", frame=doc.n_frames - 1)
         inner = last.edges_faces[:, 1] >= 0
         assert np.abs(last.fold_angles[inner]).max() < 1e-9          # flat
-        return
+        return report
     assert report["status"] == "collision" and rc == 3, report["message"]
     # the collision, confirmed by the exact intersection test on the rebuilt state
     rep = fold_with_collisions(solved)
@@ -365,3 +392,4 @@ def test_every_converged_design_unfolds_or_stops_at_a_confirmed_collision(surfac
     X = fold_coords(solved, np.radians(hit["fold_angles_deg"]))
     c = intersect.find_intersections(solved.with_coords(X))
     assert c.collides and hit["faces"][0] in c.pairs.tolist()
+    return report

@@ -27,6 +27,12 @@ def add_fold_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--thickness", type=bounded(0, 1e3), default=0.0, metavar="T",
                    help="sheet thickness in the pattern's unit: panels closer than this "
                         "clash (default 0: penetration only)")
+    p.add_argument("--panels", choices=("rigid", "triangulated"), default="rigid",
+                   help="rigid: every panel (faces joined by J/F edges) stays exactly "
+                        "rigid; triangulated: the J edges a trial motion bends become "
+                        "mountain/valley creases (written to path.fold, scored by "
+                        "gcode), as Tachi's model of the tessellations assumes "
+                        "(default: rigid)")
     add_regularize_argument(p)
     p.add_argument("-q", "--quiet", action="store_true")
 
@@ -50,15 +56,24 @@ def cmd_fold(args: argparse.Namespace) -> int:
     if sheet.regularization is not None and not getattr(args, "quiet", False):
         print(f"{args.input}: {sheet.regularization.note()}")
     if target is None:
-        to = 0.0 if args.to is None else args.to
-        report = fold_with_collisions(pattern, to=to, thickness=args.thickness,
-                                      options=options)
-        top = None
+        to, start, top = (0.0 if args.to is None else args.to), None, None
     else:
-        to = 1.0 if args.to is None else args.to
-        report = fold_with_collisions(pattern, to=to, target=target, start="flat",
-                                      thickness=args.thickness, options=options)
-        top = np.degrees(target)
+        to, start, top = (1.0 if args.to is None else args.to), "flat", np.degrees(target)
+    panels: dict = {"model": "rigid"}
+    model = getattr(args, "panels", "rigid")
+    if model == "triangulated":
+        from ..bending import crease_joins
+
+        joined = crease_joins(pattern, to=to, target=target, start=start, options=options)
+        if isinstance(joined, str):
+            panels = {"model": "triangulated", "not_run": joined}
+            text = f"panels triangulated: nothing to crease ({joined})"
+        else:
+            pattern, panels, text = joined.pattern, joined.to_json(), joined.sentence()
+        if not getattr(args, "quiet", False):
+            print(text)
+    report = fold_with_collisions(pattern, to=to, target=target, start=start,
+                                  thickness=args.thickness, options=options)
     path = report.path
     # over the M/V/U creases: held J/F edges keep their start angle in the target (a
     # solved design's panels are flat only to rounding, 4.7e-16: an unfolding that
@@ -74,14 +89,13 @@ def cmd_fold(args: argparse.Namespace) -> int:
         or (report.status is FoldStatus.FOLD_LIMIT and folding_up))
     # stopped short with rigid panels: would bendable panels get there? (a diagnosis;
     # the verdict stands)
-    bending = extra = None
-    if not done and report.first_collision is None:
+    bending, extra = None, {"panels": panels}
+    if not done and report.first_collision is None and model == "rigid":
         from ..bending import bending_json, panel_bending
 
-        bending = panel_bending(pattern, to=to, target=target,
-                                start="flat" if target is not None else None,
+        bending = panel_bending(pattern, to=to, target=target, start=start,
                                 options=options)
-        extra = bending_json(bending)
+        extra.update(bending_json(bending))
     write_fold_outputs(report, args.output, top_fold_angles_deg=top,
                        frame_classes=("creasePattern",) if target is not None
                        else ("foldedForm",), extra_json=extra)
@@ -95,6 +109,9 @@ def cmd_fold(args: argparse.Namespace) -> int:
             print("panels allowed to bend (a diagnosis: the verdict above stands): "
                   + bending_summary(bending)
                   + " (collisions not checked; fold.json: panel_bending)")
+            if any(b.reached for b in bending if b.model == "free joins"):
+                print(f"to fold it with those joins creased (scored as creases): "
+                      f"rigidfold fold {args.input} --panels triangulated -o DIR")
     return 0 if done else 3
 
 

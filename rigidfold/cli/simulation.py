@@ -112,6 +112,11 @@ def add_simulate_arguments(p: argparse.ArgumentParser) -> None:
                         "degree of freedom")
     p.add_argument("-o", "--output", default=None, metavar="DIR",
                    help="directory for sim.json, sim.gif, model.xml (default: beside IN)")
+    p.add_argument("--panels", choices=("rigid", "triangulated"), default="rigid",
+                   help="rigid: every panel (faces joined by J/F edges) is one body; "
+                        "triangulated: the J edges a trial motion bends become "
+                        "mountain/valley hinges, as `rigidfold fold --panels "
+                        "triangulated` creases them (default: rigid)")
     from ._common import add_regularize_argument
 
     add_regularize_argument(p)
@@ -165,12 +170,31 @@ def _simulate_command(args: argparse.Namespace) -> int:
     opts = SimOptions(mode=args.mode, stiff_panels=False,
                       model=ModelOptions(vertex_relief_mm=relief),
                       dynamic=DynamicOptions(duration=args.duration, drive=args.drive))
+    panels: dict = {"model": "rigid"}
+    panels_text = None
+    if getattr(args, "panels", "rigid") == "triangulated":
+        if path is not None:
+            raise InputError("--panels triangulated finds its own creases and path from "
+                             "flat; give it without --path", src)
+        from rigidfold.bending import crease_joins
+        from sim.paths import rigid_run
+
+        fold_opts, tgt = rigid_run(pattern, target, fold_limit=sheet.fold_limit,
+                                   rigid=opts.model.rigid)
+        joined = crease_joins(pattern, to=1.0, target=tgt, start="flat", options=fold_opts)
+        if isinstance(joined, str):
+            panels = {"model": "triangulated", "not_run": joined}
+            panels_text = f"panels triangulated: nothing to crease ({joined})"
+        else:
+            pattern, panels, panels_text = joined.pattern, joined.to_json(), joined.sentence()
     result, sm, run = simulate(pattern, sheet, target=target, path=path, options=opts)
     # the rigid-panel path stopped short of the fold asked for (no clash): would panels
     # that bend get there? (rigidfold.bending, as `fold` says it; the verdict stands)
     bending = None
     doc = result.to_json()
-    if path is None and result.verdict is Verdict.INCOMPLETE and result.first_clash is None:
+    doc["panels"] = panels
+    if path is None and result.verdict is Verdict.INCOMPLETE and result.first_clash is None \
+            and panels["model"] == "rigid":
         from rigidfold.bending import bending_json, panel_bending
         from sim.paths import rigid_run
 
@@ -188,6 +212,8 @@ def _simulate_command(args: argparse.Namespace) -> int:
     write_result_gif(result, sm, run, out / "sim.gif",
                      title=f"{thickness:g} mm {mat.name}: {result.verdict.value}")
     if not getattr(args, "quiet", False):
+        if panels_text is not None:
+            print(panels_text)
         print(result.message)
         if isinstance(bending, tuple):
             from rigidfold.bending import bending_summary
