@@ -449,6 +449,10 @@ def _develop(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> Sta
     solved, initial, result = ctx["solved"], ctx["initial"], ctx["solve"]
     title = ("solved folded form" if result.success
              else f"NOT VALID ({result.status.value}): {result.message}")
+    if params.panels == "triangulated" and result.success:
+        # the joins its unfolding bends become creases before anything is written
+        # from the design: the crease pattern, the fold, the simulation, the G-code
+        solved = _crease_joins(sheet, ctx, dict(pattern=solved, to=0.0))
     def record(development: dict[str, Any]) -> None:
         # solve.json carries the development, as `rigidfold design` writes it
         from .atomic import write_text_atomic
@@ -490,6 +494,30 @@ def _develop(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> Sta
                        files)
 
 
+def _crease_joins(sheet: _Sheet, ctx: dict, run: dict) -> Any:
+    """``--panels triangulated``: the joins a free-join trial of the fold ``run`` bends
+    made creases (:func:`rigidfold.bending.crease_joins`) in the sheet's folded form and
+    crease pattern alike (one topology); what was done in ``ctx["panels"]``. Returns the
+    pattern the fold runs on."""
+    from .bending import crease_joins
+
+    joined = crease_joins(run["pattern"], to=run.get("to", 0.0), target=run.get("target"),
+                          start=run.get("start"), options=run.get("options"))
+    if isinstance(joined, str):
+        ctx["panels"] = {"model": "triangulated", "not_run": joined,
+                         "sentence": f"panels triangulated: nothing to crease ({joined})"}
+        return run["pattern"]
+    letters = joined.pattern.edges_assignment
+    for name in ("folded", "crease_pattern"):
+        p = getattr(sheet, name)
+        if p is not None:
+            setattr(sheet, name, p.replace(edges_assignment=letters))
+    if "solved" in ctx:
+        ctx["solved"] = joined.pattern
+    ctx["panels"] = {**joined.to_json(), "sentence": joined.sentence()}
+    return joined.pattern
+
+
 # ---------------------------------------------------------------------------- fold
 def _fold(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> StageReport:
     from . import motion as K
@@ -505,16 +533,23 @@ def _fold(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> StageR
                    options=K.FoldOptions(fold_limit=params.fold_limit),  # rigid panels
                    target=np.clip(sheet.target, -params.fold_limit, params.fold_limit))
         top, classes = np.degrees(sheet.target), ("creasePattern",)
+    if params.panels == "triangulated" and "panels" not in ctx:
+        # a crease pattern or folded form given: creased here (a design's were creased
+        # before its crease pattern was written, in _develop)
+        run["pattern"] = _crease_joins(sheet, ctx, run)
     rep = fold_with_collisions(**run)
     # as `rigidfold fold` judges it: the target, the closest rigid state, or (folding a
     # crease pattern up) as far as the fold limit allows, without a collision
     ok = rep.first_collision is None and (
         rep.success or (rep.status is K.FoldStatus.FOLD_LIMIT and sheet.folded is None))
     message = f"{rep.status.value}: {rep.message}"
-    extra = None
-    if not ok and rep.first_collision is None:      # as `rigidfold fold`: a diagnosis
-        bending = panel_bending(**run)
-        extra = bending_json(bending)
+    panels = ctx.get("panels", {"model": "rigid"})
+    extra = {"panels": panels}
+    if "sentence" in panels:
+        message = f"{panels['sentence']}; {message}"
+    if not ok and rep.first_collision is None and params.panels == "rigid":
+        bending = panel_bending(**run)      # as `rigidfold fold`: a diagnosis
+        extra.update(bending_json(bending))
         summary = bending_summary(bending)
         if summary is not None:
             message += "; panels allowed to bend (a diagnosis, the verdict stands): " \

@@ -36,7 +36,7 @@ Parameters (:data:`PARAMETERS`; lengths in mm, angles in degrees when given as a
 number, or with a unit: ``"0.5mm"``, ``"170deg"``, ``"2.9rad"``): ``scale``,
 ``depth_factor``, ``digons``, ``tuck``, ``truncation``, ``twist``, ``fold_limit``,
 ``fit_weight``, ``fit``, ``max_iterations``, ``max_seconds``, ``thickness``, ``material``, ``vertex_relief``,
-``sim_mode``, ``machine``. A value is a scalar, a non-empty list, or a range table
+``sim_mode``, ``machine``, ``panels`` (``"rigid"`` or ``"triangulated"``). A value is a scalar, a non-empty list, or a range table
 ``{start, stop, step}`` (``stop`` included when it falls on the grid) or
 ``{start, stop, num}`` (``num`` points, both ends included).
 
@@ -233,6 +233,7 @@ PARAMETERS: Mapping[str, Parameter] = {p.name: p for p in (
     Parameter("vertex_relief", "vertex_relief_mm", "length", _non_negative),
     Parameter("sim_mode", "sim_mode", "str", _choice(lambda: ("kinematic", "dynamic"))),
     Parameter("machine", "machine", "str", _machine),
+    Parameter("panels", "panels", "str", _choice(lambda: ("rigid", "triangulated"))),
 )}
 
 #: The value of every pipeline parameter a sweep does not set (``rigidfold pipeline``'s
@@ -243,6 +244,7 @@ DEFAULTS: Mapping[str, Any] = {
     "fold_limit": math.pi, "fit_weight": 0.5, "fit": True, "max_iterations": 300,
     "max_seconds": 600.0, "thickness_mm": None, "material": "steel",
     "vertex_relief_mm": 0.0, "sim_mode": "kinematic", "machine": "laser-grbl",
+    "panels": "rigid",
 }
 
 
@@ -350,6 +352,11 @@ def _canonical(v: Any) -> Any:
     return v
 
 
+_UNSET = object()
+#: parameters added after the first sweeps, at the value those sweeps' runs had
+_LATER_DEFAULTS: Mapping[str, Any] = {"panels": "rigid"}
+
+
 def run_key(source_digest: str, params: Mapping[str, Any], stages: Sequence[str],
             machine_digest: str | None = None) -> str:
     """SHA-256 (hex) of the canonical JSON of a run's input digest, parameters and stages.
@@ -360,6 +367,9 @@ def run_key(source_digest: str, params: Mapping[str, Any], stages: Sequence[str]
     >>> a == run_key("ab", {"scale": 0.8000000001, "tuck": "star"}, ["design"])
     False
     """
+    # parameters added after sweeps were first run count only away from the value every
+    # earlier run had, so that a sweep started before them resumes from its finished runs
+    params = {k: v for k, v in params.items() if _LATER_DEFAULTS.get(k, _UNSET) != v}
     doc = {"input": source_digest, "params": _canonical(dict(sorted(params.items()))),
            "stages": list(stages), "machine_file": machine_digest}
     text = json.dumps(doc, sort_keys=True, separators=(",", ":"))

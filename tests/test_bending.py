@@ -285,3 +285,43 @@ def test_simulate_with_triangulated_panels_hinges_the_creased_joins(tmp_path, ca
                      "triangulated", "--path", str(tmp_path / "fold" / "path.fold"),
                      "-o", str(tmp_path / "sim2")]) == 2
     assert "--panels triangulated" in capsys.readouterr().err
+
+
+def test_pipeline_with_triangulated_panels_creases_them_everywhere(tmp_path):
+    """`pipeline --panels triangulated` on the square tiling at 1 (from the surface): the
+    joins are creased before the crease pattern is written, so crease_pattern.svg (read
+    back by the SVG reader), the fold (passed: flat, where rigid panels fail), path.fold
+    and the G-code all carry the same creased joins."""
+    from rigidfold.svgread import read_svg
+
+    out = tmp_path / "pipe"
+    rc = cli.main(["pipeline", "--example", "square-tiling", "--scale", "1", "--panels",
+                   "triangulated", "--stages", "design,develop,fold,gcode",
+                   "--no-animation", "-q", "-o", str(out)])
+    report = json.loads((out / "report.json").read_text())
+    stages = report["stages"]
+    # (simulate not requested: no feasible verdict, exit 3; every stage run passed)
+    assert rc == 3 and report["reasons"][0] == "simulate: not requested"
+    assert all(stages[s]["status"] == "passed" for s in ("design", "develop", "fold",
+                                                          "gcode"))
+    fold = stages["fold"]
+    panels = fold["result"]["panels"]
+    assert fold["status"] == "passed" and panels["model"] == "triangulated"
+    assert fold["message"].startswith(panels["sentence"])
+    n = panels["creased_joins"]
+    assert n > 0 and json.loads((out / "fold.json").read_text())["panels"] == panels
+    # pattern.fold (the design with its crease pattern), path.fold, the SVG and the
+    # G-code: the same creases, the joins among them
+    design = read_pattern(out / "pattern.fold")
+    folded = read_pattern(out / "path.fold")
+    creased = panels["creased_edges"]
+    assert np.array_equal(design.edges_assignment, folded.edges_assignment)
+    assert np.all(np.isin(folded.edges_assignment[creased], ["M", "V"]))
+    assert int((folded.edges_assignment == "J").sum()) == panels["joins"] - n
+    svg = read_svg(out / "crease_pattern.svg").pattern
+    mv = lambda p: int(np.isin(p.edges_assignment, ["M", "V"]).sum())   # noqa: E731
+    assert mv(svg) == mv(folded)
+    job = json.loads((out / "job.json").read_text())
+    scored = sum(len(p["edges"]) for p in job["paths"]
+                 if p["kind"] == "crease" and p["letter"] in ("M", "V"))
+    assert scored == mv(folded)

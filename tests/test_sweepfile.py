@@ -195,6 +195,24 @@ def test_malformed_sweep_files_name_the_key(tmp_path, text, key):
     assert error_of(tmp_path, text).startswith(key)
 
 
+def test_panels_parameter_and_the_keys_of_earlier_sweeps(tmp_path):
+    s = read_sweep(write(tmp_path, """
+        [sweep]
+        surfaces = ["square-tiling:n=2"]
+        [parameters]
+        panels = ["rigid", "triangulated"]
+    """))
+    assert [r.params["panels"] for r in s.runs] == ["rigid", "triangulated"]
+    assert s.varying == ("panels",)
+    # a rigid-panel run keeps the key it had before the parameter existed (a sweep
+    # started then resumes from its finished runs); a triangulated one is another run
+    rigid = {k: v for k, v in s.runs[0].params.items() if k != "panels"}
+    assert run_key("ab", s.runs[0].params, STAGES) == run_key("ab", rigid, STAGES)
+    assert run_key("ab", s.runs[1].params, STAGES) != run_key("ab", rigid, STAGES)
+    assert error_of(tmp_path, '[sweep]\nsurfaces = ["dome:n=2"]\n[parameters]\n'
+                    'panels = "bendy"\n').startswith("parameters.panels: ")
+
+
 def test_every_parameter_has_a_default_and_a_checked_kind():
     assert {p.field for p in PARAMETERS.values()} == set(DEFAULTS)
     for p in PARAMETERS.values():

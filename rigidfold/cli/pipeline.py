@@ -56,6 +56,11 @@ def add_pipeline_arguments(p: argparse.ArgumentParser, surface_args) -> None:
                         "simulate,gcode)")
     p.add_argument("--no-animation", action="store_true",
                    help="skip unfold.gif and sim.gif (faster)")
+    p.add_argument("--panels", choices=("rigid", "triangulated"), default="rigid",
+                   help="rigid: every panel stays exactly rigid; triangulated: the J "
+                        "edges a trial unfolding bends become mountain/valley creases of "
+                        "the crease pattern, the fold, the simulation and the G-code, as "
+                        "`rigidfold fold --panels triangulated` (default: rigid)")
     p.add_argument("-o", "--output", required=True, metavar="DIR")
     p.add_argument("-q", "--quiet", action="store_true")
 
@@ -91,7 +96,8 @@ def cmd_pipeline(args: argparse.Namespace) -> int:
         material=args.material,
         vertex_relief_mm=parse_length(args.vertex_relief, "--vertex-relief", zero=True),
         sim_mode=args.sim_mode, machine=args.machine,
-        stages=args.stages or STAGES, animation=not args.no_animation)
+        stages=args.stages or STAGES, animation=not args.no_animation,
+        panels=getattr(args, "panels", "rigid"))
     with PipelineProgress(len(params.stages), enabled=not args.quiet) as bar:
         result = run_pipeline(source, params, args.output, progress=bar)
     if not args.quiet:

@@ -71,6 +71,11 @@ class PipelineParams:
         The stages to run (a subset of :data:`STAGES`); the others are ``"not run"``.
     animation : bool
         Write ``unfold.gif`` and ``sim.gif`` (off in sweeps to save time).
+    panels : str
+        ``"rigid"`` (every panel exactly rigid) or ``"triangulated"``: the joins a
+        free-join trial unfolding bends become M/V creases
+        (:func:`rigidfold.bending.crease_joins`) before the crease pattern is written,
+        folded, simulated and scored.
     """
 
     tuck: str = "star"
@@ -91,9 +96,13 @@ class PipelineParams:
     machine: str | None = "laser-grbl"
     stages: tuple[str, ...] = STAGES
     animation: bool = True
+    panels: str = "rigid"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "stages", tuple(self.stages))
+        if self.panels not in ("rigid", "triangulated"):
+            raise InputError(f"panels must be 'rigid' or 'triangulated', got "
+                             f"{self.panels!r}")
         unknown = [s for s in self.stages if s not in STAGES]
         if unknown:
             raise InputError(f"unknown stage(s) {unknown}: expected some of {list(STAGES)}")
