@@ -193,8 +193,9 @@ class CreasedJoins:
 
     Tachi's model of the tessellations (the paper counts their degrees of freedom with
     every non-triangular facet triangulated): the joins are creases like the others. A
-    *trial* run with the joins free (either sign) finds which of them the motion bends
-    and which way; each join it bends by more than :data:`rigidfold.assignment.ZERO_TOL`
+    *trial* with the joins free (either sign) finds which of them the motion bends and
+    which way (unless the motion with rigid panels already gets there: then nothing is
+    creased); each join it bends by more than :data:`rigidfold.assignment.ZERO_TOL`
     becomes a mountain or a valley by the sign of its larger excursion, the others stay
     joins (held). The fold that follows is the ordinary rigid-panel fold of that pattern,
     collision check, sign checks and verdict included, so nothing here is a verdict.
@@ -242,7 +243,7 @@ class CreasedJoins:
             f"stopped at fraction {t.final_fraction:.4f}, {t.status.value}")
         text = (f"panels triangulated: {self.creased.size} of {self.joins} joins creased "
                 f"({self.mountains} M, {self.valleys} V), bending by up to "
-                f"{self.max_bend_deg:.3g}° in a trial with the joins free ({how})")
+                f"{self.max_bend_deg:.3g}° in a trial with {t.model} ({how})")
         if self.both_ways:
             text += (f"; {self.both_ways} of them bent both ways in the trial and are held "
                      f"to the sign of their larger bend")
@@ -265,7 +266,7 @@ def crease_joins(pattern: Pattern, *, to: float | ArrayLike = 0.0,
     -------
     CreasedJoins, or str
         The relabelled pattern and what the trial measured; or why nothing was done (no
-        join edge, a pattern above :data:`MAX_EDGES` edges, joins not held).
+        join edge, joins not held, rigid panels already get there).
     """
     from .assignment import ZERO_TOL
 
@@ -276,15 +277,22 @@ def crease_joins(pattern: Pattern, *, to: float | ArrayLike = 0.0,
         return "the joins are not held in this run (panels already bend)"
     if not joins.any():
         return "no panel has a join edge (every panel is a triangle)"
-    if pattern.edges_vertices.shape[0] > MAX_EDGES:
-        return (f"not run: {pattern.edges_vertices.shape[0]} edges, more than the "
-                f"{MAX_EDGES} a trial is run for")
-    opts = dataclasses.replace(o, held=o.held.replace("J", ""), stiff="",
-                               max_steps=min(o.max_steps, MAX_STEPS))
+    # first the motion with rigid panels: where it gets there, nothing needs creasing
+    # (a trial with the joins free bends joins a rigid motion does not need: a Miura
+    # sheet 154 of its 156, 84 of them both ways, and with their signs held the fold
+    # was then blocked at flat; with the joins stiff instead, 146 bent both ways by at
+    # most 3e-4 deg, and held to one sign they blocked it as well). Asked for, unlike
+    # the diagnosis: no size limit, the fold's own step limit
+    idx = np.flatnonzero(joins)
+    rigid = motion.fold_path(pattern, to=to, target=target, start=start, options=o)
+    if _done(rigid):
+        return (f"rigid panels already fold it: {rigid.status.value} at fraction "
+                f"{float(rigid.fraction[-1]):.4f}")
+    opts = dataclasses.replace(o, held=o.held.replace("J", ""), stiff="")
     t0 = time.perf_counter()
     path = motion.fold_path(pattern, to=to, target=target, start=start, options=opts)
     seconds = time.perf_counter() - t0
-    idx = np.flatnonzero(joins)
+    model, frac = "free joins", float(path.fraction[-1])
     rho = np.asarray(path.fold_angles)[:, idx]                 # (keyframes, joins)
     up, down = rho.max(axis=0, initial=0.0), -rho.min(axis=0, initial=0.0)
     bent = np.maximum(up, down) > ZERO_TOL
@@ -295,8 +303,8 @@ def crease_joins(pattern: Pattern, *, to: float | ArrayLike = 0.0,
     peak = float(np.maximum(up, down).max(initial=0.0))
     k, j = np.unravel_index(int(np.argmax(np.abs(rho))), rho.shape) if rho.size else (0, 0)
     trial = PanelBending(
-        model="free joins", status=path.status, message=path.message,
-        reached=path.status is FoldStatus.REACHED, final_fraction=float(path.fraction[-1]),
+        model=model, status=path.status, message=path.message,
+        reached=path.status is FoldStatus.REACHED, final_fraction=frac,
         max_bend_deg=float(np.degrees(peak)), edge=int(idx[j]) if peak > 0.0 else None,
         at_fraction=float(path.fraction[k]), steps=int(path.nit), seconds=float(seconds),
         path=path)
@@ -305,3 +313,14 @@ def crease_joins(pattern: Pattern, *, to: float | ArrayLike = 0.0,
         creased=idx[bent], mountains=int(mountain.sum()), valleys=int(valley.sum()),
         both_ways=int((bent & (np.minimum(up, down) > ZERO_TOL)).sum()),
         joins=int(idx.size), max_bend_deg=float(np.degrees(peak)), trial=trial)
+
+
+def _done(path: motion.FoldPath) -> bool:
+    """A motion that got where it was asked to, as ``rigidfold fold`` judges it without
+    collisions: the target or the fraction asked for, a real local minimum of the
+    distance to a target that is no rigid state, or (folding up) the fold limit."""
+    if path.status in (FoldStatus.REACHED, FoldStatus.CLOSEST):
+        return True
+    p = path.pattern
+    creases = (p.edges_faces[:, 1] >= 0) & np.isin(p.edges_assignment, ["M", "V", "U"])
+    return path.status is FoldStatus.FOLD_LIMIT and bool(np.any(path.target[creases]))

@@ -325,3 +325,25 @@ def test_pipeline_with_triangulated_panels_creases_them_everywhere(tmp_path):
     scored = sum(len(p["edges"]) for p in job["paths"]
                  if p["kind"] == "crease" and p["letter"] in ("M", "V"))
     assert scored == mv(folded)
+
+
+def test_triangulated_panels_crease_nothing_where_rigid_panels_fold(corpus, tmp_path):
+    """Origami Simulator's Miura (a real drawing; its quads split by joins) folds with
+    rigid panels (dof 1): --panels triangulated creases none of its joins and gives the
+    rigid fold, angle for angle. (A trial with the joins free bent 154 of its 156 joins,
+    84 both ways, and held to their signs they blocked the fold at flat.)"""
+    svg = corpus / "origamisimulator" / "miura-ori.svg"
+    outs = {}
+    for model in ("rigid", "triangulated"):
+        out = tmp_path / model
+        rc = cli.main(["fold", str(svg), "--panels", model, "-q", "-o", str(out)])
+        outs[model] = (rc, json.loads((out / "fold.json").read_text()),
+                       read_fold(out / "path.fold"))
+    (rc_r, rigid, path_r), (rc_t, tri, path_t) = outs["rigid"], outs["triangulated"]
+    assert rc_r == rc_t == 0 and rigid["dof"] == tri["dof"] == 1
+    assert tri["panels"]["model"] == "triangulated"
+    assert "rigid panels already fold it" in tri["panels"]["not_run"]
+    assert path_r.n_frames == path_t.n_frames
+    last = path_r.n_frames - 1
+    assert np.array_equal(np.asarray(path_r.frame(last)["edges_foldAngle"]),
+                          np.asarray(path_t.frame(last)["edges_foldAngle"]))
