@@ -284,6 +284,8 @@ def test_cli_bad_input_exits_2_and_writes_nothing(doc, tmp_path, monkeypatch, ca
 # collision the exact test confirms; none stops at fraction 0; every written fold angle
 # agrees in sign with its assignment. The cases that still fail are strict xfails with
 # what was measured (see the reasons); they pass the day the integrator unfolds them.
+# With their joins creased (Tachi's triangulated model, `fold --panels triangulated`)
+# all five unfold or stop at a confirmed collision: the test after this one.
 _QUAD_SADDLE = (
     "measured: the design is a near-singular state of the linkage (quad-saddle at 0.8: "
     "1215 loop rows for 1224 creases, 7 dependent rows and 4 singular values of 4e-10 to "
