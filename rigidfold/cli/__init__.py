@@ -177,6 +177,7 @@ def build_parser() -> argparse.ArgumentParser:
                            rigidfold fold build/dome/pattern.fold -o build/dome
                            rigidfold fold cp.fold --to 0.6 -o build/miura
                            rigidfold fold miura-ori.svg -o build/miura
+                           rigidfold fold build/square/pattern.fold --panels triangulated -o build/square
                        """))
     add_fold_arguments(p)
     p.set_defaults(run=cmd_fold)

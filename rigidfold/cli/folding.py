@@ -29,7 +29,8 @@ def add_fold_arguments(p: argparse.ArgumentParser) -> None:
                         "clash (default 0: penetration only)")
     p.add_argument("--panels", choices=("rigid", "triangulated"), default="rigid",
                    help="rigid: every panel (faces joined by J/F edges) stays exactly "
-                        "rigid; triangulated: the J edges a trial motion bends become "
+                        "rigid; triangulated: when rigid panels do not get there, the J "
+                        "edges a trial motion with them free bends become "
                         "mountain/valley creases (written to path.fold, scored by "
                         "gcode), as Tachi's model of the tessellations assumes "
                         "(default: rigid)")

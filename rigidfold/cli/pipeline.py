@@ -57,10 +57,11 @@ def add_pipeline_arguments(p: argparse.ArgumentParser, surface_args) -> None:
     p.add_argument("--no-animation", action="store_true",
                    help="skip unfold.gif and sim.gif (faster)")
     p.add_argument("--panels", choices=("rigid", "triangulated"), default="rigid",
-                   help="rigid: every panel stays exactly rigid; triangulated: the J "
-                        "edges a trial unfolding bends become mountain/valley creases of "
-                        "the crease pattern, the fold, the simulation and the G-code, as "
-                        "`rigidfold fold --panels triangulated` (default: rigid)")
+                   help="rigid: every panel stays exactly rigid; triangulated: where "
+                        "rigid panels do not fold it, the J edges a trial unfolding bends "
+                        "become mountain/valley creases of the crease pattern, the fold, "
+                        "the simulation and the G-code, as `rigidfold fold --panels "
+                        "triangulated` (default: rigid)")
     p.add_argument("-o", "--output", required=True, metavar="DIR")
     p.add_argument("-q", "--quiet", action="store_true")
 

@@ -114,7 +114,8 @@ def add_simulate_arguments(p: argparse.ArgumentParser) -> None:
                    help="directory for sim.json, sim.gif, model.xml (default: beside IN)")
     p.add_argument("--panels", choices=("rigid", "triangulated"), default="rigid",
                    help="rigid: every panel (faces joined by J/F edges) is one body; "
-                        "triangulated: the J edges a trial motion bends become "
+                        "triangulated: where rigid panels do not fold it, the J edges "
+                        "a trial motion with them free bends become "
                         "mountain/valley hinges, as `rigidfold fold --panels "
                         "triangulated` creases them (default: rigid)")
     from ._common import add_regularize_argument
