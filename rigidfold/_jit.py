@@ -1,4 +1,5 @@
-"""Compiled kernels (numba) for the hot loops of the collision check.
+"""Compiled kernels (numba) for the hot loops of the collision check and of the folding
+path's loop products.
 
 Optional and lazy: :data:`AVAILABLE` says whether numba is installed (nothing is imported
 until a kernel is first needed), and callers use the kernels only for sheets of at least
@@ -19,6 +20,10 @@ the pre-filter in the same expressions and order, so bit for bit the same; a
 certainly-apart interval test with a margin, so the exact test's verdicts stand) take
 20 ms there, and a whole ``rigidfold fold`` of that sheet 5.5-6.3 s instead of 7.7-9.9 s
 (the rest is the path and its interpolated states).
+
+The path's own loops are here too: the loop products of :meth:`rigidfold.linkage.Linkage.
+closure` and ``evaluate`` (one pass per vertex instead of D rounds of gathers and (Vi,)
+temporaries), in the numpy code's expressions and order, so the same bits.
 """
 
 from __future__ import annotations
@@ -36,11 +41,11 @@ log = logging.getLogger(__name__)
 AVAILABLE = importlib.util.find_spec("numba") is not None
 #: the smallest sheet the callers use the kernels for (the compiled check of a 10k-face
 #: Miura sheet saves ~50 ms a state, ~2.5 s over a 60-check fold; at 1k faces ~1 ms a
-#: state, less than loading them)
+#: state, less than loading them); the linkage's loop products use it too
 MIN_FACES = 4000
 
 __all__ = ["AVAILABLE", "MIN_FACES", "adjacent_live", "apart", "box_pairs",
-           "face_geometry", "far_pairs", "ready"]
+           "face_geometry", "far_pairs", "ready", "ring_products"]
 
 
 @functools.lru_cache(maxsize=None)
@@ -63,6 +68,10 @@ def ready() -> bool:
                       np.array([[4, 5]]), X, n, X[:3], tol, ok)
         apart(np.array([[0, 1]]), faces, X, n, X[:3], tol)
         face_geometry(X[faces], 1e-6)
+        ring = np.ones((2, 3), dtype=bool), np.array([[0, 1, 2], [1, 2, 0]])
+        for prefixes in (True, False):
+            ring_products(*ring, np.ones(3), np.zeros(3), X[:2], X[:2], np.ones(3),
+                          np.zeros(3), prefixes)
     except Exception as exc:                  # noqa: BLE001 - any failure: numpy instead
         log.warning("the compiled collision kernels are not used (%s: %s); the numpy "
                     "code is", type(exc).__name__, exc)
@@ -82,7 +91,7 @@ def _compile() -> None:
 
     g = globals()
     for name in ("_distance", "_one_side", "_live", "_grid_box_pairs", "_adjacent_live", "_far_pairs",
-                 "_interval_end", "_apart", "_face_geometry"):
+                 "_interval_end", "_apart", "_face_geometry", "_ring_products"):
         g[name] = numba.njit(cache=True, nogil=True)(g[name])
 
 
@@ -395,3 +404,45 @@ def box_pairs(lo: np.ndarray, hi: np.ndarray, axes: tuple[int, int, int]) -> np.
     ax, bx, cx = (int(a) for a in axes)
     _compile()
     return _grid_box_pairs(lo, hi, ax, bx, cx)
+
+
+def _ring_products(on, edges, ce, se, cphi, sphi, hc, hs, prefixes
+                   ):                                    # pragma: no cover - compiled
+    D, Vi = on.shape
+    q = np.empty((4, Vi))
+    pre = np.empty((4, Vi, D) if prefixes else (4, 0, 0))
+    for v in range(Vi):
+        w, x, y, z = 1.0, 0.0, 0.0, 0.0
+        for k in range(D):   # (w, x, y, z) <- (w, x, y, z) * (ca, sa c, sa s, 0)
+            if prefixes:
+                pre[0, v, k], pre[1, v, k], pre[2, v, k], pre[3, v, k] = w, x, y, z
+            ca, sa = 1.0, 0.0                            # padding: the identity
+            if on[k, v]:
+                ca, sa = ce[edges[k, v]], se[edges[k, v]]
+            b0, b1, b2 = ca, sa * cphi[k, v], sa * sphi[k, v]
+            w, x, y, z = (w * b0 - x * b1 - y * b2, w * b1 + x * b0 - z * b2,
+                          w * b2 + y * b0 + z * b1, z * b0 + x * b2 - y * b1)
+        c, s = hc[v], hs[v]
+        q[0, v], q[1, v], q[2, v], q[3, v] = (w * c - z * s, x * c + y * s, y * c - x * s,
+                                              z * c + w * s)
+    return q, pre
+
+
+def ring_products(on, edges, ce, se, cphi, sphi, hc, hs, prefixes: bool
+                  ) -> tuple[np.ndarray, np.ndarray | None]:
+    """rigidfold.linkage.Linkage._chain's loop products, one vertex at a time. The ring
+    tables are (D, Vi), ring position-major: ``on`` (the slot is a crease, not padding),
+    ``edges`` (its edge), ``cphi``, ``sphi`` (its developed direction); ``ce``, ``se``
+    (E,) are the cosines and sines of the edges' half fold angles, ``hc``, ``hs`` (Vi,)
+    those of the half closing angles. Returns each vertex's ring product times its
+    closing rotation as a unit quaternion, (4, Vi) ``(w, x, y, z)``, and with
+    ``prefixes`` the products before each crease, (4, Vi, D) (None without). The same
+    expressions in the same order as the numpy loop, so the same bits."""
+    _compile()
+    c = np.ascontiguousarray
+    f = np.float64
+    q, pre = _ring_products(c(on, dtype=np.bool_), c(edges, dtype=np.int64), c(ce, dtype=f),
+                            c(se, dtype=f), c(cphi, dtype=f), c(sphi, dtype=f),
+                            c(hc, dtype=f), c(hs, dtype=f), bool(prefixes))
+    return q, (pre if prefixes else None)
+

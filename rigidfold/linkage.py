@@ -98,6 +98,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 from scipy.sparse import csgraph
 
+from . import _jit
 from .errors import InputError
 from .linalg import (LeastNorm, NormalEquations, least_norm, least_norm_columns,
                      single_threaded_numpy_blas)
@@ -117,6 +118,16 @@ IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
 HeldSpec = str | ArrayLike
+
+#: The compiled loop products (rigidfold._jit) for sheets of at least this
+#: many faces when numba is installed (None: never), the collision check's threshold;
+#: the numpy code otherwise (the same bits: tests/test_jit.py)
+_JIT_MIN_FACES: int | None = _jit.MIN_FACES if _jit.AVAILABLE else None
+
+
+def _jit_for(n_faces: int) -> bool:
+    return (_JIT_MIN_FACES is not None and n_faces >= max(_JIT_MIN_FACES, 1)
+            and _jit.ready())
 
 
 # ============================================================================ input checks
@@ -220,6 +231,9 @@ class Linkage:
     _csr_indices: IntArray = field(repr=False)
     _csr_indptr: IntArray = field(repr=False)
     _entry_mask: BoolArray = field(repr=False)
+    #: :meth:`_chain` runs compiled (rigidfold._jit.ring_products): decided when the
+    #: linkage is built, so its :meth:`closure` and :meth:`evaluate` share one chain
+    _compiled_chain: bool = field(default=False, repr=False)
 
     @property
     def n_variables(self) -> int:
@@ -295,13 +309,24 @@ class Linkage:
         """The loop product of every vertex as a unit quaternion ``(w, x, y, z)`` (each
         (Vi,)), closing rotation included, and (``prefixes``) the products of the
         rotations before each crease ((Vi, D) each). A rotation about the in-plane unit
-        vector ``(c, s, 0)`` by ``a`` is ``(cos a/2, sin a/2 (c, s, 0))``."""
+        vector ``(c, s, 0)`` by ``a`` is ``(cos a/2, sin a/2 (c, s, 0))``.
+
+        From :data:`_JIT_MIN_FACES` faces the products are one compiled pass per vertex
+        (rigidfold._jit.ring_products; the half angles' cosines and sines still
+        numpy's): the same expressions in the same order, so the same bits, without the
+        gathers and the D rounds of (Vi,) temporaries."""
         on, ecl, cphi, sphi, hc, hs, _ = self._closure_tables
         Vi, D = on.shape
         onT, eclT, cphiT, sphiT = self._chain_tables
+        # the half angles' cosines and sines once per edge (an edge is in up to two
+        # rings), shared by the compiled products, so theirs are these bits too
+        half = 0.5 * rho
+        ce, se = np.cos(half), np.sin(half)
+        if self._compiled_chain:
+            q, pre_c = _jit.ring_products(onT, eclT, ce, se, cphiT, sphiT, hc, hs, prefixes)
+            return tuple(q), (None if pre_c is None else tuple(pre_c))
         # ring position-major (D, Vi): each position's factors are contiguous rows
-        a = 0.5 * np.where(onT, rho[eclT], 0.0)
-        ca, sa = np.cos(a), np.sin(a)
+        ca, sa = np.where(onT, ce[eclT], 1.0), np.where(onT, se[eclT], 0.0)
         bx, by = sa * cphiT, sa * sphiT
         pre = tuple(np.empty((Vi, D)) for _ in range(4)) if prefixes else None
         w, x, y, z = np.ones(Vi), np.zeros(Vi), np.zeros(Vi), np.zeros(Vi)
@@ -469,7 +494,7 @@ def linkage(pattern: Pattern, *, held: HeldSpec = "J") -> Linkage:
     indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=3 * Vi))])
     return Linkage(pattern, iv, ring_edges, phi, closing, free, free_edges, columns,
                    order, cols[order].astype(np.int32), indptr.astype(np.int32),
-                   np.ascontiguousarray(entry))
+                   np.ascontiguousarray(entry), _jit_for(pattern.n_faces))
 
 
 def loop_residual(pattern: Pattern, fold_angles: ArrayLike | None = None) -> FloatArray:

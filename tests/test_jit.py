@@ -1,14 +1,15 @@
-"""The compiled kernels of the collision check (rigidfold._jit) against the numpy code
-they replace: the same box pairs as a set, and ContactChecker / find_intersections equal
-field by field, bit for bit, with and without them (random motions through touching,
-coplanar and degenerate states; a fold path; a drawing from another tool)."""
+"""The compiled kernels (rigidfold._jit) against the numpy code they replace. The
+collision check's: the same box pairs as a set, and ContactChecker / find_intersections
+equal field by field, bit for bit, with and without them (random motions through
+touching, coplanar and degenerate states; a fold path; a drawing from another tool).
+The linkage's loop products: the same bits on folded real sheets."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from rigidfold import _jit, intersect, motion
+from rigidfold import _jit, intersect, linkage, motion
 from rigidfold.intersect import ContactChecker, find_intersections
 
 from test_intersect_checker import assert_same, grid_pattern, smooth_field
@@ -134,20 +135,21 @@ def test_a_fold_path_and_a_drawn_waterbomb_check_alike(corpus, monkeypatch):
 
 
 def test_a_small_sheet_never_loads_numba(tmp_path):
-    """Below MIN_FACES the check is the numpy code and numba is not even imported (its
-    import and the cached kernels cost ~0.5 s a process, more than a small sheet's
-    whole check); a large sheet's check compiles or loads them."""
+    """Below MIN_FACES the check and the loop products are the numpy code and numba is
+    not even imported (its import and the cached kernels cost ~0.5 s a process, more
+    than a small sheet's whole check); a large sheet's check compiles or loads them."""
     import subprocess
     import sys
 
     code = (
         "import sys\n"
         "from benchmarks.bench_kinematics import miura\n"
-        "from rigidfold import _jit\n"
+        "from rigidfold import _jit, linkage\n"
         "from rigidfold.intersect import ContactChecker, find_intersections\n"
         "small = miura(10, 10)\n"
         "ContactChecker(small)(small.vertices_coords)\n"
         "find_intersections(small)\n"
+        "linkage.linkage(small).evaluate(small.fold_angles)\n"
         "print('numba' in sys.modules)\n"
         "big = miura(50, 50)\n"
         "assert big.n_faces >= _jit.MIN_FACES\n"
@@ -164,8 +166,8 @@ def test_a_small_sheet_never_loads_numba(tmp_path):
 
 def test_kernels_that_fail_to_compile_leave_the_numpy_code(monkeypatch, caplog):
     """A numba that cannot compile the kernels (here: its compile step raising) makes
-    ready() False with one logged warning, and the checker of a large sheet answers as
-    the numpy code does instead of raising."""
+    ready() False with one logged warning, and the checker and the loop products of a
+    large sheet answer as the numpy code does instead of raising."""
     from benchmarks.bench_kinematics import miura
 
     def broken():
@@ -182,6 +184,8 @@ def test_kernels_that_fail_to_compile_leave_the_numpy_code(monkeypatch, caplog):
         c = ContactChecker(p)(p.vertices_coords)
         monkeypatch.setattr(intersect, "_JIT_MIN_FACES", None)
         assert_same(c, ContactChecker(p)(p.vertices_coords))
+        monkeypatch.setattr(linkage, "_JIT_MIN_FACES", 0)         # would use them
+        assert not linkage.linkage(p)._compiled_chain
     finally:
         _jit.ready.cache_clear()
 
@@ -237,3 +241,83 @@ def test_pairs_claimed_apart_are_separate_by_the_exact_test():
     assert claimed.sum() > m // 4                          # it claims a good share
     assert not any(tuple(pr) in hit for pr in pairs[claimed].tolist())
     assert len(hit) > 100                                 # and there were contacts
+
+
+@pytest.fixture(scope="module", params=["miura-10k", "waterbomb"])
+def folding(request, corpus) -> tuple:
+    """A sheet and states of it along a fold path: the benchmark's 10k-face Miura sheet
+    over 24 steps from flat to 180 deg, and Origami Simulator's waterbomb (irregular:
+    330 faces of several shapes, degree-8 and degree-4 vertices) to its fold limit; and
+    one state at random angles off the loops (|rho| up to 3)."""
+    from benchmarks.bench_kinematics import miura
+    from rigidfold.svgread import read_svg
+
+    if request.param == "miura-10k":
+        p = miura(71, 71)
+        path = motion.fold_path(p, to=1.0, options=motion.FoldOptions(
+            max_steps=24, compute_dof=False, monitor_rank=False, record_coords=False))
+        states = [*path.fold_angles[::6], path.fold_angles[-1]]
+    else:
+        imp = read_svg(corpus / "origamisimulator" / "waterbomb.svg")
+        p, target = imp.pattern, np.radians(imp.fold_angles_deg)
+        path = motion.fold_path(p, to=1.0, target=target, start="flat", options=
+                                motion.FoldOptions(held="", stiff="J", max_steps=300))
+        states = [*path.fold_angles[::4], path.fold_angles[-1]]
+    assert np.degrees(np.abs(states[-1]).max()) > 170                  # folded
+    rng = np.random.default_rng(3)
+    inner = p.edges_faces[:, 1] >= 0
+    return p, states + [np.where(inner, rng.uniform(-3, 3, p.n_edges), 0.0)]
+
+
+def _linkage_both(monkeypatch, f):
+    """f() with the compiled loop products (at any size), then without."""
+    monkeypatch.setattr(linkage, "_JIT_MIN_FACES", 0)
+    a = f()
+    monkeypatch.setattr(linkage, "_JIT_MIN_FACES", None)
+    b = f()
+    return a, b
+
+
+def test_loop_products_are_the_numpy_code_bit_for_bit(folding, monkeypatch):
+    """Linkage.closure and Linkage.evaluate (residual, Jacobian, loop residual) with the
+    compiled loop products and with the numpy ones: the same bits (measured max
+    difference 0: the same expressions in the same order, the half angles' cosines and
+    sines numpy's in both), at the states along a path and off the loops, with the J
+    edges held and free; and either linkage's closure gives its evaluate's g and
+    residual to the bit."""
+    p, states = folding
+    for held in ("J", ""):
+        compiled, reference = _linkage_both(monkeypatch, lambda: linkage.linkage(p, held=held))
+        assert compiled._compiled_chain and not reference._compiled_chain
+        for rho in states:
+            for L in (compiled, reference):
+                g, res = L.closure(rho)
+                g2, _, res2 = L.evaluate(rho)
+                np.testing.assert_array_equal(g, g2)
+                assert res == res2
+            (ga, Ca, ra), (gb, Cb, rb) = compiled.evaluate(rho), reference.evaluate(rho)
+            np.testing.assert_array_equal(ga, gb)
+            np.testing.assert_array_equal(Ca.indptr, Cb.indptr)
+            np.testing.assert_array_equal(Ca.indices, Cb.indices)
+            np.testing.assert_array_equal(Ca.data, Cb.data)
+            assert ra == rb
+
+
+def test_a_linkage_keeps_its_chain(monkeypatch):
+    """Whether a linkage's loop products are compiled is decided once, when it is
+    built, so its closure and evaluate never mix the two (the polish of
+    rigidfold.motion_collisions compares their residuals to the bit)."""
+    from benchmarks.bench_kinematics import miura
+
+    p = miura(6, 6)
+    monkeypatch.setattr(linkage, "_JIT_MIN_FACES", 0)
+    L = linkage.linkage(p)
+    rho = np.random.default_rng(1).uniform(-2.0, 2.0, p.n_edges)
+    g, res = L.closure(rho)
+    monkeypatch.setattr(linkage, "_JIT_MIN_FACES", None)
+    g2, _, res2 = L.evaluate(rho)
+    assert L._compiled_chain
+    np.testing.assert_array_equal(g, g2)
+    assert res == res2
+    assert not linkage.linkage(p)._compiled_chain
+
