@@ -1,5 +1,5 @@
 """Compiled kernels (numba) for the hot loops of the collision check and of the folding
-path's loop products.
+path's loop products and positions.
 
 Optional and lazy: :data:`AVAILABLE` says whether numba is installed (nothing is imported
 until a kernel is first needed), and callers use the kernels only for sheets of at least
@@ -23,7 +23,9 @@ certainly-apart interval test with a margin, so the exact test's verdicts stand)
 
 The path's own loops are here too: the loop products of :meth:`rigidfold.linkage.Linkage.
 closure` and ``evaluate`` (one pass per vertex instead of D rounds of gathers and (Vi,)
-temporaries), in the numpy code's expressions and order, so the same bits.
+temporaries) and the positions of ``rigidfold.linkage._place`` (the pointer-doubling
+rounds, the vertex means and their spread as loops instead of numpy passes over (F,)
+temporaries), each in the numpy code's expressions and order, so the same bits.
 """
 
 from __future__ import annotations
@@ -41,11 +43,12 @@ log = logging.getLogger(__name__)
 AVAILABLE = importlib.util.find_spec("numba") is not None
 #: the smallest sheet the callers use the kernels for (the compiled check of a 10k-face
 #: Miura sheet saves ~50 ms a state, ~2.5 s over a 60-check fold; at 1k faces ~1 ms a
-#: state, less than loading them); the linkage's loop products use it too
+#: state, less than loading them); the linkage's kernels use it too (at 10k faces they
+#: save ~6 ms a placement and 0.4-1.2 ms a loop product, ~0.6 s over that fold)
 MIN_FACES = 4000
 
 __all__ = ["AVAILABLE", "MIN_FACES", "adjacent_live", "apart", "box_pairs",
-           "face_geometry", "far_pairs", "ready", "ring_products"]
+           "face_geometry", "far_pairs", "place", "ready", "ring_products"]
 
 
 @functools.lru_cache(maxsize=None)
@@ -72,13 +75,15 @@ def ready() -> bool:
         for prefixes in (True, False):
             ring_products(*ring, np.ones(3), np.zeros(3), X[:2], X[:2], np.ones(3),
                           np.zeros(3), prefixes)
+        place(np.array([[0, 0, 1], [0, 0, 0]]), X[:3], X[:3], np.ones(3), np.zeros(3), X,
+              faces, np.ones(9), True)
     except Exception as exc:                  # noqa: BLE001 - any failure: numpy instead
-        log.warning("the compiled collision kernels are not used (%s: %s); the numpy "
-                    "code is", type(exc).__name__, exc)
+        log.warning("the compiled kernels (collision check, loop products, positions) "
+                    "are not used (%s: %s); the numpy code is", type(exc).__name__, exc)
         return False
     if sorted(map(tuple, pairs.tolist())) != [(0, 1)]:
-        log.warning("the compiled collision kernels are not used (a test case gave "
-                    "%s); the numpy code is", pairs.tolist())
+        log.warning("the compiled kernels (collision check, loop products, positions) "
+                    "are not used (a test case gave %s); the numpy code is", pairs.tolist())
         return False
     return True
 
@@ -91,7 +96,8 @@ def _compile() -> None:
 
     g = globals()
     for name in ("_distance", "_one_side", "_live", "_grid_box_pairs", "_adjacent_live", "_far_pairs",
-                 "_interval_end", "_apart", "_face_geometry", "_ring_products"):
+                 "_interval_end", "_apart", "_face_geometry", "_ring_products",
+                 "_qrot", "_vertex_means", "_place"):
         g[name] = numba.njit(cache=True, nogil=True)(g[name])
 
 
@@ -446,3 +452,92 @@ def ring_products(on, edges, ce, se, cphi, sphi, hc, hs, prefixes: bool
                             c(hc, dtype=f), c(hs, dtype=f), bool(prefixes))
     return q, (pre if prefixes else None)
 
+
+def _qrot(w, x, y, z, vx, vy, vz):                      # pragma: no cover - compiled
+    """rigidfold.linkage._qrot for one vector: ``t = 2 (q × v)``, ``v + w t + q × t``."""
+    tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)
+    return (vx + w * tx + (y * tz - z * ty), vy + w * ty + (z * tx - x * tz),
+            vz + w * tz + (x * ty - y * tx))
+
+
+def _vertex_means(q, t, X, faces, count, spread):      # pragma: no cover - compiled
+    F = faces.shape[0]
+    acc = np.zeros((X.shape[0], 3))
+    for f in range(F):               # corners summed in corner order
+        for k in range(3):
+            v = faces[f, k]
+            rx, ry, rz = _qrot(q[f, 0], q[f, 1], q[f, 2], q[f, 3], X[v, 0], X[v, 1], X[v, 2])
+            acc[v, 0] += rx + t[f, 0]
+            acc[v, 1] += ry + t[f, 1]
+            acc[v, 2] += rz + t[f, 2]
+    out = X.copy()
+    for v in range(X.shape[0]):
+        if count[v] > 0:
+            for i in range(3):
+                out[v, i] = acc[v, i] / count[v]
+    worst = 0.0
+    if spread:
+        for f in range(F):
+            for k in range(3):
+                v = faces[f, k]
+                rx, ry, rz = _qrot(q[f, 0], q[f, 1], q[f, 2], q[f, 3],
+                                   X[v, 0], X[v, 1], X[v, 2])
+                dx = rx + t[f, 0] - out[v, 0]
+                dy = ry + t[f, 1] - out[v, 1]
+                dz = rz + t[f, 2] - out[v, 2]
+                d2 = dx * dx + dy * dy + dz * dz
+                if not d2 <= worst:     # (a NaN propagates, as numpy's max)
+                    worst = d2
+    return out, math.sqrt(worst)
+
+
+def _place(ancestors, point, axis, ch, sh, X, faces, count, spread
+           ):                                            # pragma: no cover - compiled
+    F = point.shape[0]
+    q = np.empty((F, 4))
+    t = np.empty((F, 3))
+    for f in range(F):               # each face's hinge: x -> R (x - p) + p
+        hx, hy, hz = sh[f] * axis[f, 0], sh[f] * axis[f, 1], sh[f] * axis[f, 2]
+        q[f, 0], q[f, 1], q[f, 2], q[f, 3] = ch[f], hx, hy, hz
+        px, py, pz = point[f, 0], point[f, 1], point[f, 2]
+        rx, ry, rz = _qrot(ch[f], hx, hy, hz, px, py, pz)
+        t[f, 0], t[f, 1], t[f, 2] = px - rx, py - ry, pz - rz
+    q2 = np.empty((F, 4))
+    t2 = np.empty((F, 3))
+    for r in range(ancestors.shape[0]):   # A_f <- A_anc o A_f, every face every round
+        for f in range(F):
+            g = ancestors[r, f]
+            aw, ax, ay, az = q[g, 0], q[g, 1], q[g, 2], q[g, 3]
+            sx, sy, sz = _qrot(aw, ax, ay, az, t[f, 0], t[f, 1], t[f, 2])
+            t2[f, 0], t2[f, 1], t2[f, 2] = sx + t[g, 0], sy + t[g, 1], sz + t[g, 2]
+            bw, bx, by, bz = q[f, 0], q[f, 1], q[f, 2], q[f, 3]
+            q2[f, 0] = aw * bw - ax * bx - ay * by - az * bz
+            q2[f, 1] = aw * bx + ax * bw + ay * bz - az * by
+            q2[f, 2] = aw * by - ax * bz + ay * bw + az * bx
+            q2[f, 3] = aw * bz + ax * by - ay * bx + az * bw
+        q, q2 = q2, q
+        t, t2 = t2, t
+    return _vertex_means(q, t, X, faces, count, spread)
+
+
+def place(ancestors, point, axis, ch, sh, X, faces, count, spread: bool
+          ) -> tuple[np.ndarray, float]:
+    """rigidfold.linkage._place compiled: each face's hinge transform (the rotation
+    about the unit ``axis`` through ``point``, (F, 3), by the angle whose half has
+    cosine ``ch`` and sine ``sh``, (F,)) composed with its ancestors' by pointer
+    doubling (round ``r`` over every face, ``ancestors[r]`` (R, F) its ancestor then),
+    each vertex of ``X`` (N, 3, the reference coordinates) the mean of its ``count``
+    faces' corner positions (``faces`` (F, 3)), and (``spread``) the largest distance of
+    a corner from it (NaN without). The same expressions in the same order as the numpy
+    code, so the same bits. (Why doubling and not one pass in breadth-first order: a
+    chain of up to ``depth`` products gathers ``depth`` roundings where the balanced
+    products gather ``log2 depth``; measured at the end of a 40-step fold of a 50k-face
+    Miura, depth 315, isometry error 8.0e-11 against 1.6e-12, vertex spread 1.9e-10
+    against 3.1e-12.)"""
+    _compile()
+    c = np.ascontiguousarray
+    out, worst = _place(c(ancestors, dtype=np.int64), c(point, dtype=np.float64),
+                        c(axis, dtype=np.float64), c(ch, dtype=np.float64),
+                        c(sh, dtype=np.float64), c(X, dtype=np.float64),
+                        c(faces, dtype=np.int64), c(count, dtype=np.float64), bool(spread))
+    return out, (worst if spread else np.nan)

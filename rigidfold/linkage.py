@@ -73,7 +73,12 @@ Decisions
   ancestor's ancestor, ``ceil(log2 depth)`` vectorised rounds over all faces) instead of
   one round per BFS level: the same products, ~8 numpy rounds instead of a few hundred
   at 10k faces. Each vertex is placed at the mean of the positions its faces give it; the
-  spread between them is zero when the loops close.
+  spread between them is zero when the loops close. One compiled pass in BFS order
+  (a face's transform its parent's times its hinge) would take half the compiled
+  doubling's time but chains up to ``depth`` products: 50 x the isometry error at the
+  end of a 50k-face Miura fold (8e-11 against 1.6e-12), so the compiled code
+  (:mod:`rigidfold._jit`, from :data:`_JIT_MIN_FACES` faces, as the loop products) is
+  the doubling too, bit for bit the numpy rounds.
 - **Degrees of freedom**: ``n_free - rank`` of the Jacobian. Dense SVD when the matrix is
   small (≤ 250k entries; ``rank = #{sigma > rtol sigma_max}``, default ``rtol = 1e-8``;
   0.6 s at 1100 × 1200 with BLAS on one thread, where the projection count took 0.1 s). Otherwise the null space is counted directly:
@@ -119,7 +124,7 @@ BoolArray = NDArray[np.bool_]
 
 HeldSpec = str | ArrayLike
 
-#: The compiled loop products (rigidfold._jit) for sheets of at least this
+#: The compiled loop products and positions (rigidfold._jit) for sheets of at least this
 #: many faces when numba is installed (None: never), the collision check's threshold;
 #: the numpy code otherwise (the same bits: tests/test_jit.py)
 _JIT_MIN_FACES: int | None = _jit.MIN_FACES if _jit.AVAILABLE else None
@@ -546,6 +551,8 @@ class _FaceTree:
     #: (N, 3F) sums the corner positions of each vertex (CSR, ones, in corner order)
     gather: sp.csr_matrix | None = None
     count: FloatArray | None = None       # (N,) faces per vertex
+    #: (len(schedule), F) the schedule stacked (the compiled doubling)
+    ancestors: IntArray | None = None
 
 
 def _face_graph(pattern: Pattern) -> sp.csr_matrix:
@@ -622,8 +629,9 @@ def _face_tree(pattern: Pattern, root: int | None) -> _FaceTree:
     indptr = np.concatenate([[0], np.cumsum(np.bincount(flat, minlength=N))])
     gather = sp.csr_matrix((np.ones(flat.size), order, indptr), shape=(N, flat.size))
     count = np.diff(indptr).astype(np.float64)
+    ancestors = np.array(schedule, dtype=np.int64).reshape(len(schedule), F)
     return _FaceTree(root, parent, edge, sign, p, axis, depth, tuple(schedule), corners,
-                     gather, count)
+                     gather, count, ancestors)
 
 
 def _qmul(a: tuple[FloatArray, ...], b: tuple[FloatArray, ...]) -> tuple[FloatArray, ...]:
@@ -653,11 +661,20 @@ def _place(pattern: Pattern, tree: _FaceTree, delta: FloatArray, *, spread: bool
     Each face's transform (a unit quaternion and a translation, ``x -> R (x - p) + p``
     for its hinge) is composed with its ancestors' by pointer doubling; quaternions
     instead of (F, 3, 3) matrix products: the same coordinates to rounding (3e-13 on a
-    10k-face Miura of size 70) in 0.4 of the time."""
+    10k-face Miura of size 70) in 0.4 of the time.
+
+    From :data:`_JIT_MIN_FACES` faces the doubling rounds, the vertex means and the
+    spread are compiled loops (rigidfold._jit.place: the same expressions in the same
+    order, so the same bits) instead of numpy passes over (F,) temporaries, ~70 a
+    round."""
     F = pattern.n_faces
     ang = np.where(tree.edge >= 0, tree.sign * delta[np.maximum(tree.edge, 0)], 0.0)
     h = 0.5 * ang
     s = np.sin(h)
+    if F and tree.ancestors is not None and _jit_for(F):
+        return _jit.place(tree.ancestors, tree.point, tree.axis, np.cos(h), s,
+                          pattern.vertices_coords, pattern.faces_vertices, tree.count,
+                          spread)
     q = (np.cos(h), s * tree.axis[:, 0], s * tree.axis[:, 1], s * tree.axis[:, 2])
     P = (tree.point[:, 0], tree.point[:, 1], tree.point[:, 2])
     RP = _qrot(q, P)

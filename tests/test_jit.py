@@ -2,7 +2,7 @@
 collision check's: the same box pairs as a set, and ContactChecker / find_intersections
 equal field by field, bit for bit, with and without them (random motions through
 touching, coplanar and degenerate states; a fold path; a drawing from another tool).
-The linkage's loop products: the same bits on folded real sheets."""
+The linkage's (loop products, positions): the same bits on folded real sheets."""
 
 from __future__ import annotations
 
@@ -135,9 +135,10 @@ def test_a_fold_path_and_a_drawn_waterbomb_check_alike(corpus, monkeypatch):
 
 
 def test_a_small_sheet_never_loads_numba(tmp_path):
-    """Below MIN_FACES the check and the loop products are the numpy code and numba is
-    not even imported (its import and the cached kernels cost ~0.5 s a process, more
-    than a small sheet's whole check); a large sheet's check compiles or loads them."""
+    """Below MIN_FACES the check, the loop products and the positions are the numpy
+    code and numba is not even imported (its import and the cached kernels cost ~0.5 s
+    a process, more than a small sheet's whole check); a large sheet's check compiles or
+    loads them."""
     import subprocess
     import sys
 
@@ -149,6 +150,7 @@ def test_a_small_sheet_never_loads_numba(tmp_path):
         "small = miura(10, 10)\n"
         "ContactChecker(small)(small.vertices_coords)\n"
         "find_intersections(small)\n"
+        "linkage.fold_coords(small, small.fold_angles)\n"
         "linkage.linkage(small).evaluate(small.fold_angles)\n"
         "print('numba' in sys.modules)\n"
         "big = miura(50, 50)\n"
@@ -166,8 +168,8 @@ def test_a_small_sheet_never_loads_numba(tmp_path):
 
 def test_kernels_that_fail_to_compile_leave_the_numpy_code(monkeypatch, caplog):
     """A numba that cannot compile the kernels (here: its compile step raising) makes
-    ready() False with one logged warning, and the checker and the loop products of a
-    large sheet answer as the numpy code does instead of raising."""
+    ready() False with one logged warning, and the checker, the loop products and the
+    positions of a large sheet answer as the numpy code does instead of raising."""
     from benchmarks.bench_kinematics import miura
 
     def broken():
@@ -186,6 +188,10 @@ def test_kernels_that_fail_to_compile_leave_the_numpy_code(monkeypatch, caplog):
         assert_same(c, ContactChecker(p)(p.vertices_coords))
         monkeypatch.setattr(linkage, "_JIT_MIN_FACES", 0)         # would use them
         assert not linkage.linkage(p)._compiled_chain
+        rho = np.where(p.edges_faces[:, 1] >= 0, 0.3, 0.0)
+        X = linkage.fold_coords(p, rho)
+        monkeypatch.setattr(linkage, "_JIT_MIN_FACES", None)
+        np.testing.assert_array_equal(X, linkage.fold_coords(p, rho))
     finally:
         _jit.ready.cache_clear()
 
@@ -270,7 +276,7 @@ def folding(request, corpus) -> tuple:
 
 
 def _linkage_both(monkeypatch, f):
-    """f() with the compiled loop products (at any size), then without."""
+    """f() with the compiled loop products and positions (at any size), then without."""
     monkeypatch.setattr(linkage, "_JIT_MIN_FACES", 0)
     a = f()
     monkeypatch.setattr(linkage, "_JIT_MIN_FACES", None)
@@ -301,6 +307,32 @@ def test_loop_products_are_the_numpy_code_bit_for_bit(folding, monkeypatch):
             np.testing.assert_array_equal(Ca.indices, Cb.indices)
             np.testing.assert_array_equal(Ca.data, Cb.data)
             assert ra == rb
+
+
+def test_positions_are_the_numpy_code_bit_for_bit(folding, monkeypatch):
+    """The positions rebuilt from fold angles (linkage._place: the pointer doubling,
+    the vertex means and their spread) compiled and numpy: the same bits (measured max
+    difference 0: the same rounds in the same expressions), at the states along a path
+    and off the loops; and the states of the path rebuilt isometric with their faces
+    agreeing (over every keyframe measured at most 4.0e-12 relative edge-length error
+    and a spread of 5.3e-13 of the sheet's size on the Miura, 8.4e-13 and 3.6e-14 on
+    the waterbomb; the path allows 1e-9)."""
+    p, states = folding
+    tree = linkage._face_tree(p, None)
+    for rho in states:
+        delta = rho - p.fold_angles
+        (Xa, sa), (Xb, sb) = _linkage_both(monkeypatch, lambda: linkage._place(p, tree, delta))
+        np.testing.assert_array_equal(Xa, Xb)
+        assert sa == sb
+        (Xa, sa), (Xb, sb) = _linkage_both(
+            monkeypatch, lambda: linkage._place(p, tree, delta, spread=False))
+        np.testing.assert_array_equal(Xa, Xb)
+        assert np.isnan(sa) and np.isnan(sb)
+    monkeypatch.setattr(linkage, "_JIT_MIN_FACES", 0)
+    size = np.ptp(p.vertices_coords, axis=0).max()
+    for rho in states[:-1]:
+        X, spread = linkage._place(p, tree, rho - p.fold_angles)
+        assert linkage._isometry_error(p, X) < 1e-11 and spread < 2e-12 * size
 
 
 def test_a_linkage_keeps_its_chain(monkeypatch):
