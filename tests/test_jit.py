@@ -2,7 +2,8 @@
 collision check's: the same box pairs as a set, and ContactChecker / find_intersections
 equal field by field, bit for bit, with and without them (random motions through
 touching, coplanar and degenerate states; a fold path; a drawing from another tool).
-The linkage's (loop products, positions): the same bits on folded real sheets."""
+The linkage's (loop products, positions): the same bits on folded real sheets, and the
+same fold paths."""
 
 from __future__ import annotations
 
@@ -353,3 +354,24 @@ def test_a_linkage_keeps_its_chain(monkeypatch):
     assert res == res2
     assert not linkage.linkage(p)._compiled_chain
 
+
+@pytest.mark.parametrize("size", [pytest.param(12, id="miura-288"),
+                                  pytest.param(71, id="miura-10k", marks=pytest.mark.slow)])
+def test_a_fold_path_is_the_same_with_and_without_the_compiled_linkage(size, monkeypatch):
+    """fold_path and fold_with_collisions of a Miura sheet with the compiled loop
+    products and positions and without them: the same status, steps, checks and fold
+    angles at every keyframe, exactly (the kernels give the numpy code's bits)."""
+    from benchmarks.bench_kinematics import miura
+    from rigidfold.motion_collisions import fold_with_collisions
+
+    p = miura(size, size)
+    opts = motion.FoldOptions(max_steps=24, compute_dof=False, monitor_rank=False)
+    a, b = _linkage_both(monkeypatch, lambda: motion.fold_path(p, to=1.0, options=opts))
+    assert a.status == b.status and a.nit == b.nit and a.rejected == b.rejected
+    np.testing.assert_array_equal(np.array(a.fold_angles), np.array(b.fold_angles))
+    np.testing.assert_array_equal(np.array(a.coords), np.array(b.coords))
+    a, b = _linkage_both(monkeypatch, lambda: fold_with_collisions(p, to=1.0, options=opts))
+    assert a.status == b.status and a.checks == b.checks
+    assert a.first_collision == b.first_collision
+    assert a.path.nit == b.path.nit
+    np.testing.assert_array_equal(np.array(a.path.fold_angles), np.array(b.path.fold_angles))
