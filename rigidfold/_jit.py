@@ -95,13 +95,23 @@ def _compile() -> None:
     import numba
 
     g = globals()
-    for name in ("_distance", "_one_side", "_live", "_grid_box_pairs", "_adjacent_live", "_far_pairs",
-                 "_interval_end", "_apart", "_face_geometry", "_ring_products",
-                 "_qrot", "_vertex_means", "_place"):
+    for name in ("_distance", "_one_side", "_live", "_grid", "_fill", "_sweep",
+                 "_grid_box_pairs", "_adjacent_live", "_far_pairs", "_interval_end",
+                 "_apart", "_face_geometry", "_ring_products", "_qrot", "_vertex_means",
+                 "_place"):
         g[name] = numba.njit(cache=True, nogil=True)(g[name])
 
 
-def _grid_box_pairs(lo, hi, ax, bx, cx):                # pragma: no cover - compiled
+#: the pair buffers of :func:`_sweep` start at this many rows per face and double when
+#: full (the 10k-face Miura: 7.6 box pairs a face mid-fold, 16 at its end state; 1.7 and
+#: 10 of them share no vertex)
+_PAIRS_PER_FACE = 4
+
+
+def _grid(lo, hi, ax, bx, cx):                           # pragma: no cover - compiled
+    """The uniform grid of :func:`box_pairs`: cells per row ``nb``, each box's first
+    cell on a and b (``a0``, ``b0``) and the boxes by cell (``cell[start[k]:start[k +
+    1]]``, each cell's boxes in increasing minimum along c)."""
     nF = lo.shape[0]
     oa, ob = lo[0, ax], lo[0, bx]
     ma, mb = lo[0, ax], lo[0, bx]
@@ -146,7 +156,6 @@ def _grid_box_pairs(lo, hi, ax, bx, cx):                # pragma: no cover - com
         else:                                 # boxes spanning many cells: widen both
             wa *= 2.0
             wb *= 2.0
-    # boxes by cell, each cell's boxes in increasing minimum along c
     order = np.argsort(lo[:, cx], kind="mergesort")
     start = np.zeros(na * nb + 1, np.int64)
     for i in range(nF):
@@ -164,31 +173,86 @@ def _grid_box_pairs(lo, hi, ax, bx, cx):                # pragma: no cover - com
                 k = a * nb + b
                 cell[fill[k]] = i
                 fill[k] += 1
-    # a sweep along c in every cell; a pair is kept in the cell holding the larger of
-    # its two minima on a and on b (a cell both boxes enter), so once
-    out = np.empty((0, 2), np.int64)
-    for phase in range(2):
-        n_out = 0
-        for k in range(na * nb):
-            ka, kb = k // nb, k % nb
-            for p in range(start[k], start[k + 1]):
-                i = cell[p]
-                for q in range(p + 1, start[k + 1]):
-                    j = cell[q]
-                    if lo[j, cx] > hi[i, cx]:
-                        break
-                    if max(a0[i], a0[j]) != ka or max(b0[i], b0[j]) != kb:
+    return nb, a0, b0, start, cell
+
+
+def _fill(lo, hi, ax, bx, cx, nb, a0, b0, start, cell, out, keep, n_out, k0, p0, q0,
+          faces, X, n, r, tol_face, ok):                # pragma: no cover - compiled
+    """The grid's sweep from cell ``k0``, its entry ``p0`` against entry ``q0``, writing
+    pairs into ``out`` (and ``keep``) from row ``n_out``: ``(n_out, k, p, q)``, where
+    ``k, p, q`` is the pair it stopped at with ``out`` full (``k = -1``: done).
+
+    A sweep along c in every cell; a pair is kept in the cell holding the larger of its
+    two minima on a and on b (a cell both boxes enter), so once. With ``faces`` (not
+    None), only the pairs that share no vertex of ``faces``, with whether :func:`_live`
+    keeps each (numba prunes the ``faces is not None`` branches when it compiles the
+    ``faces=None`` version, so :func:`box_pairs` runs a loop without them; with a
+    run-time flag instead its pass took 3.0 ms against 1.7 ms). The buffers are
+    arguments, never reassigned here: a buffer reassigned inside the loop when it grew
+    made the one pass slower than the two it replaced, counting first and filling after
+    (box pairs of a 10k-face Miura mid-fold: 2.9 ms against 2.2 ms; 1.6 ms this way)."""
+    cap = out.shape[0]
+    for k in range(k0, start.size - 1):
+        ka, kb = k // nb, k % nb
+        for p in range(p0 if k == k0 else start[k], start[k + 1]):
+            i = cell[p]
+            for q in range(q0 if (k == k0 and p == p0) else p + 1, start[k + 1]):
+                j = cell[q]
+                if lo[j, cx] > hi[i, cx]:
+                    break
+                if max(a0[i], a0[j]) != ka or max(b0[i], b0[j]) != kb:
+                    continue
+                if not (lo[j, ax] <= hi[i, ax] and lo[i, ax] <= hi[j, ax] and
+                        lo[j, bx] <= hi[i, bx] and lo[i, bx] <= hi[j, bx] and
+                        lo[i, cx] <= hi[j, cx]):
+                    continue
+                if faces is not None:
+                    common = False
+                    for u in range(3):
+                        for v in range(3):
+                            if faces[i, u] == faces[j, v]:
+                                common = True
+                    if common:
                         continue
-                    if lo[j, ax] <= hi[i, ax] and lo[i, ax] <= hi[j, ax] and \
-                            lo[j, bx] <= hi[i, bx] and lo[i, bx] <= hi[j, bx] and \
-                            lo[i, cx] <= hi[j, cx]:
-                        if phase == 1:
-                            out[n_out, 0] = min(i, j)
-                            out[n_out, 1] = max(i, j)
-                        n_out += 1
-        if phase == 0:
-            out = np.empty((n_out, 2), np.int64)
-    return out
+                if n_out == cap:
+                    return n_out, k, p, q
+                s, t = min(i, j), max(i, j)
+                out[n_out, 0] = s
+                out[n_out, 1] = t
+                if faces is not None:
+                    keep[n_out] = _live(X, n, r, tol_face, ok, s, t, faces[s], faces[t])
+                n_out += 1
+    return n_out, -1, 0, 0
+
+
+def _sweep(lo, hi, ax, bx, cx, capacity, faces, X, n, r, tol_face, ok
+           ):                                            # pragma: no cover - compiled
+    """The box pairs ``i < j`` of :func:`box_pairs` in one pass over the grid
+    (:func:`_fill`), into buffers of ``capacity`` rows that double when full; with
+    ``faces`` (not None), the shared-vertex filter and the pre-filter in the same pass.
+    Returns ``(pairs, keep)`` (``keep`` all False without ``faces``)."""
+    nb, a0, b0, start, cell = _grid(lo, hi, ax, bx, cx)
+    size = max(capacity, 1)
+    out = np.empty((size, 2), np.int64)
+    keep = np.zeros(size, np.bool_)
+    n_out, k, p, q = 0, 0, 0, 1
+    while True:
+        n_out, k, p, q = _fill(lo, hi, ax, bx, cx, nb, a0, b0, start, cell, out, keep,
+                               n_out, k, p, q, faces, X, n, r, tol_face, ok)
+        if k < 0:
+            return out[:n_out], keep[:n_out]
+        size *= 2
+        grown = np.empty((size, 2), np.int64)
+        grown[:n_out] = out
+        out = grown
+        grown_keep = np.zeros(size, np.bool_)
+        grown_keep[:n_out] = keep
+        keep = grown_keep
+
+
+def _grid_box_pairs(lo, hi, ax, bx, cx, capacity):     # pragma: no cover - compiled
+    """:func:`box_pairs` (the buffers start at ``capacity`` rows)."""
+    return _sweep(lo, hi, ax, bx, cx, capacity, None, None, None, None, None, None)[0]
 
 
 def _distance(X, n, r, v, face):                         # pragma: no cover - compiled
@@ -229,24 +293,11 @@ def _adjacent_live(adj, simple, other_a, other_b, X, n, r, tol_face, ok
     return keep
 
 
-def _far_pairs(lo, hi, ax, bx, cx, faces, X, n, r, tol_face, ok
+def _far_pairs(lo, hi, ax, bx, cx, capacity, faces, X, n, r, tol_face, ok
                ):                                        # pragma: no cover - compiled
-    pairs = _grid_box_pairs(lo, hi, ax, bx, cx)
-    keep = np.zeros(pairs.shape[0], np.bool_)
-    far = np.zeros(pairs.shape[0], np.bool_)
-    for p in range(pairs.shape[0]):
-        i, j = pairs[p, 0], pairs[p, 1]
-        common = False
-        for u in range(3):
-            for v in range(3):
-                if faces[i, u] == faces[j, v]:
-                    common = True
-        if common:
-            continue
-        far[p] = True
-        keep[p] = _live(X, n, r, tol_face, ok, i, j, faces[i], faces[j])
-    idx = np.flatnonzero(far)
-    return pairs[idx], keep[idx]
+    """:func:`far_pairs`: the shared-vertex filter and the pre-filter in the sweep's
+    pass (the buffers start at ``capacity`` rows)."""
+    return _sweep(lo, hi, ax, bx, cx, capacity, faces, X, n, r, tol_face, ok)
 
 
 def _interval_end(d, t, lo, hi):                         # pragma: no cover - compiled
@@ -386,7 +437,9 @@ def adjacent_live(adj, simple, other_a, other_b, X, n, r, tol_face, ok) -> np.nd
 
 def far_pairs(lo, hi, axes, faces, X, n, r, tol_face, ok) -> tuple[np.ndarray, np.ndarray]:
     """The box pairs (:func:`box_pairs`) that share no vertex, and which of them have
-    both faces non-degenerate and are not separated by the pre-filter."""
+    both faces non-degenerate and are not separated by the pre-filter: both filters in
+    the sweep's one pass (the box pairs that share a vertex, 77 % of them on a 10k-face
+    Miura mid-fold, are never stored)."""
     c = np.ascontiguousarray
     lo = c(lo, dtype=np.float64)
     hi = c(hi, dtype=np.float64)
@@ -394,7 +447,8 @@ def far_pairs(lo, hi, axes, faces, X, n, r, tol_face, ok) -> tuple[np.ndarray, n
         return np.empty((0, 2), dtype=np.int64), np.zeros(0, dtype=bool)
     ax, bx, cx = (int(a) for a in axes)
     _compile()
-    return _far_pairs(lo, hi, ax, bx, cx, c(faces), c(X), c(n), c(r), c(tol_face), c(ok))
+    return _far_pairs(lo, hi, ax, bx, cx, _PAIRS_PER_FACE * lo.shape[0], c(faces), c(X),
+                      c(n), c(r), c(tol_face), c(ok))
 
 
 def box_pairs(lo: np.ndarray, hi: np.ndarray, axes: tuple[int, int, int]) -> np.ndarray:
@@ -402,14 +456,15 @@ def box_pairs(lo: np.ndarray, hi: np.ndarray, axes: tuple[int, int, int]) -> np.
     all three axes, each once, unsorted: a uniform grid on ``axes[0]`` and ``axes[1]``
     (cells of twice the mean box extent, widened until the boxes make at most 4 F
     entries), a sweep along ``axes[2]`` in each cell, and each pair kept only in the cell
-    holding the larger of its two minima on both grid axes."""
+    holding the larger of its two minima on both grid axes; one pass, into a buffer of
+    ``_PAIRS_PER_FACE`` rows a face that doubles when full."""
     lo = np.ascontiguousarray(lo, dtype=np.float64)
     hi = np.ascontiguousarray(hi, dtype=np.float64)
     if lo.shape[0] < 2:
         return np.empty((0, 2), dtype=np.int64)
     ax, bx, cx = (int(a) for a in axes)
     _compile()
-    return _grid_box_pairs(lo, hi, ax, bx, cx)
+    return _grid_box_pairs(lo, hi, ax, bx, cx, _PAIRS_PER_FACE * lo.shape[0])
 
 
 def _ring_products(on, edges, ce, se, cphi, sphi, hc, hs, prefixes

@@ -375,3 +375,45 @@ def test_a_fold_path_is_the_same_with_and_without_the_compiled_linkage(size, mon
     assert a.first_collision == b.first_collision
     assert a.path.nit == b.path.nit
     np.testing.assert_array_equal(np.array(a.path.fold_angles), np.array(b.path.fold_angles))
+
+
+def test_the_pair_buffers_grow_without_changing_the_pairs():
+    """box_pairs and far_pairs write the grid's sweep once into buffers that double when
+    full: from any starting size (1 row; one short of the pairs, exactly the pairs, one
+    over; the default _PAIRS_PER_FACE a face, which the sheet folded flat onto one
+    square outgrows) the same pairs in the same order, the box pairs those of brute
+    force, the far pairs those of them that share no vertex, with _live's verdict on
+    each: a crumpled grid and that grid folded onto one square, its vertices at random
+    heights (nearly every pair of boxes overlaps)."""
+    rng = np.random.default_rng(3)
+    p = grid_pattern(8)
+    faces = p.faces_vertices
+    X0 = p.vertices_coords
+    crumpled = X0 + 2.0 * smooth_field(X0, rng, 6.0)
+    stacked = np.c_[np.abs((X0[:, :2] + 1) % 2 - 1), rng.uniform(0, 0.5, X0.shape[0])]
+    for X in (crumpled, stacked):
+        T = X[faces]
+        eps = 1e-9
+        n, r, area, ok, longest, lo, hi = _jit.face_geometry(T, 48 * 2.0**-52 / eps)
+        pad = eps * float(longest.max())
+        lo, hi, tol = lo - pad, hi + pad, eps * longest
+        axes = intersect._sweep_axes(lo, hi)[0]
+        want = _jit.box_pairs(lo, hi, axes)
+        assert _pair_set(want) == _brute_pairs(lo, hi)
+        far, keep = _jit.far_pairs(lo, hi, axes, faces, X, n, r, tol, ok)
+        shared = np.array([len(set(faces[i]) & set(faces[j])) > 0 for i, j in want])
+        np.testing.assert_array_equal(far, want[~shared])
+        live = [_jit._live(X, n, r, tol, ok, i, j, faces[i], faces[j])
+                for i, j in far]
+        np.testing.assert_array_equal(keep, np.array(live, dtype=bool))
+        m, F = want.shape[0], faces.shape[0]
+        if X is stacked:
+            assert m > 8 * _jit._PAIRS_PER_FACE * F           # the default buffer grew
+        ax, bx, cx = (int(a) for a in axes)
+        for capacity in (1, m - 1, m, m + 1, far.shape[0], 3 * m):
+            np.testing.assert_array_equal(
+                _jit._grid_box_pairs(lo, hi, ax, bx, cx, capacity), want)
+            got, got_keep = _jit._far_pairs(lo, hi, ax, bx, cx, capacity, faces, X, n,
+                                            r, tol, ok)
+            np.testing.assert_array_equal(got, far)
+            np.testing.assert_array_equal(got_keep, keep)
