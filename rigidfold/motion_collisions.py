@@ -235,7 +235,8 @@ class _States:
 
     def coords(self, rho: FloatArray) -> FloatArray:
         """:func:`rigidfold.linkage.fold_coords` on the cached tree."""
-        X, _ = linkage._place(self.pattern, self.tree, rho - self.pattern.fold_angles)
+        X, _ = linkage._place(self.pattern, self.tree, rho - self.pattern.fold_angles,
+                              spread=False)      # the isometry check measures edges
         return X
 
 
