@@ -285,7 +285,7 @@ def crease_joins(pattern: Pattern, *, to: float | ArrayLike = 0.0,
     # the diagnosis: no size limit, the fold's own step limit
     idx = np.flatnonzero(joins)
     rigid = motion.fold_path(pattern, to=to, target=target, start=start, options=o)
-    if _done(rigid):
+    if got_there(rigid):
         return (f"rigid panels already fold it: {rigid.status.value} at fraction "
                 f"{float(rigid.fraction[-1]):.4f}")
     opts = dataclasses.replace(o, held=o.held.replace("J", ""), stiff="")
@@ -315,10 +315,14 @@ def crease_joins(pattern: Pattern, *, to: float | ArrayLike = 0.0,
         joins=int(idx.size), max_bend_deg=float(np.degrees(peak)), trial=trial)
 
 
-def _done(path: motion.FoldPath) -> bool:
+def got_there(path: motion.FoldPath) -> bool:
     """A motion that got where it was asked to, as ``rigidfold fold`` judges it without
     collisions: the target or the fraction asked for, a real local minimum of the
-    distance to a target that is no rigid state, or (folding up) the fold limit."""
+    distance to a target that is no rigid state, or (folding up) the fold limit.
+    Folding up is judged over the M/V/U creases: held J/F edges keep their start angle
+    in the target (a solved design's panels are flat only to rounding, 4.7e-16: an
+    unfolding that stopped at the fold limit looked like folding up, exit 0 at fraction
+    0.014)."""
     if path.status in (FoldStatus.REACHED, FoldStatus.CLOSEST):
         return True
     p = path.pattern

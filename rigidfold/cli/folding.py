@@ -43,7 +43,6 @@ def cmd_fold(args: argparse.Namespace) -> int:
     the closest rigid state, or folding up as far as the fold limit), 3 collision,
     blocked, stalled or stopped at the fold limit on the way to flat, 2 bad input
     (InputError, turned into one line by the CLI's main)."""
-    from ..motion import FoldStatus
     from ..motion_collisions import fold_with_collisions, write_fold_outputs
     from ..sheetinput import load_sheet
 
@@ -76,18 +75,12 @@ def cmd_fold(args: argparse.Namespace) -> int:
     report = fold_with_collisions(pattern, to=to, target=target, start=start,
                                   thickness=args.thickness, options=options)
     path = report.path
-    # over the M/V/U creases: held J/F edges keep their start angle in the target (a
-    # solved design's panels are flat only to rounding, 4.7e-16: an unfolding that
-    # stopped at the fold limit looked like folding up, exit 0 at fraction 0.014)
-    creases = (path.pattern.edges_faces[:, 1] >= 0) & np.isin(
-        path.pattern.edges_assignment, ["M", "V", "U"])
-    folding_up = bool(np.any(path.target[creases]))
     # done: the target or the fraction asked for, a real local minimum of the distance
     # to a target that is no rigid state, or (folding up) as far as the fold limit
     # allows; a stall, a block, a collision or a fold limit on the way to flat is not
-    done = report.first_collision is None and (
-        report.status in (FoldStatus.REACHED, FoldStatus.CLOSEST)
-        or (report.status is FoldStatus.FOLD_LIMIT and folding_up))
+    from ..bending import got_there
+
+    done = report.first_collision is None and got_there(path)
     # stopped short with rigid panels: would bendable panels get there? (a diagnosis;
     # the verdict stands)
     bending, extra = None, {"panels": panels}
