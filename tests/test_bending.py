@@ -280,6 +280,15 @@ def test_simulate_with_triangulated_panels_hinges_the_creased_joins(tmp_path, ca
     assert fold["panels"]["creased_edges"] == panels["creased_edges"]
     assert fold["final_fraction"] > 0.1
     assert rc in (0, 3) and (rc == 0) == (sim["verdict"] == "feasible")
+    # the MuJoCo model: each creased join splits its panel in two and is one more hinge
+    # (against the rigid-panel model of the same file), and the sheet gets further
+    assert cli.main(["simulate", str(cp), "--thickness", "0.01mm", "-q", "-o",
+                     str(tmp_path / "rigid")]) == 3
+    rigid = json.loads((tmp_path / "rigid" / "sim.json").read_text())
+    n = panels["creased_joins"]
+    assert sim["model"]["panels"] == rigid["model"]["panels"] + n
+    assert sim["model"]["creases"] == rigid["model"]["creases"] + n
+    assert sim["path"]["final_fraction"] > rigid["path"]["final_fraction"] + 0.1
     # --path fixes the creases already: refused, naming the input (exit 2)
     assert cli.main(["simulate", str(cp), "--thickness", "0.01mm", "--panels",
                      "triangulated", "--path", str(tmp_path / "fold" / "path.fold"),
