@@ -554,6 +554,8 @@ def _fold(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> StageR
         if summary is not None:
             message += "; panels allowed to bend (a diagnosis, the verdict stands): " \
                 + summary
+            if any(b.reached for b in bending if b.model == "free joins"):
+                message += "; --panels triangulated creases those joins"
     written = write_fold_outputs(rep, out, top_fold_angles_deg=top, frame_classes=classes,
                                  extra_json=extra) \
         if params.animation else _write_fold_without_animation(rep, out, top, classes, extra)

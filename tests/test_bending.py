@@ -113,6 +113,7 @@ def test_pipeline_fold_stage_carries_the_same_diagnosis(square_at_1, tmp_path):
     assert runs[-1]["model"] == "free joins" and runs[-1]["reached"]
     assert "panels allowed to bend" in stage["message"]
     assert f"{runs[-1]['max_bend_deg']:.3g}°" in stage["message"]
+    assert stage["message"].endswith("--panels triangulated creases those joins")
 
 
 def _two_by_two(tmp_path, angles_deg):
