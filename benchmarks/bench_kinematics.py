@@ -31,6 +31,14 @@ steps/s without the collision check (step/factor 6.0 / 2.2 / 1.5; against the pa
 own column-form factorisation 33 / 11 / 4.3), 31.9 / 4.0 / 0.72 with it (a check
 5.9 / 43 / 278 ms, 2.0 / 2.5 / 1.9 checks per step; from scratch at 10k: 122 ms).
 
+With the loop products and positions compiled too (2026-12-22, quiet machine, load 0.17
+before and 0.93 after): 968 / 10082 / 49928 faces 143 / 13.6 / 3.2 steps/s without the
+collision check (the 10k figure includes loading the kernels; the same path's second run,
+without coordinates, 22.1), 38.1 / 6.24 / 1.29 with it (a check 5.9 / 25.5 / 138 ms; the
+10k sheet's steady steps 32.6 ms, 0.98 of one factorisation of C Cᵀ). Interleaved runs of
+the 10k fold with the check against the code before (33d2e94), one process each: 4.76-4.79
+-> 5.36-5.69 steps/s.
+
 Run: ``python -m benchmarks bench_kinematics`` (several minutes: the 50k-face collision
 check dominates).
 """
