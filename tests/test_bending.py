@@ -44,6 +44,8 @@ def test_fold_reports_the_bending_a_locked_design_would_need(square_at_1, tmp_pa
     # the joins really bend on the way (a rigid-panel path would not need them to)
     assert free["max_bend_deg"] > 1.0 and free["edge"] is not None
     assert "panels allowed to bend" in text and "reached the flat state" in text
+    # and says how to fold it with those joins creased; the panels were rigid
+    assert "--panels triangulated -o DIR" in text and doc["panels"] == {"model": "rigid"}
 
     # the same numbers from the library, and checked on the rebuilt coordinates
     pattern = read_pattern(square_at_1)
@@ -238,15 +240,6 @@ def test_triangulated_panels_crease_the_joins_the_motion_bends(square_at_1, tmp_
     cut = read_pattern(out / "path.fold")
     assert _pairs(folded, creased) <= _pairs(cut, scored)
     assert not _pairs(folded, kept) & _pairs(cut, scored)
-
-
-def test_rigid_fold_points_to_triangulated_panels_when_free_joins_get_there(square_at_1,
-                                                                             tmp_path, capsys):
-    rc = cli.main(["fold", str(square_at_1), "-o", str(tmp_path / "fold")])
-    text = capsys.readouterr().out
-    assert rc == 3 and "--panels triangulated" in text
-    doc = json.loads((tmp_path / "fold" / "fold.json").read_text())
-    assert doc["panels"] == {"model": "rigid"}
 
 
 def test_crease_joins_says_why_when_there_is_nothing_to_crease(square_at_1):
