@@ -136,12 +136,9 @@ def panel_bending(pattern: Pattern, *, to: float | ArrayLike = 0.0,
     :data:`MAX_STEPS` accepted steps.
     """
     o = options or FoldOptions()
-    inner = pattern.edges_faces[:, 1] >= 0
-    joins = inner & (np.asarray(pattern.edges_assignment) == "J")
-    if "J" not in o.held:
-        return "the joins are not held in this run (panels already bend)"
-    if not joins.any():
-        return "no panel has a join edge (every panel is a triangle)"
+    joins = _joins(pattern, o)
+    if isinstance(joins, str):
+        return joins
     if pattern.edges_vertices.shape[0] > MAX_EDGES:
         return (f"not run: {pattern.edges_vertices.shape[0]} edges, more than the "
                 f"{MAX_EDGES} diagnosed")
@@ -151,20 +148,8 @@ def panel_bending(pattern: Pattern, *, to: float | ArrayLike = 0.0,
         stiff = "J" if model == "stiff joins" else ""
         opts = dataclasses.replace(o, held=held, stiff=stiff,
                                    max_steps=min(o.max_steps, MAX_STEPS))
-        t0 = time.perf_counter()
-        path = motion.fold_path(pattern, to=to, target=target, start=start, options=opts)
-        seconds = time.perf_counter() - t0
-        bend = np.abs(np.asarray(path.fold_angles)[:, joins])
-        k, j = np.unravel_index(int(np.argmax(bend)), bend.shape) if bend.size else (0, 0)
-        peak = float(bend[k, j]) if bend.size else 0.0
-        runs.append(PanelBending(
-            model=model, status=path.status, message=path.message,
-            reached=path.status is FoldStatus.REACHED,
-            final_fraction=float(path.fraction[-1]),
-            max_bend_deg=float(np.degrees(peak)),
-            edge=int(np.flatnonzero(joins)[j]) if peak > 0.0 else None,
-            at_fraction=float(path.fraction[k]), steps=int(path.nit),
-            seconds=float(seconds), path=path))
+        runs.append(_run(model, pattern, joins, dict(to=to, target=target, start=start,
+                                                     options=opts)))
         if runs[-1].reached:
             break
     return tuple(runs)
@@ -271,12 +256,9 @@ def crease_joins(pattern: Pattern, *, to: float | ArrayLike = 0.0,
     from .assignment import ZERO_TOL
 
     o = options or FoldOptions()
-    inner = pattern.edges_faces[:, 1] >= 0
-    joins = inner & (np.asarray(pattern.edges_assignment) == "J")
-    if "J" not in o.held:
-        return "the joins are not held in this run (panels already bend)"
-    if not joins.any():
-        return "no panel has a join edge (every panel is a triangle)"
+    joins = _joins(pattern, o)
+    if isinstance(joins, str):
+        return joins
     # first the motion with rigid panels: where it gets there, nothing needs creasing
     # (a trial with the joins free bends joins a rigid motion does not need: a Miura
     # sheet 154 of its 156, 84 of them both ways, and with their signs held the fold
@@ -289,30 +271,50 @@ def crease_joins(pattern: Pattern, *, to: float | ArrayLike = 0.0,
         return (f"rigid panels already fold it: {rigid.status.value} at fraction "
                 f"{float(rigid.fraction[-1]):.4f}")
     opts = dataclasses.replace(o, held=o.held.replace("J", ""), stiff="")
-    t0 = time.perf_counter()
-    path = motion.fold_path(pattern, to=to, target=target, start=start, options=opts)
-    seconds = time.perf_counter() - t0
-    model, frac = "free joins", float(path.fraction[-1])
-    rho = np.asarray(path.fold_angles)[:, idx]                 # (keyframes, joins)
+    trial = _run("free joins", pattern, joins,
+                 dict(to=to, target=target, start=start, options=opts))
+    rho = np.asarray(trial.path.fold_angles)[:, idx]           # (keyframes, joins)
     up, down = rho.max(axis=0, initial=0.0), -rho.min(axis=0, initial=0.0)
     bent = np.maximum(up, down) > ZERO_TOL
     valley = bent & (up >= down)
     mountain = bent & ~valley
     letters = np.array(pattern.edges_assignment, dtype=object)
     letters[idx[valley]], letters[idx[mountain]] = "V", "M"
-    peak = float(np.maximum(up, down).max(initial=0.0))
-    k, j = np.unravel_index(int(np.argmax(np.abs(rho))), rho.shape) if rho.size else (0, 0)
-    trial = PanelBending(
-        model=model, status=path.status, message=path.message,
-        reached=path.status is FoldStatus.REACHED, final_fraction=frac,
-        max_bend_deg=float(np.degrees(peak)), edge=int(idx[j]) if peak > 0.0 else None,
-        at_fraction=float(path.fraction[k]), steps=int(path.nit), seconds=float(seconds),
-        path=path)
     return CreasedJoins(
         pattern=pattern.replace(edges_assignment=letters.astype(str)),
         creased=idx[bent], mountains=int(mountain.sum()), valleys=int(valley.sum()),
         both_ways=int((bent & (np.minimum(up, down) > ZERO_TOL)).sum()),
-        joins=int(idx.size), max_bend_deg=float(np.degrees(peak)), trial=trial)
+        joins=int(idx.size), max_bend_deg=trial.max_bend_deg, trial=trial)
+
+
+def _joins(pattern: Pattern, o: FoldOptions) -> np.ndarray | str:
+    """The interior join edges (E,) bool, or why they cannot be freed: not held in this
+    run (the panels already bend), or none (every panel a triangle)."""
+    joins = (pattern.edges_faces[:, 1] >= 0) & (np.asarray(pattern.edges_assignment) == "J")
+    if "J" not in o.held:
+        return "the joins are not held in this run (panels already bend)"
+    if not joins.any():
+        return "no panel has a join edge (every panel is a triangle)"
+    return joins
+
+
+def _run(model: str, pattern: Pattern, joins: np.ndarray, run: dict[str, Any]
+         ) -> PanelBending:
+    """``fold_path(pattern, **run)`` and how far it got, timed, with its largest bend of a
+    join (``joins``, (E,) bool) and where that is."""
+    t0 = time.perf_counter()
+    path = motion.fold_path(pattern, **run)
+    seconds = time.perf_counter() - t0
+    bend = np.abs(np.asarray(path.fold_angles)[:, joins])
+    k, j = np.unravel_index(int(np.argmax(bend)), bend.shape) if bend.size else (0, 0)
+    peak = float(bend[k, j]) if bend.size else 0.0
+    return PanelBending(
+        model=model, status=path.status, message=path.message,
+        reached=path.status is FoldStatus.REACHED, final_fraction=float(path.fraction[-1]),
+        max_bend_deg=float(np.degrees(peak)),
+        edge=int(np.flatnonzero(joins)[j]) if peak > 0.0 else None,
+        at_fraction=float(path.fraction[k]), steps=int(path.nit), seconds=float(seconds),
+        path=path)
 
 
 def got_there(path: motion.FoldPath) -> bool:

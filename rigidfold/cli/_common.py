@@ -105,6 +105,17 @@ def _regularize_tol(text: str) -> float | bool:
     return v
 
 
+def add_panels_argument(p: argparse.ArgumentParser, where: str) -> None:
+    """``--panels rigid|triangulated`` (:func:`rigidfold.bending.crease_joins`); ``where``
+    says where the creased joins go in this command."""
+    p.add_argument("--panels", choices=("rigid", "triangulated"), default="rigid",
+                   help="rigid: every panel (faces joined by J/F edges) stays exactly "
+                        "rigid; triangulated: where rigid panels do not fold it, the J "
+                        "edges a trial motion with them free bends become "
+                        f"mountain/valley creases {where}, as Tachi's model of the "
+                        "tessellations assumes (default: rigid)")
+
+
 def add_regularize_argument(p: argparse.ArgumentParser) -> None:
     """``--regularize-tol MM|off`` of import, fold and simulate (SVG input)."""
     p.add_argument("--regularize-tol", type=_regularize_tol, default=None, metavar="MM|off",

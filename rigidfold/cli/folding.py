@@ -8,7 +8,7 @@ import argparse
 import numpy as np
 from numpy.typing import NDArray
 
-from ._common import _fraction, add_regularize_argument, bounded
+from ._common import _fraction, add_panels_argument, add_regularize_argument, bounded
 
 FloatArray = NDArray[np.float64]
 
@@ -27,13 +27,7 @@ def add_fold_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--thickness", type=bounded(0, 1e3), default=0.0, metavar="T",
                    help="sheet thickness in the pattern's unit: panels closer than this "
                         "clash (default 0: penetration only)")
-    p.add_argument("--panels", choices=("rigid", "triangulated"), default="rigid",
-                   help="rigid: every panel (faces joined by J/F edges) stays exactly "
-                        "rigid; triangulated: when rigid panels do not get there, the J "
-                        "edges a trial motion with them free bends become "
-                        "mountain/valley creases (written to path.fold, scored by "
-                        "gcode), as Tachi's model of the tessellations assumes "
-                        "(default: rigid)")
+    add_panels_argument(p, "(written to path.fold, so gcode scores them)")
     add_regularize_argument(p)
     p.add_argument("-q", "--quiet", action="store_true")
 

@@ -7,7 +7,7 @@ import argparse
 import math
 
 from ..errors import InputError
-from ._common import _angle, _fraction, _positive
+from ._common import _angle, _fraction, _positive, add_panels_argument
 
 __all__ = ["add_pipeline_arguments", "cmd_pipeline", "add_report_arguments", "cmd_report"]
 
@@ -56,12 +56,8 @@ def add_pipeline_arguments(p: argparse.ArgumentParser, surface_args) -> None:
                         "simulate,gcode)")
     p.add_argument("--no-animation", action="store_true",
                    help="skip unfold.gif and sim.gif (faster)")
-    p.add_argument("--panels", choices=("rigid", "triangulated"), default="rigid",
-                   help="rigid: every panel stays exactly rigid; triangulated: where "
-                        "rigid panels do not fold it, the J edges a trial unfolding bends "
-                        "become mountain/valley creases of the crease pattern, the fold, "
-                        "the simulation and the G-code, as `rigidfold fold --panels "
-                        "triangulated` (default: rigid)")
+    add_panels_argument(p, "of the crease pattern, the fold, the simulation and the "
+                           "G-code alike")
     p.add_argument("-o", "--output", required=True, metavar="DIR")
     p.add_argument("-q", "--quiet", action="store_true")
 

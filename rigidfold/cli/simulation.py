@@ -112,14 +112,9 @@ def add_simulate_arguments(p: argparse.ArgumentParser) -> None:
                         "degree of freedom")
     p.add_argument("-o", "--output", default=None, metavar="DIR",
                    help="directory for sim.json, sim.gif, model.xml (default: beside IN)")
-    p.add_argument("--panels", choices=("rigid", "triangulated"), default="rigid",
-                   help="rigid: every panel (faces joined by J/F edges) is one body; "
-                        "triangulated: where rigid panels do not fold it, the J edges "
-                        "a trial motion with them free bends become "
-                        "mountain/valley hinges, as `rigidfold fold --panels "
-                        "triangulated` creases them (default: rigid)")
-    from ._common import add_regularize_argument
+    from ._common import add_panels_argument, add_regularize_argument
 
+    add_panels_argument(p, "(the triangles either side separate panels hinged there)")
     add_regularize_argument(p)
     p.add_argument("-q", "--quiet", action="store_true")
 
