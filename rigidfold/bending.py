@@ -49,6 +49,11 @@ MAX_EDGES = 20_000
 #: Accepted steps per diagnostic run (a creeping stiff run is cut, and says so).
 MAX_STEPS = 3_000
 
+#: Progress (path fraction, 0 -> 1) a free-join trial must gain over rigid panels for
+#: :func:`crease_joins` to crease anything: a score line on the sheet for less than a
+#: thousandth of the way is not worth it (and is within a stalled path's creep).
+MIN_GAIN = 1e-3
+
 #: The two panel models, in the order they are tried.
 MODELS = ("stiff joins", "free joins")
 
@@ -251,7 +256,8 @@ def crease_joins(pattern: Pattern, *, to: float | ArrayLike = 0.0,
     -------
     CreasedJoins, or str
         The relabelled pattern and what the trial measured; or why nothing was done (no
-        join edge, joins not held, rigid panels already get there).
+        join edge, joins not held, rigid panels already get there, or the trial gets no
+        further than they do).
     """
     from .assignment import ZERO_TOL
 
@@ -273,6 +279,12 @@ def crease_joins(pattern: Pattern, *, to: float | ArrayLike = 0.0,
     opts = dataclasses.replace(o, held=o.held.replace("J", ""), stiff="")
     trial = _run("free joins", pattern, joins,
                  dict(to=to, target=target, start=start, options=opts))
+    got, rigid_got = trial.final_fraction, float(rigid.fraction[-1])
+    if not got >= rigid_got + MIN_GAIN:        # progress along the motion, 0 -> 1
+        # no further than rigid panels (the FOLD spec's box, already colliding at its
+        # start: the trial bent 7 joins by 3e-5 deg and stayed at fraction 0.0000)
+        return (f"a trial with the joins free gets no further than rigid panels "
+                f"(fraction {got:.4f} against {rigid_got:.4f}, {trial.status.value})")
     rho = np.asarray(trial.path.fold_angles)[:, idx]           # (keyframes, joins)
     up, down = rho.max(axis=0, initial=0.0), -rho.min(axis=0, initial=0.0)
     bent = np.maximum(up, down) > ZERO_TOL

@@ -350,3 +350,21 @@ def test_triangulated_panels_crease_nothing_where_rigid_panels_fold(corpus, tmp_
     last = path_r.n_frames - 1
     assert np.array_equal(np.asarray(path_r.frame(last)["edges_foldAngle"]),
                           np.asarray(path_t.frame(last)["edges_foldAngle"]))
+
+
+@pytest.mark.slow
+def test_triangulated_panels_crease_nothing_when_the_trial_gets_no_further(corpus, tmp_path):
+    """(30 s: both motions without the check run to their end.) The FOLD spec's box
+    collides at its start: a free-join trial bends 7 joins by
+    3e-5 deg and stays at fraction 0, so nothing is creased and `fold` reports what
+    rigid panels do (the same collision, exit 3)."""
+    box = corpus / "fold-spec" / "box.fold"
+    docs = []
+    for model in ("rigid", "triangulated"):
+        out = tmp_path / model
+        assert cli.main(["fold", str(box), "--panels", model, "-q", "-o", str(out)]) == 3
+        docs.append(json.loads((out / "fold.json").read_text()))
+    rigid, tri = docs
+    assert "gets no further than rigid panels" in tri["panels"]["not_run"]
+    assert tri["status"] == rigid["status"] == "collision"
+    assert tri["first_collision"] == rigid["first_collision"]
