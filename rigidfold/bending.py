@@ -299,6 +299,15 @@ def crease_joins(pattern: Pattern, *, to: float | ArrayLike = 0.0,
         joins=int(idx.size), max_bend_deg=trial.max_bend_deg, trial=trial)
 
 
+def panels_entry(joined: CreasedJoins | str) -> tuple[dict[str, Any], str]:
+    """The ``panels`` entry of fold.json, sim.json and the pipeline's fold stage for a
+    :func:`crease_joins` result, and its line for the output."""
+    if isinstance(joined, str):
+        return ({"model": "triangulated", "not_run": joined},
+                f"panels triangulated: nothing to crease ({joined})")
+    return joined.to_json(), joined.sentence()
+
+
 def _joins(pattern: Pattern, o: FoldOptions) -> np.ndarray | str:
     """The interior join edges (E,) bool, or why they cannot be freed: not held in this
     run (the panels already bend), or none (every panel a triangle)."""

@@ -499,13 +499,13 @@ def _crease_joins(sheet: _Sheet, ctx: dict, run: dict) -> Any:
     made creases (:func:`rigidfold.bending.crease_joins`) in the sheet's folded form and
     crease pattern alike (one topology); what was done in ``ctx["panels"]``. Returns the
     pattern the fold runs on."""
-    from .bending import crease_joins
+    from .bending import crease_joins, panels_entry
 
     joined = crease_joins(run["pattern"], to=run.get("to", 0.0), target=run.get("target"),
                           start=run.get("start"), options=run.get("options"))
+    entry, sentence = panels_entry(joined)
+    ctx["panels"] = {**entry, "sentence": sentence}
     if isinstance(joined, str):
-        ctx["panels"] = {"model": "triangulated", "not_run": joined,
-                         "sentence": f"panels triangulated: nothing to crease ({joined})"}
         return run["pattern"]
     letters = joined.pattern.edges_assignment
     for name in ("folded", "crease_pattern"):
@@ -514,7 +514,6 @@ def _crease_joins(sheet: _Sheet, ctx: dict, run: dict) -> Any:
             setattr(sheet, name, p.replace(edges_assignment=letters))
     if "solved" in ctx:
         ctx["solved"] = joined.pattern
-    ctx["panels"] = {**joined.to_json(), "sentence": joined.sentence()}
     return joined.pattern
 
 

@@ -56,14 +56,12 @@ def cmd_fold(args: argparse.Namespace) -> int:
     panels: dict = {"model": "rigid"}
     model = getattr(args, "panels", "rigid")
     if model == "triangulated":
-        from ..bending import crease_joins
+        from ..bending import crease_joins, panels_entry
 
         joined = crease_joins(pattern, to=to, target=target, start=start, options=options)
-        if isinstance(joined, str):
-            panels = {"model": "triangulated", "not_run": joined}
-            text = f"panels triangulated: nothing to crease ({joined})"
-        else:
-            pattern, panels, text = joined.pattern, joined.to_json(), joined.sentence()
+        panels, text = panels_entry(joined)
+        if not isinstance(joined, str):
+            pattern = joined.pattern
         if not getattr(args, "quiet", False):
             print(text)
     report = fold_with_collisions(pattern, to=to, target=target, start=start,

@@ -172,17 +172,15 @@ def _simulate_command(args: argparse.Namespace) -> int:
         if path is not None:
             raise InputError("--panels triangulated finds its own creases and path from "
                              "flat; give it without --path", src)
-        from rigidfold.bending import crease_joins
+        from rigidfold.bending import crease_joins, panels_entry
         from sim.paths import rigid_run
 
         fold_opts, tgt = rigid_run(pattern, target, fold_limit=sheet.fold_limit,
                                    rigid=opts.model.rigid)
         joined = crease_joins(pattern, to=1.0, target=tgt, start="flat", options=fold_opts)
-        if isinstance(joined, str):
-            panels = {"model": "triangulated", "not_run": joined}
-            panels_text = f"panels triangulated: nothing to crease ({joined})"
-        else:
-            pattern, panels, panels_text = joined.pattern, joined.to_json(), joined.sentence()
+        panels, panels_text = panels_entry(joined)
+        if not isinstance(joined, str):
+            pattern = joined.pattern
     result, sm, run = simulate(pattern, sheet, target=target, path=path, options=opts)
     # the rigid-panel path stopped short of the fold asked for (no clash): would panels
     # that bend get there? (rigidfold.bending, as `fold` says it; the verdict stands)
