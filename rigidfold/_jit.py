@@ -220,7 +220,12 @@ def _fill(lo, hi, ax, bx, cx, nb, a0, b0, start, cell, out, keep, n_out, k0, p0,
                 out[n_out, 0] = s
                 out[n_out, 1] = t
                 if faces is not None:
-                    keep[n_out] = _live(X, n, r, tol_face, ok, s, t, faces[s], faces[t])
+                    if ok[s] and ok[t]:     # _live's body (see there)
+                        tol = max(tol_face[s], tol_face[t])
+                        keep[n_out] = not (_one_side(X, n, r, tol, faces, s, t)
+                                           or _one_side(X, n, r, tol, faces, t, s))
+                    else:
+                        keep[n_out] = False
                 n_out += 1
     return n_out, -1, 0, 0
 
@@ -263,25 +268,33 @@ def _distance(X, n, r, v, face):                         # pragma: no cover - co
     return d
 
 
-def _one_side(X, n, r, tol, verts, face):               # pragma: no cover - compiled
-    """Every vertex of ``verts`` farther than ``tol`` from the plane of ``face``, all on
-    one side."""
+def _one_side(X, n, r, tol, verts, row, face):          # pragma: no cover - compiled
+    """Every vertex of ``verts[row]`` farther than ``tol`` from the plane of ``face``,
+    all on one side."""
     above = True
     below = True
-    for v in verts:
-        d = _distance(X, n, r, v, face)
+    for k in range(verts.shape[1]):
+        d = _distance(X, n, r, verts[row, k], face)
         above = above and d > tol
         below = below and d < -tol
     return above or below
 
 
-def _live(X, n, r, tol_face, ok, a, b, verts_a, verts_b):  # pragma: no cover - compiled
-    """Faces a and b both non-degenerate and neither's ``verts`` strictly on one side of
-    the other's plane (the pair goes on to the full classification)."""
+def _live(X, n, r, tol_face, ok, a, b, verts_a, row_a, verts_b, row_b
+          ):                                             # pragma: no cover - compiled
+    """Faces a and b both non-degenerate and neither's vertices (``verts_a[row_a]``,
+    ``verts_b[row_b]``) strictly on one side of the other's plane (the pair goes on to
+    the full classification).
+
+    The callers' loops repeat this body instead of calling it: called per pair it made
+    the shared-vertex filter of a 10k-face sheet (44k pairs) 5.3 ms instead of 0.8 ms
+    (numba does not inline it). It stays, compiled, as the reference they are tested
+    against (tests/test_jit.py)."""
     if not (ok[a] and ok[b]):
         return False
     tol = max(tol_face[a], tol_face[b])
-    return not (_one_side(X, n, r, tol, verts_a, b) or _one_side(X, n, r, tol, verts_b, a))
+    return not (_one_side(X, n, r, tol, verts_a, row_a, b)
+                or _one_side(X, n, r, tol, verts_b, row_b, a))
 
 
 def _adjacent_live(adj, simple, other_a, other_b, X, n, r, tol_face, ok
@@ -289,7 +302,10 @@ def _adjacent_live(adj, simple, other_a, other_b, X, n, r, tol_face, ok
     keep = np.zeros(simple.size, np.bool_)
     for s in range(simple.size):
         a, b = adj[simple[s], 0], adj[simple[s], 1]
-        keep[s] = _live(X, n, r, tol_face, ok, a, b, other_a[s], other_b[s])
+        if ok[a] and ok[b]:                 # _live's body (see there)
+            tol = max(tol_face[a], tol_face[b])
+            keep[s] = not (_one_side(X, n, r, tol, other_a, s, b)
+                           or _one_side(X, n, r, tol, other_b, s, a))
     return keep
 
 

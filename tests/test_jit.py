@@ -101,14 +101,27 @@ def test_checker_is_the_same_with_and_without_the_kernels(seed, monkeypatch):
             X[f[2]] = 0.5 * (X[f[0]] + X[f[1]])
         states.append(X)
     kinds: set[int] = set()
+    live = 0
     for X in states:
         a, b = _both(monkeypatch, lambda: check(X))
         assert_same(a, b)
+        # the shared-vertex filter's loop (_live's body written out) is _live, pair by
+        # pair
+        n, r, _, ok, longest, _, _ = _jit.face_geometry(X[p.faces_vertices],
+                                                        check._min_sine)
+        tol = check.eps * longest
+        got = _jit.adjacent_live(check._adj, check._adj_simple, check._adj_a,
+                                 check._adj_b, X, n, r, tol, ok)
+        want = [_jit._live(X, n, r, tol, ok, *check._adj[j], check._adj_a, i,
+                           check._adj_b, i) for i, j in enumerate(check._adj_simple)]
+        np.testing.assert_array_equal(got, np.array(want, dtype=bool))
+        live += int(got.sum())
         monkeypatch.setattr(intersect, "_JIT_MIN_FACES", None)
         assert_same(a, find_intersections(p.with_coords(X), include_adjacent=True))
         monkeypatch.setattr(intersect, "_JIT_MIN_FACES", 0)
         kinds |= set(a.kind.tolist())
     assert len(kinds) >= 2                  # the walk met more than one kind of contact
+    assert live > 0                         # and pairs the filter keeps
 
 
 def test_a_fold_path_and_a_drawn_waterbomb_check_alike(corpus, monkeypatch):
@@ -403,7 +416,7 @@ def test_the_pair_buffers_grow_without_changing_the_pairs():
         far, keep = _jit.far_pairs(lo, hi, axes, faces, X, n, r, tol, ok)
         shared = np.array([len(set(faces[i]) & set(faces[j])) > 0 for i, j in want])
         np.testing.assert_array_equal(far, want[~shared])
-        live = [_jit._live(X, n, r, tol, ok, i, j, faces[i], faces[j])
+        live = [_jit._live(X, n, r, tol, ok, i, j, faces, i, faces, j)
                 for i, j in far]
         np.testing.assert_array_equal(keep, np.array(live, dtype=bool))
         m, F = want.shape[0], faces.shape[0]
