@@ -31,13 +31,13 @@ steps/s without the collision check (step/factor 6.0 / 2.2 / 1.5; against the pa
 own column-form factorisation 33 / 11 / 4.3), 31.9 / 4.0 / 0.72 with it (a check
 5.9 / 43 / 278 ms, 2.0 / 2.5 / 1.9 checks per step; from scratch at 10k: 122 ms).
 
-With the loop products and positions compiled too (2026-12-22, quiet machine, load 0.17
-before and 0.93 after): 968 / 10082 / 49928 faces 143 / 13.6 / 3.2 steps/s without the
-collision check (the 10k figure includes loading the kernels; the same path's second run,
-without coordinates, 22.1), 38.1 / 6.24 / 1.29 with it (a check 5.9 / 25.5 / 138 ms; the
-10k sheet's steady steps 32.6 ms, 0.98 of one factorisation of C Cᵀ). Interleaved runs of
-the 10k fold with the check against the code before (33d2e94), one process each: 4.76-4.79
--> 5.36-5.69 steps/s.
+With the loop products and positions compiled and the pre-filter's per-pair test
+written out in its loops (2026-12-22, quiet machine, load 0.77 before and 1.23 after):
+968 / 10082 / 49928 faces 150 / 15.2 / 3.5 steps/s without the collision check (the
+first run in the process, kernels loaded in it; the second, without coordinates: 210 /
+21.9 / 3.7), 38.6 / 7.42 / 1.63 with it (a check 5.9 / 15.2 / 78 ms, the interpolated
+states 5.1 / 40.5 / 149 ms a step; the 10k sheet's steady steps 30.8 ms, 0.91 of one
+factorisation of C Cᵀ).
 
 Run: ``python -m benchmarks bench_kinematics`` (several minutes: the 50k-face collision
 check dominates).
