@@ -370,8 +370,8 @@ def test_design_time_cap_is_honest_and_bounds_the_command(tmp_path, capsys):
 @pytest.mark.slow
 def test_design_max_seconds_bounds_the_wall_clock(tmp_path):
     """A design that needs far longer than its budget ends near its budget from a shell:
-    within 25 s plus 25 % for what the reserve after the solve cannot foresee. The solve
-    itself never runs past its share. dome:n=60 with 25 s: the solve gets 5.5 s of them
+    within 25 s plus 25 % for what the reserve after the solve cannot foresee. The solve's
+    iterations never run past its share by more than one. dome:n=60 with 25 s: the solve gets 5.5 s of them
     and stops at "time limit" after 7 iterations, 18.5 s in all, on an idle machine (2
     cores). The test used dome:n=30 with 30 s until the solver's fast path (issue 18) made
     that design converge in 11.5 s, then dome:n=45 with 20 s until it converged within
@@ -391,8 +391,13 @@ def test_design_max_seconds_bounds_the_wall_clock(tmp_path):
     report = json.loads((out / "solve.json").read_text())
     assert report["status"] == "time limit"
     sec = report["seconds"]
-    # the budget is checked between iterations: at most one iteration's overshoot
-    # (about 1 s each here, quiet; 1.5 x the mean for a loaded machine's variance)
+    # the budget is checked between iterations: the iterations end at most one
+    # iteration past the share (about 0.8-1.1 s each here, quiet; 1.5 x the mean for a
+    # loaded machine's variance). Judged at the last iteration's record: the
+    # verification of the result after the loop (a contact check and the violations,
+    # ~1.3 s at dome:n=60) is not budgeted by the solver (the closing note of 2026-12-22:
+    # it made `solve` overshoot the share by 1.09 s against 1.19 s allowed, quiet)
     per_iteration = sec["solve"] / max(report["iterations"], 1)
-    assert sec["solve"] <= sec["solve_budget"] + 1.5 * per_iteration, sec
+    last = report["history"][-1]["seconds"]
+    assert last <= sec["solve_budget"] + 1.5 * per_iteration, (last, sec)
     assert wall < 25 * 1.25, (wall, sec)
