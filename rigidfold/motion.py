@@ -438,27 +438,25 @@ level and sent it through deflation: 12 triangular solves per step instead of 2 
 #: accurate along null(C) (1e-10 against 1e-7 relative), and with the column form that
 #: stalled path took another branch out of flat and stalled at 0.07 % instead of 0.10 %.
 _COLUMN_FORM_RATIO = 1.2
-#: ... and at least this many columns. It was 2000 (dfad5c3): a rounded 6 × 5 Miura
-#: drawing (60 × 49) went near-singular at keyframe 17 by either form, and from the
-#: state the column form's steps had reached the near-null corrector (rigidfold.nearnull)
-#: cycled and the path stalled at fold fraction 0.43 instead of reaching 0.95. Since the
+#: There was a floor of columns too, 2000 (dfad5c3): a rounded 6 × 5 Miura drawing
+#: (60 × 49) went near-singular at keyframe 17 by either form, and from the state the
+#: column form's steps had reached the near-null corrector (rigidfold.nearnull) cycled
+#: and the path stalled at fold fraction 0.43 instead of reaching 0.95. Since the
 #: near-null block cap and the sign check after holding creases flat (9c0d61b, f0eb878)
 #: that drawing reaches 0.95 in either form (tests/test_sheet_routes.py), and the row
 #: form cost small sheets most of their time: its right-hand sides are inconsistent at
-#: rounding level, so every solve deflates (about 9 solves a solve at 1k faces). 1k-face
-#: Miura: 145 steps/s against 62-82, a step 3.1 factorisations of C Cᵀ against 3-7.
-_COLUMN_FORM_MIN_COLUMNS = 0
+#: rounding level, so every solve deflates (about 9 solves a solve at 1k faces). Without
+#: the floor (4cb2006), a 1k-face Miura: 145 steps/s against 62-82, a step 3.1
+#: factorisations of C Cᵀ against 3-7.
 
 
 def _least_norm_for(C: sp.csr_matrix, previous: LeastNorm | NormalEquations | None,
                     columns: bool = True) -> LeastNorm | NormalEquations:
-    """The path's factorisation of ``C``: through ``CᵀC + λI`` when ``C`` is tall and
-    large (see ``_COLUMN_FORM_RATIO``, ``_COLUMN_FORM_MIN_COLUMNS``;
-    :func:`rigidfold.linalg.least_norm_columns`, the same steps)
+    """The path's factorisation of ``C``: through ``CᵀC + λI`` when ``C`` is tall (see
+    ``_COLUMN_FORM_RATIO``; :func:`rigidfold.linalg.least_norm_columns`, the same steps)
     and ``columns``, else ``C Cᵀ + λI``; the analysis of ``previous`` reused when it is
     of the same kind and pattern."""
-    if columns and C.shape[0] >= _COLUMN_FORM_RATIO * C.shape[1] \
-            and C.shape[1] >= _COLUMN_FORM_MIN_COLUMNS:
+    if columns and C.shape[0] >= _COLUMN_FORM_RATIO * C.shape[1]:
         prev = previous if isinstance(previous, NormalEquations) else None
         return least_norm_columns(C, previous=prev, tolerances=_STEP_TOLERANCES,
                                   mode=PATH_MODE)
@@ -516,8 +514,7 @@ class _Integrator:
         # start (leave_singular), where the branch is chosen by projections on a large
         # null space (the row form is the more accurate there). Leaving the flat state
         # uses it too: the 10k-face Miura lands on the same state (4e-14 rad) by either
-        # form, its 11 factorisations cost 6.5 ms each instead of 49 ms, and below
-        # _COLUMN_FORM_MIN_COLUMNS (every drawing of the corpus) nothing changes
+        # form, and its 11 factorisations cost 6.5 ms each instead of 49 ms
         self.columns = True
         self.h = o.step
         self.rejected = 0
