@@ -48,7 +48,14 @@ AVAILABLE = importlib.util.find_spec("numba") is not None
 MIN_FACES = 4000
 
 __all__ = ["AVAILABLE", "MIN_FACES", "adjacent_live", "apart", "box_pairs",
-           "face_geometry", "far_pairs", "place", "ready", "ring_products"]
+           "face_geometry", "far_pairs", "place", "ready", "ring_products", "wanted"]
+
+
+def wanted(n_faces: int, min_faces: int | None, floor: int = 1) -> bool:
+    """A caller's switch: the kernels for a sheet of ``n_faces`` faces when its threshold
+    ``min_faces`` (None: never; tests set 0 to force them) and the smallest sheet they
+    handle (``floor``) allow it and they are :func:`ready`."""
+    return min_faces is not None and n_faces >= max(min_faces, floor) and ready()
 
 
 @functools.lru_cache(maxsize=None)

@@ -146,8 +146,7 @@ _JIT_MIN_FACES: int | None = _jit.MIN_FACES if _jit.AVAILABLE else None
 
 
 def _jit_for(n_faces: int) -> bool:
-    return (_JIT_MIN_FACES is not None and n_faces >= max(_JIT_MIN_FACES, 2)
-            and _jit.ready())
+    return _jit.wanted(n_faces, _JIT_MIN_FACES, floor=2)     # pairs need two faces
 
 
 # internal verdict codes besides the ContactKind values

@@ -131,8 +131,7 @@ _JIT_MIN_FACES: int | None = _jit.MIN_FACES if _jit.AVAILABLE else None
 
 
 def _jit_for(n_faces: int) -> bool:
-    return (_JIT_MIN_FACES is not None and n_faces >= max(_JIT_MIN_FACES, 1)
-            and _jit.ready())
+    return _jit.wanted(n_faces, _JIT_MIN_FACES)
 
 
 # ============================================================================ input checks
@@ -743,7 +742,7 @@ def fold_coords(pattern: Pattern, fold_angles: ArrayLike, *,
     _check_foldable(pattern)
     rho = _angles(pattern, fold_angles, "fold_angles")
     tree = _face_tree(pattern, root_face)
-    X, _ = _place(pattern, tree, rho - pattern.fold_angles)
+    X, _ = _place(pattern, tree, rho - pattern.fold_angles, spread=False)
     return X
 
 
