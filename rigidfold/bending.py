@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import motion
+from .assignment import ZERO_TOL
 from .motion import FoldOptions, FoldStatus
 from .pattern import Pattern
 
@@ -259,8 +260,6 @@ def crease_joins(pattern: Pattern, *, to: float | ArrayLike = 0.0,
         join edge, joins not held, rigid panels already get there, or the trial gets no
         further than they do).
     """
-    from .assignment import ZERO_TOL
-
     o = options or FoldOptions()
     joins = _joins(pattern, o)
     if isinstance(joins, str):

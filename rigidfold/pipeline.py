@@ -522,7 +522,7 @@ def _fold(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> StageR
     from . import motion as K
     from .motion_collisions import fold_with_collisions, write_fold_outputs
 
-    from .bending import bending_json, bending_summary, panel_bending
+    from .bending import bending_json, bending_summary, got_there, panel_bending
 
     if sheet.folded is not None:
         run = dict(pattern=sheet.folded, to=0.0)     # as `rigidfold fold` does
@@ -539,8 +539,7 @@ def _fold(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> StageR
     rep = fold_with_collisions(**run)
     # as `rigidfold fold` judges it: the target, the closest rigid state, or (folding a
     # crease pattern up) as far as the fold limit allows, without a collision
-    ok = rep.first_collision is None and (
-        rep.success or (rep.status is K.FoldStatus.FOLD_LIMIT and sheet.folded is None))
+    ok = rep.first_collision is None and got_there(rep.path)
     message = f"{rep.status.value}: {rep.message}"
     panels = ctx.get("panels", {"model": "rigid"})
     extra = {"panels": panels}
