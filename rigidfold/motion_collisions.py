@@ -18,7 +18,8 @@ Decisions
   collisions in the zero-thickness model; they are counted per keyframe apart.
 - **No tunnelling**: between consecutive keyframes whose fold angles differ by more than
   ``max_check_step`` (default 5°) in any crease, intermediate states are checked too.
-  Intermediate states are the linear interpolation of the fold angles, pulled back onto
+  Intermediate states are the interpolation of the fold angles (cubic in their chord
+  length through the two keyframes before the gap, else linear), pulled back onto
   the loop closures by a few least-norm Newton steps (the path corrector's factorisation
   of the loop Jacobian, the same minimum-change correction), then rebuilt as
   :func:`rigidfold.linkage.fold_coords` does (on one face tree per path). A state whose polish fails is still
@@ -241,15 +242,34 @@ class _States:
 
 
 class _Interpolator:
-    """States between two keyframes: linear in fold angles, polished onto the loops."""
+    """States between two keyframes: the fold angles interpolated (through the keyframes
+    before too, when given), polished onto the loops.
+
+    ``before`` holds up to two keyframes preceding ``rho_a`` (oldest first). The start
+    of a polish is then the Lagrange polynomial through them and both ends, in the
+    chord length of the fold angles, on the creases that move between the ends; linear
+    without them. A crease whose polynomial value takes a sign that neither end has
+    starts linear; and the linear start is kept when its loop residual is lower (a
+    kink at an event: a crease reaching its limit, the snap to flat).
+    """
 
     def __init__(self, pattern: Pattern, rho_a: FloatArray, rho_b: FloatArray,
                  frac_a: float, frac_b: float, o: CollisionOptions,
-                 states: _States | None = None) -> None:
+                 states: _States | None = None,
+                 before: tuple[FloatArray, ...] = ()) -> None:
         self.pattern, self.a, self.b, self.fa, self.fb, self.o = (
             pattern, rho_a, rho_b, frac_a, frac_b, o)
         self.states = states or _States(pattern)
         moving = (pattern.edges_faces[:, 1] >= 0) & (rho_a != rho_b)
+        self._moving = moving
+        nodes = [np.asarray(r, dtype=float) for r in tuple(before)[-2:]] + [rho_a, rho_b]
+        s = np.concatenate([[0.0], np.cumsum([np.linalg.norm(nodes[i + 1] - nodes[i])
+                                              for i in range(len(nodes) - 1)])])
+        # a repeated node (a keyframe that did not move) has no chord parameter
+        keep = np.concatenate([np.diff(s) > 0, [True]])
+        keep[-2] = True
+        self._nodes = [n for n, k in zip(nodes, keep) if k][-4:]
+        self._s = s[keep][-4:]
         self.L = self.states.linkage_of(moving) if moving.any() else None
         self._key = moving.tobytes()
         # states by parameter: the cut and the collision record reuse the bisection's
@@ -264,6 +284,25 @@ class _Interpolator:
         if t not in self._memo:
             self._memo[t] = self._state(t)
         return self._memo[t]
+
+    def _start(self, t: float) -> FloatArray:
+        """The polynomial start at parameter t (module notes); linear with no history."""
+        lin = (1.0 - t) * self.a + t * self.b
+        nodes, s = self._nodes, self._s
+        if len(nodes) < 3 or s[-1] == s[-2]:
+            return lin
+        x = s[-2] + t * (s[-1] - s[-2])
+        poly = np.zeros_like(lin)
+        for i, ni in enumerate(nodes):
+            w = 1.0
+            for j in range(len(nodes)):
+                if j != i:
+                    w *= (x - s[j]) / (s[i] - s[j])
+            poly += w * ni
+        # only the creases moving in this gap; no sign the ends do not have
+        a, b = self.a, self.b
+        flips = (((a >= 0) & (b >= 0) & (poly < 0)) | ((a <= 0) & (b <= 0) & (poly > 0)))
+        return np.where(self._moving & ~flips, poly, lin)
 
     def _state(self, t: float) -> tuple[FloatArray, FloatArray, float, float]:
         rho = (1.0 - t) * self.a + t * self.b
@@ -285,6 +324,11 @@ class _Interpolator:
             # that does not lower the residual ends the polish. At most
             # polish_iterations factorisations, 3 x as many steps.
             g, res = self.L.closure(rho)
+            if len(self._nodes) >= 3:
+                cand = self._start(t)
+                g2, res2 = self.L.closure(cand)
+                if res2 < res:
+                    rho, g, res = cand, g2, res2
             prev = self.states.factorisations.get(self._key)
             ln, fresh, factored = None, False, 0
             for _ in range(3 * self.o.polish_iterations):
@@ -435,7 +479,7 @@ class _Checker:
         gap = float(np.abs(rho_b - rho_a).max(initial=0.0))
         n_sub = max(1, int(math.ceil(gap / o.max_check_step)))
         interp = _Interpolator(self.pattern, rho_a, rho_b, self.frac[k - 1], self.frac[k],
-                               o, self.states)
+                               o, self.states, before=tuple(self.rho[max(k - 3, 0):k - 1]))
         t_clean = 0.0
         for j in range(1, n_sub + 1):
             t = j / n_sub

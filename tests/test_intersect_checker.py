@@ -272,11 +272,13 @@ def test_the_polish_judges_trials_by_closure_which_is_evaluates_residual():
         assert res == res2
 
 
-def test_interpolated_states_are_on_the_loops_and_near_their_chord():
+@pytest.mark.parametrize("history", [0, 2])
+def test_interpolated_states_are_on_the_loops_and_near_their_chord(history):
     """The states checked between keyframes (fold_with_collisions' interpolation, its
-    chord-then-Newton polish): loop residual at polish_tol, rebuilt coordinates
-    isometric, and the least change from the linear interpolation of the fold angles
-    (measured at most 0.0082 of the gap on this path)."""
+    chord-then-Newton polish), from the linear start and from the cubic one through the
+    two keyframes before: loop residual at polish_tol, rebuilt coordinates isometric,
+    and a small change from the linear interpolation of the fold angles (measured at
+    most 0.0082 of the gap on this path)."""
     from benchmarks.bench_kinematics import miura
 
     p = miura(8, 8)
@@ -291,7 +293,9 @@ def test_interpolated_states_are_on_the_loops_and_near_their_chord():
         if gap <= o.max_check_step:
             continue
         interp = mc._Interpolator(p, a, b, path.fraction[k - 1], path.fraction[k], o,
-                                  states)
+                                  states,
+                                  before=tuple(path.fold_angles[max(k - 1 - history, 0):k - 1])
+                                  if history else ())
         for t in (0.25, 0.5, 0.75):
             rho, X, res, iso = interp.state(t)
             assert res <= o.polish_tol, (k, t, res)
@@ -300,3 +304,87 @@ def test_interpolated_states_are_on_the_loops_and_near_their_chord():
             assert off < 0.02 * gap, (k, t, off, gap)      # measured <= 0.0082
             seen += 1
     assert seen >= 6
+
+
+def test_cubic_start_is_closer_to_the_loops_than_the_linear_one():
+    """The polish's start through the keyframes before a gap (fold_with_collisions
+    passes the two before it): on a Miura fold its loop residual is lower than the
+    linear start's (measured 6-9x at 1k faces) wherever the path has two keyframes
+    before the gap, and the polished states of both starts are the same states to well
+    inside the chord error of a gap."""
+    from benchmarks.bench_kinematics import miura
+
+    p = miura(22, 22)
+    o = mc.CollisionOptions()
+    path = motion.fold_path(p, to=1.0, options=motion.FoldOptions(
+        max_steps=30, compute_dof=False, monitor_rank=False))
+    R = path.fold_angles
+    seen = 0
+    for k in range(3, path.n_keyframes):
+        gap = float(np.abs(R[k] - R[k - 1]).max())
+        if gap <= o.max_check_step:
+            continue
+        cubic = mc._Interpolator(p, R[k - 1], R[k], 0.0, 1.0, o, before=(R[k - 3], R[k - 2]))
+        linear = mc._Interpolator(p, R[k - 1], R[k], 0.0, 1.0, o)
+        L = cubic.L
+        for t in (1 / 3, 0.5, 2 / 3):
+            _, r_cubic = L.closure(cubic._start(t))
+            _, r_linear = L.closure(linear._start(t))
+            assert r_cubic < r_linear / 3, (k, t, r_cubic, r_linear)
+            rc, rl = cubic.state(t)[0], linear.state(t)[0]
+            assert np.abs(rc - rl).max() < 0.01 * gap, (k, t, np.abs(rc - rl).max(), gap)
+            seen += 1
+    assert seen >= 6
+
+
+def test_polynomial_start_takes_no_sign_its_ends_do_not_have():
+    """Through keyframes where a crease rose fast then slowed down, the cubic would dip
+    below zero inside the gap for a crease that stays >= 0 at both ends: that crease
+    starts linear; creases the ends do not move stay where they are; the others follow
+    the polynomial, which reproduces angles that change linearly in chord length."""
+    from benchmarks.bench_kinematics import miura
+
+    p = miura(3, 3)
+    inner = np.flatnonzero(p.edges_faces[:, 1] >= 0)
+    e0, e1, e2 = inner[:3]
+    n = p.n_edges
+
+    def state(v0, v1, v2):
+        r = np.zeros(n)
+        r[[e0, e1, e2]] = v0, v1, v2
+        return r
+    # e0: 1.0, 0.2, 0.0, 0.05 (a polynomial through these dips below 0 between the
+    # last two); e1: held at 0.3; e2: linear in the chord parameter
+    nodes = [state(1.0, 0.3, 0.0), state(0.2, 0.3, 0.1), state(0.0, 0.3, 0.2),
+             state(0.05, 0.3, 0.3)]
+    interp = mc._Interpolator(p, nodes[2], nodes[3], 0.0, 1.0, mc.CollisionOptions(),
+                              before=tuple(nodes[:2]))
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(nodes, axis=0), axis=1))])
+
+    def cubic(values, x):                       # Lagrange through the chord parameters
+        return sum(v * np.prod([(x - s[j]) / (s[i] - s[j]) for j in range(4) if j != i])
+                   for i, v in enumerate(values))
+    dipped = 0
+    for t in np.linspace(0.05, 0.95, 19):
+        start = interp._start(t)
+        lin = (1 - t) * nodes[2] + t * nodes[3]
+        c0 = cubic([r[e0] for r in nodes], s[2] + t * (s[3] - s[2]))
+        if c0 < 0:
+            assert start[e0] == lin[e0]
+            dipped += 1
+        else:
+            assert start[e0] == pytest.approx(c0, abs=1e-15)
+        assert start[e1] == pytest.approx(0.3, abs=1e-15)
+        assert start[e2] == pytest.approx(cubic([r[e2] for r in nodes],
+                                                s[2] + t * (s[3] - s[2])), abs=1e-15)
+        assert (start[np.setdiff1d(np.arange(n), [e0, e1, e2])] == 0.0).all()
+    assert 3 <= dipped < 19
+    # without the dip the polynomial is used: e0 decreasing evenly, e2 accelerating
+    nodes = [state(0.3, 0.3, 0.0), state(0.2, 0.3, 0.01), state(0.1, 0.3, 0.04),
+             state(0.0, 0.3, 0.09)]
+    interp = mc._Interpolator(p, nodes[2], nodes[3], 0.0, 1.0, mc.CollisionOptions(),
+                              before=tuple(nodes[:2]))
+    start = interp._start(0.5)
+    lin = 0.5 * (nodes[2] + nodes[3])
+    assert start[e2] < lin[e2]          # the acceleration: below the chord
+    assert 0.0 <= start[e0] and start[e1] == pytest.approx(0.3, abs=1e-15)
