@@ -339,14 +339,19 @@ def _run(model: str, pattern: Pattern, joins: np.ndarray, run: dict[str, Any]
 
 def got_there(path: motion.FoldPath) -> bool:
     """A motion that got where it was asked to, as ``rigidfold fold`` judges it without
-    collisions: the target or the fraction asked for, a real local minimum of the
-    distance to a target that is no rigid state, or (folding up) the fold limit.
+    collisions: the target or the fraction asked for; folding up, also a real local
+    minimum of the distance to a target that is no rigid state, or the fold limit.
+    Unfolding, only the flat state: it is a rigid state of every developable sheet (and
+    ``fold`` refuses a folded form that is not developable), so a motion that stops
+    short of it, at a local minimum of the distance to flat ("closest": a time-limited
+    design, exit 0 at fold fraction 0.45) or at the fold limit, did not get there.
     Folding up is judged over the M/V/U creases: held J/F edges keep their start angle
     in the target (a solved design's panels are flat only to rounding, 4.7e-16: an
     unfolding that stopped at the fold limit looked like folding up, exit 0 at fraction
     0.014)."""
-    if path.status in (FoldStatus.REACHED, FoldStatus.CLOSEST):
+    if path.status is FoldStatus.REACHED:
         return True
     p = path.pattern
     creases = (p.edges_faces[:, 1] >= 0) & np.isin(p.edges_assignment, ["M", "V", "U"])
-    return path.status is FoldStatus.FOLD_LIMIT and bool(np.any(path.target[creases]))
+    folding_up = bool(np.any(path.target[creases]))
+    return folding_up and path.status in (FoldStatus.CLOSEST, FoldStatus.FOLD_LIMIT)

@@ -676,6 +676,14 @@ class _Integrator:
         bad = (self.sign * rho < -self.o.sign_tol) & ok_before & self.L.free
         return np.flatnonzero(bad)
 
+    def closest_what(self) -> str:
+        """What a local minimum of the distance to the target says: flat is a rigid state
+        of a developable sheet, so there this motion does not lead to it."""
+        if not np.any(self.target[self.L.free_edges]):
+            return ("the motion does not lead to the flat state (a rigid state of this "
+                    "sheet)")
+        return "the target is not a rigid state"
+
     def closest_or_stalled(self, t: FloatArray, d: FloatArray, how: str
                            ) -> tuple[FoldStatus, str]:
         """The end of a path that stopped making progress: CLOSEST only at a real
@@ -686,7 +694,7 @@ class _Integrator:
                                                             1e-300))
         if ratio <= self.o.closest_tol:
             return FoldStatus.CLOSEST, (
-                f"the target is not a rigid state: stopped at the closest reachable state "
+                f"{self.closest_what()}: stopped at the closest reachable state "
                 f"(a local minimum along the motion: the drive's rigid component is "
                 f"{ratio:.2g} of it); {how}")
         return FoldStatus.STALLED, (
@@ -1096,7 +1104,7 @@ class _Integrator:
             tmax = float(np.abs(t).max(initial=0.0))
         if tmax <= o.stationary_tol * dmax:
             return FoldStatus.CLOSEST, (
-                f"the target is not a rigid state: stopped at the closest reachable "
+                f"{self.closest_what()}: stopped at the closest reachable "
                 f"state (locally), max |rho - target| = {dmax:.3g} rad, fraction "
                 f"{self.fraction(self.rho):.4f}")
         # rank changes (bifurcation indicator; small systems only, see FoldOptions)

@@ -164,8 +164,12 @@ class FoldReport:
 
     @property
     def success(self) -> bool:
-        """No collision and the path ended at its target (or the closest rigid state)."""
-        return self.status in (FoldStatus.REACHED, FoldStatus.CLOSEST)
+        """No collision and the path got where it was asked to, as ``rigidfold fold``
+        judges it (:func:`rigidfold.bending.got_there`: its exit 0)."""
+        from .bending import got_there
+
+        return self.first_collision is None and self.status is not FoldStatus.COLLISION \
+            and got_there(self.path)
 
     def to_json(self) -> dict[str, Any]:
         """JSON-ready summary: the path's (``steps``, ``max_isometry_error``, …) plus

@@ -68,6 +68,29 @@ class SheetInput:
     def folded(self) -> bool:
         return self.target is None
 
+    def require_developable(self) -> None:
+        """A folded form must be developable (angle sum 2π at every interior vertex, as
+        :func:`rigidfold.develop.develop` requires) to be folded or simulated: otherwise
+        no flat sheet folds into it and it has no flat state to unfold to (a design
+        stopped by its time limit, 0.67 rad off, was "unfolded" to a closest state at
+        fold fraction 0.45, exit 0). An :class:`InputError` naming the worst vertices.
+
+        The tolerance is :data:`FOLDED_ANGLE_SUM_TOL`, looser than ``develop``'s 1e-6
+        rad: files from other tools are rounded (the FOLD spec's squaretwist.fold misses
+        2π by 2.1e-6 rad) and fold as far as their motion goes."""
+        if not self.folded:
+            return
+        from .develop import DevelopTolerances, _check_developable
+
+        try:
+            _check_developable(self.pattern,
+                               DevelopTolerances(angle_sum=FOLDED_ANGLE_SUM_TOL))
+        except InputError as err:
+            why = ("; the folded form has no flat state to unfold to, and no flat sheet "
+                   "folds into it (solve it first")
+            raise InputError(err.message.replace(" (solve it first", why, 1),
+                             self.source) from None
+
     def flat_and_target(self) -> tuple[Pattern, FloatArray]:
         """The flat crease pattern and its target (``simulate``'s input): for a folded
         form, its ``creasePattern`` frame and its fold angles (0 on the boundary)."""
@@ -81,6 +104,11 @@ class SheetInput:
         top = self.pattern
         target = assigned_fold_angles(top.fold_angles, top.edges_assignment)
         return self.crease_pattern, np.where(top.edges_faces[:, 1] >= 0, target, 0.0)
+
+
+#: radians: a folded form whose angle sums miss 2π by more than this is refused by fold
+#: and simulate (:meth:`SheetInput.require_developable`)
+FOLDED_ANGLE_SUM_TOL = 1e-3
 
 
 def read_drawing(path: str | Path, *, regularize_tol: float | bool | None = None,

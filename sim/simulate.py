@@ -14,8 +14,10 @@ with a verdict and the reasons, each with its measured value:
   panel's size (1e-4): a larger gap means the model does not follow a rigid motion (a
   path that is no rigid state, or, dynamically, constraints overpowered by the loads);
 - **reached** — the sheet must reach the fold asked for: the path reached its target,
-  or ended with a crease at the sheet's fold limit (folded as far as the sheet allows),
-  or its final fraction of the requested target (``1 - |rho - target| / |target|``) is at
+  or ended with a crease at the sheet's fold limit (folded as far as the sheet allows;
+  not when the target is a rigid state, ``SimOptions.target_is_state``: a folded form's
+  own angles, which the square tiling design's rigid path stopped at 61 % of), or its
+  final fraction of the requested target (``1 - |rho - target| / |target|``) is at
   least ``1 - reach_tol``.
   A path that ended early (blocked at flat, stalled, stopped at a non-rigid target's
   closest state short of it) gives the verdict **incomplete** (not feasible) with the
@@ -73,6 +75,12 @@ class SimOptions:
         The path must end within this fraction of the requested fold (default 1e-3).
     isometry_tol : float
         Largest relative edge-length error of a path sample.
+    target_is_state : bool
+        The target is a rigid state of the sheet (a folded form's own fold angles, a
+        solved design): the sheet must reach it (to ``reach_tol``), and a path that
+        ends at the fold limit short of it is incomplete. Otherwise (target angles from
+        a file, e.g. ±180° on every crease, rarely a rigid state) the fold limit ends the
+        fold asked for.
     stiff_panels : bool
         The path's panels are stiff rather than held (drawn patterns, see
         :func:`sim.paths.rigid_path`).
@@ -87,6 +95,7 @@ class SimOptions:
     max_step: float = math.radians(1.0)
     reach_tol: float = 1e-3
     isometry_tol: float = 1e-6
+    target_is_state: bool = False
     stiff_panels: bool = False
     model: ModelOptions = field(default_factory=ModelOptions)
     dynamic: DynamicOptions = field(default_factory=DynamicOptions)
@@ -228,7 +237,8 @@ def simulate(pattern: Pattern, sheet: Sheet, *, target: ArrayLike | None = None,
         # status does (a path file the user chose is the fold asked for)
         reached = path.status in ("reached", "fold limit", "closest", "file")
     else:
-        reached = final >= 1.0 - o.reach_tol or path.status in ("reached", "fold limit")
+        reached = final >= 1.0 - o.reach_tol or path.status == "reached" or (
+            path.status == "fold limit" and not o.target_is_state)
     checks["reached"] = bool(reached)
     how_far = (f"{_pct(final)} of the requested fold, largest fold angle {max_deg:.3g}° "
                f"of {want_deg:.3g}°")

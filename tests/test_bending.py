@@ -242,6 +242,32 @@ def test_triangulated_panels_crease_the_joins_the_motion_bends(square_at_1, tmp_
     assert not _pairs(folded, kept) & _pairs(cut, scored)
 
 
+def test_simulate_and_fold_crease_a_folded_form_alike(square_at_1, tmp_path):
+    """`simulate --panels triangulated` of a folded form creases the joins its unfolding
+    bends, as `fold` does: it used to decide on the fold from flat, where rigid panels
+    stop at the fold limit at 0.61, which it took for getting there ("nothing to
+    crease"), so path.fold's G-code scored 34 creases the simulation never hinged. And a
+    folded form's own angles are a rigid state: the rigid-panel simulation, stopping at
+    the fold limit at 0.61 of them, did not reach the fold (checks.reached false)."""
+    pytest.importorskip("mujoco")
+    fold_out, sim_out = tmp_path / "fold", tmp_path / "sim"
+    assert cli.main(["fold", str(square_at_1), "--panels", "triangulated", "-q", "-o",
+                     str(fold_out)]) == 0
+    cli.main(["simulate", str(square_at_1), "--thickness", "0.3mm", "--material",
+              "aluminium", "--panels", "triangulated", "-q", "-o", str(sim_out)])
+    fold = json.loads((fold_out / "fold.json").read_text())
+    sim = json.loads((sim_out / "sim.json").read_text())
+    assert sim["panels"]["model"] == "triangulated"
+    assert sim["panels"]["creased_edges"] == fold["panels"]["creased_edges"]
+    assert len(fold["panels"]["creased_edges"]) > 0
+    rigid = tmp_path / "rigid"
+    assert cli.main(["simulate", str(square_at_1), "--thickness", "0.3mm", "--material",
+                     "aluminium", "-q", "-o", str(rigid)]) == 3
+    doc = json.loads((rigid / "sim.json").read_text())
+    assert doc["path"]["status"] == "fold limit" and doc["path"]["final_fraction"] < 0.9
+    assert doc["checks"]["reached"] is False and doc["verdict"] != "feasible"
+
+
 def test_crease_joins_says_why_when_there_is_nothing_to_crease(square_at_1):
     from rigidfold.bending import crease_joins
 
@@ -368,3 +394,28 @@ def test_triangulated_panels_crease_nothing_when_the_trial_gets_no_further(corpu
     assert "gets no further than rigid panels" in tri["panels"]["not_run"]
     assert tri["status"] == rigid["status"] == "collision"
     assert tri["first_collision"] == rigid["first_collision"]
+
+
+def test_got_there_unfolding_means_flat_and_folding_up_allows_the_closest_state():
+    """bending.got_there (fold's exit 0): unfolding, only the flat state counts — a
+    developable sheet has it, so a local minimum of the distance to flat ("closest") or
+    the fold limit on the way is not there; folding up, the closest state to a target
+    that is no rigid state and the fold limit count, as the README says."""
+    import dataclasses
+
+    from rigidfold import motion
+    from rigidfold.bending import got_there
+    from test_kinematics import miura
+
+    p = miura(3, 3)
+    up = motion.fold_path(p, to=1.0, target=np.where(p.edges_assignment == "V", 2.5,
+                                                     np.where(p.edges_assignment == "M",
+                                                              -2.5, 0.0)), start="flat")
+    down = motion.fold_path(p.with_coords(up.coords[-1]), to=0.0)
+    assert down.status is FoldStatus.REACHED and got_there(down)
+    for status, unfolding, folding in ((FoldStatus.CLOSEST, False, True),
+                                       (FoldStatus.FOLD_LIMIT, False, True),
+                                       (FoldStatus.STALLED, False, False),
+                                       (FoldStatus.BLOCKED, False, False)):
+        assert got_there(dataclasses.replace(down, status=status)) is unfolding, status
+        assert got_there(dataclasses.replace(up, status=status)) is folding, status

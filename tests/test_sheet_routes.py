@@ -294,3 +294,49 @@ def test_info_of_a_folded_form_counts_at_its_own_state(tmp_path, corpus):
     d = json.loads(js.read_text())["degrees_of_freedom"]
     assert d["state"] == "folded form" and d["dof"] == 1
     assert d["dof_flat_first_order"] is None
+
+
+def _pyramid_fold(path, height):
+    """A square pyramid as a FOLD folded form: one interior vertex whose angle sum
+    misses 2π by more and more as the apex rises (no flat sheet folds into it)."""
+    doc = {"file_spec": 1.1, "frame_classes": ["foldedForm"], "frame_unit": "mm",
+           "vertices_coords": [[0, 0, 0], [20, 0, 0], [20, 20, 0], [0, 20, 0],
+                               [10, 10, height]],
+           "faces_vertices": [[0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4]],
+           "edges_vertices": [[0, 1], [1, 2], [2, 3], [3, 0], [0, 4], [1, 4], [2, 4],
+                              [3, 4]],
+           "edges_assignment": ["B", "B", "B", "B", "M", "V", "M", "V"]}
+    path.write_text(json.dumps(doc))
+    return path
+
+
+@pytest.mark.parametrize("command", ["fold", "simulate"])
+def test_a_folded_form_that_is_not_developable_is_refused(tmp_path, capsys, command):
+    """fold and simulate refuse a folded form no flat sheet folds into, as develop and
+    gcode do (a design stopped by its time limit, 0.67 rad off 2π, was "unfolded" to a
+    closest state at fold fraction 0.45, exit 0): exit 2, the file and the worst vertex
+    named, nothing written."""
+    from rigidfold.cli import main
+
+    src = _pyramid_fold(tmp_path / "pyramid.fold", 4.0)
+    out = tmp_path / "out"
+    args = [command, str(src), "-o", str(out)] + (
+        ["--thickness", "0.1mm"] if command == "simulate" else [])
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert str(src) in err and "not developable" in err and "vertex 4" in err
+    assert "Traceback" not in err and not out.exists()
+
+
+def test_a_folded_form_rounded_within_the_tolerance_is_folded(tmp_path, capsys):
+    """Within FOLDED_ANGLE_SUM_TOL (files from other tools are rounded) the form is
+    taken: a pyramid 4e-4 rad off 2π folds (whatever its motion reaches)."""
+    from rigidfold.cli import main
+    from rigidfold.foldfile import read_pattern
+    from rigidfold.sheetinput import FOLDED_ANGLE_SUM_TOL
+
+    src = _pyramid_fold(tmp_path / "flatish.fold", 0.2)
+    defect = float(np.abs(read_pattern(src).developability_residual).max())
+    assert 1e-6 < defect < FOLDED_ANGLE_SUM_TOL
+    assert main(["fold", str(src), "-q", "-o", str(tmp_path / "out")]) in (0, 3)
+    assert (tmp_path / "out" / "fold.json").exists()

@@ -113,3 +113,30 @@ def test_a_path_file_with_stretched_coordinates_fails_isometry(tmp_path):
     res = json.loads((tmp_path / "out" / "sim.json").read_text())
     assert rc == 3 and res["checks"]["isometry"] is False
     assert res["verdict"] == "infeasible" and res["path"]["max_isometry_error"] > 1e-3
+
+
+def test_the_fold_limit_ends_the_fold_only_for_a_target_that_is_no_rigid_state(tmp_path):
+    """A path that stops at the fold limit short of its target: for target angles from
+    a file (rarely a rigid state) that is folding as far as the sheet allows (reached);
+    for a folded form's own angles (SimOptions.target_is_state, a rigid state the sheet
+    could be in) it is incomplete, never feasible."""
+    from sim.paths import path_from_states
+    from sim.simulate import SimOptions, simulate
+
+    from rigidfold import motion
+
+    p = miura(3, 3)
+    p = p.with_coords(p.vertices_coords * 50.0)
+    target = _mv(p, 150)
+    rho = np.asarray(motion.fold_path(p, to=1.0, target=target, start="flat").fold_angles)
+    half = rho[: len(rho) // 2]                         # stopped part of the way
+    sheet = Sheet(thickness_mm=0.01, material=material("steel"))
+    verdicts = {}
+    for is_state in (False, True):
+        sp = path_from_states(p, half, target=target, rigid="JF", source="test",
+                              status="fold limit", message="held at the fold limit")
+        res, _, _ = simulate(p, sheet, path=sp, options=SimOptions(target_is_state=is_state))
+        assert 0.0 < res.path["final_fraction"] < 0.9
+        verdicts[is_state] = (res.checks["reached"], res.verdict.value)
+    assert verdicts[False][0] is True
+    assert verdicts[True] == (False, "incomplete")

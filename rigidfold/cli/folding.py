@@ -43,6 +43,7 @@ def cmd_fold(args: argparse.Namespace) -> int:
     from ..atomic import make_output_dir
 
     sheet = load_sheet(args.input, regularize_tol=getattr(args, "regularize_tol", None))
+    sheet.require_developable()
     pattern, target = sheet.pattern, sheet.target
     make_output_dir(args.output)        # before the work; removed again if the run fails
     # exactly rigid panels on every route: a drawing was regularised on loading

@@ -155,7 +155,11 @@ def _simulate_command(args: argparse.Namespace) -> int:
     relief = parse_length(getattr(args, "vertex_relief", "0"), "--vertex-relief", zero=True)
     mat = material(args.material)
     require_mujoco()
-    pattern, target, _ = load_input(src, getattr(args, "regularize_tol", None))
+    from rigidfold.sheetinput import load_sheet
+
+    given = load_sheet(src, regularize_tol=getattr(args, "regularize_tol", None))
+    given.require_developable()
+    pattern, target = given.flat_and_target()
     sheet = Sheet(thickness_mm=thickness, material=mat, fold_limit=args.fold_limit)
     path = None
     if args.path is not None:
@@ -163,9 +167,11 @@ def _simulate_command(args: argparse.Namespace) -> int:
     elif target is None:
         raise InputError("a flat crease pattern needs edges_foldAngle (its target) or "
                          "--path", src)
+    # a folded form's own fold angles are a rigid state: the sheet must reach them
     opts = SimOptions(mode=args.mode, stiff_panels=False,
                       model=ModelOptions(vertex_relief_mm=relief),
-                      dynamic=DynamicOptions(duration=args.duration, drive=args.drive))
+                      dynamic=DynamicOptions(duration=args.duration, drive=args.drive),
+                      target_is_state=given.folded)
     panels: dict = {"model": "rigid"}
     panels_text = None
     if getattr(args, "panels", "rigid") == "triangulated":
@@ -175,12 +181,21 @@ def _simulate_command(args: argparse.Namespace) -> int:
         from rigidfold.bending import crease_joins, panels_entry
         from sim.paths import rigid_run
 
-        fold_opts, tgt = rigid_run(pattern, target, fold_limit=sheet.fold_limit,
-                                   rigid=opts.model.rigid)
-        joined = crease_joins(pattern, to=1.0, target=tgt, start="flat", options=fold_opts)
+        if given.folded:
+            # the joins the unfolding bends, as `rigidfold fold` and the pipeline crease
+            # a folded form (the fold from flat asks another question: the square tiling
+            # at 1 stopped at the fold limit at 0.61 with rigid panels, which crease_joins
+            # once took for getting there, while its unfolding creased 34 joins)
+            joined = crease_joins(given.pattern, to=0.0)
+        else:
+            fold_opts, tgt = rigid_run(pattern, target, fold_limit=sheet.fold_limit,
+                                       rigid=opts.model.rigid)
+            joined = crease_joins(pattern, to=1.0, target=tgt, start="flat",
+                                  options=fold_opts)
         panels, panels_text = panels_entry(joined)
         if not isinstance(joined, str):
-            pattern = joined.pattern
+            # one topology: the folded form and its creasePattern frame share the edges
+            pattern = pattern.replace(edges_assignment=joined.pattern.edges_assignment)
     result, sm, run = simulate(pattern, sheet, target=target, path=path, options=opts)
     # the rigid-panel path stopped short of the fold asked for (no clash): would panels
     # that bend get there? (rigidfold.bending, as `fold` says it; the verdict stands)
