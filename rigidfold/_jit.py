@@ -26,6 +26,13 @@ closure` and ``evaluate`` (one pass per vertex instead of D rounds of gathers an
 temporaries) and the positions of ``rigidfold.linkage._place`` (the pointer-doubling
 rounds, the vertex means and their spread as loops instead of numpy passes over (F,)
 temporaries), each in the numpy code's expressions and order, so the same bits.
+
+And the first step of the checker's ``FOLDED_THROUGH`` test (:func:`past_pi_candidates`):
+the fold angles' sine and cosine terms of every M/V crease in one pass, keeping only the
+creases whose cropped angle can be past ±pi, so a state with none (every valid state) is
+that pass and nothing else. The arctangent and the depths stay numpy's, on the creases it
+keeps: numpy's ``arctan2`` is not libm's here (an AVX-512 build of numpy: 1 ulp apart on
+7 % of random inputs), and at the crop's ±pi/2 boundary one ulp decides a verdict.
 """
 
 from __future__ import annotations
@@ -48,7 +55,8 @@ AVAILABLE = importlib.util.find_spec("numba") is not None
 MIN_FACES = 4000
 
 __all__ = ["AVAILABLE", "MIN_FACES", "adjacent_live", "apart", "box_pairs",
-           "face_geometry", "far_pairs", "place", "ready", "ring_products", "wanted"]
+           "face_geometry", "far_pairs", "past_pi_candidates", "place", "ready",
+           "ring_products", "wanted"]
 
 
 def wanted(n_faces: int, min_faces: int | None, floor: int = 1) -> bool:
@@ -84,6 +92,8 @@ def ready() -> bool:
                           np.zeros(3), prefixes)
         place(np.array([[0, 0, 1], [0, 0, 0]]), X[:3], X[:3], np.ones(3), np.zeros(3), X,
               faces, np.ones(9), True)
+        past_pi_candidates(X, faces, np.array([[0, 1]]), np.array([[0, 1]]),
+                           np.array([0]), np.array([True]))
     except Exception as exc:                  # noqa: BLE001 - any failure: numpy instead
         log.warning("the compiled kernels (collision check, loop products, positions) "
                     "are not used (%s: %s); the numpy code is", type(exc).__name__, exc)
@@ -105,7 +115,7 @@ def _compile() -> None:
     for name in ("_distance", "_one_side", "_live", "_grid", "_fill", "_sweep",
                  "_grid_box_pairs", "_adjacent_live", "_far_pairs", "_interval_end",
                  "_apart", "_face_geometry", "_ring_products", "_qrot", "_vertex_means",
-                 "_place"):
+                 "_place", "_unit_normal", "_past_pi_candidates"):
         g[name] = numba.njit(cache=True, nogil=True)(g[name])
 
 
@@ -619,3 +629,102 @@ def place(ancestors, point, axis, ch, sh, X, faces, count, spread: bool
                         c(sh, dtype=np.float64), c(X, dtype=np.float64),
                         c(faces, dtype=np.int64), c(count, dtype=np.float64), bool(spread))
     return out, (worst if spread else np.nan)
+
+
+#: a crease whose fold angle's cosine term is at least this is not a candidate of
+#: :func:`past_pi_candidates` (its angle is then more than ~1e-8 inside ±pi/2)
+PAST_PI_MIN_COS = 1e-8
+
+
+def _unit_normal(X, faces, f):                           # pragma: no cover - compiled
+    """rigidfold.geometry.face_normals for face ``f``: ``_unit(cross(p1 - p0, p2 -
+    p0))``, the norm summed in numpy's order (x, y, then z)."""
+    u, v, w = faces[f, 0], faces[f, 1], faces[f, 2]
+    a0, a1, a2 = X[v, 0] - X[u, 0], X[v, 1] - X[u, 1], X[v, 2] - X[u, 2]
+    b0, b1, b2 = X[w, 0] - X[u, 0], X[w, 1] - X[u, 1], X[w, 2] - X[u, 2]
+    c0, c1, c2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    n = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    if n > 0:
+        return c0 / n, c1 / n, c2 / n
+    return 0.0, 0.0, 0.0
+
+
+def _past_pi_candidates(X, faces, edges_vertices, edges_faces, creases, valley, min_cos
+                        ):                               # pragma: no cover - compiled
+    nrm = np.empty((faces.shape[0], 3))  # each face once (per crease: 0.33 ms, not 0.20)
+    for f in range(faces.shape[0]):
+        nrm[f, 0], nrm[f, 1], nrm[f, 2] = _unit_normal(X, faces, f)
+    m = creases.size
+    rows = np.empty(m, np.int64)
+    s_out = np.empty(m)
+    c_out = np.empty(m)
+    k = 0
+    for i in range(m):
+        e = creases[i]
+        f0, f1 = edges_faces[e, 0], edges_faces[e, 1]
+        n0x, n0y, n0z = nrm[f0, 0], nrm[f0, 1], nrm[f0, 2]
+        n1x, n1y, n1z = nrm[f1, 0], nrm[f1, 1], nrm[f1, 2]
+        u, v = edges_vertices[e, 0], edges_vertices[e, 1]
+        dx, dy, dz = X[v, 0] - X[u, 0], X[v, 1] - X[u, 1], X[v, 2] - X[u, 2]
+        ln = math.sqrt(dx * dx + dy * dy + dz * dz)
+        ex, ey, ez = (dx / ln, dy / ln, dz / ln) if ln > 0 else (0.0, 0.0, 0.0)
+        # (n1 x n0) . e and n0 . n1, each summed as numpy's einsum sums three terms:
+        # (first + third) + second
+        s = ((n1y * n0z - n1z * n0y) * ex + (n1x * n0y - n1y * n0x) * ez
+             + (n1z * n0x - n1x * n0z) * ey)
+        c = (n0x * n1x + n0z * n1z) + n0y * n1y
+        if (s < 0.0 if valley[i] else s > 0.0) and not c >= min_cos:
+            rows[k] = i
+            s_out[k] = s
+            c_out[k] = c
+            k += 1
+    return rows[:k], s_out[:k], c_out[:k]
+
+
+def past_pi_candidates(X, faces, edges_vertices, edges_faces, creases, valley
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The M/V creases of :meth:`rigidfold.intersect.ContactChecker._folded_through`
+    whose fold angle, cropped by assignment, can be past ±pi, and the two arguments of
+    its arctangent there.
+
+    Parameters
+    ----------
+    X : (N, 3) float
+        Vertex coordinates.
+    faces, edges_vertices, edges_faces : (F, 3), (E, 2), (E, 2) int
+        The sheet's topology (``edges_faces[e, 0]`` runs along ``edges_vertices[e]``).
+    creases : (m,) int
+        Interior edges assigned M or V.
+    valley : (m,) bool
+        ``creases[i]`` is a valley (else a mountain).
+
+    Returns
+    -------
+    rows : (k,) int64
+        Positions in ``creases``, increasing.
+    s, c : (k,) float64
+        ``(n1 x n0) . e`` and ``n0 . n1`` at those creases (unit normals of the faces on
+        either side, unit edge direction: rigidfold.geometry.fold_angles' terms), the
+        same expressions in the same order as the numpy code, so the same bits;
+        ``arctan2(s, c)`` is the uncropped fold angle.
+
+    Notes
+    -----
+    The crop reads a valley at or below -pi/2 as its angle plus 2 pi and a mountain above
+    pi/2 as its angle minus 2 pi (rigidfold.constraints.cropped_fold_angles); only those
+    can come out beyond ±pi, the rest stay in [-pi, pi]. So a valley needs ``s < 0`` and a
+    mountain ``s > 0`` (arctan2 has the sign of ``s``; ``s = ±0`` gives 0 or ±pi, never
+    past), and both ``c`` below :data:`PAST_PI_MIN_COS`: with ``c >= 1e-8`` and ``|s| <=
+    1`` (unit vectors) the angle is more than ~1e-8 inside ±pi/2, far beyond the
+    arctangent's rounding, and the crop leaves it. Every crease the numpy code reports
+    is kept (it may report only those: an angle of pi plus a rounding error of arctan2
+    gives a depth below its threshold, since a face's height over the crease is at most
+    the pair's longest edge and ``eps >= 1e-13``).
+    """
+    _compile()
+    c = np.ascontiguousarray
+    i64 = np.int64
+    return _past_pi_candidates(c(X, dtype=np.float64), c(faces, dtype=i64),
+                               c(edges_vertices, dtype=i64), c(edges_faces, dtype=i64),
+                               c(creases, dtype=i64), c(valley, dtype=np.bool_),
+                               PAST_PI_MIN_COS)

@@ -927,7 +927,8 @@ class ContactChecker:
        classification would call separate at that test; the rest go through the full
        classification (:func:`classify_pairs`' chunk, row-wise, so each row's verdict
        and depth are those :func:`classify_pairs` computes);
-    4. ``FOLDED_THROUGH`` from the fold angles of the M/V creases only.
+    4. ``FOLDED_THROUGH`` from the fold angles of the M/V creases only (on a large
+       sheet, only those a compiled pass finds can be past ±pi).
 
     The equivalence with :func:`find_intersections` is tested on real fold paths and on
     random motions (tests/test_intersect_checker.py).
@@ -973,6 +974,7 @@ class ContactChecker:
         if self.pattern is not None:
             ef, a = self.pattern.edges_faces, self.pattern.edges_assignment
             self._mv = np.flatnonzero((ef[:, 1] >= 0) & ((a == "M") | (a == "V")))
+            self._mv_valley = a[self._mv] == "V"
         self.calls = 0
 
     # ------------------------------------------------------------------ per state
@@ -1105,7 +1107,14 @@ class ContactChecker:
 
     def _folded_through(self, X: FloatArray) -> tuple[IntArray, FloatArray]:
         """:func:`_folded_through` computed on the M/V creases only (row by row the
-        same expressions: fold angles, then lengths and areas where past ±pi)."""
+        same expressions: fold angles, then lengths and areas where past ±pi).
+
+        On a large sheet (:func:`_jit_for`) the fold angles' two terms come from one
+        compiled pass that keeps only the creases whose cropped angle can be past ±pi
+        (:func:`rigidfold._jit.past_pi_candidates`: the same bits, and every crease
+        reported here among them); the arctangent and the rest run on those as below,
+        so the same pairs and depths, and a state with none costs that pass alone
+        (the 10k-face Miura's mid and end states: 2.5 ms -> 0.19 ms)."""
         from .geometry import _unit, cross
 
         p, cand = self.pattern, self._mv
@@ -1113,12 +1122,20 @@ class ContactChecker:
             return np.empty((0, 2), dtype=np.int64), np.empty(0)
         ef, ev, Fv = p.edges_faces, p.edges_vertices, p.faces_vertices
         # geometry.fold_angles on the candidate rows, then the assignment's crop
-        pf = X[Fv]
-        nrm = _unit(cross(pf[:, 1] - pf[:, 0], pf[:, 2] - pf[:, 0]))
-        n0, n1 = nrm[ef[cand, 0]], nrm[ef[cand, 1]]
-        e = _unit(X[ev[cand, 1]] - X[ev[cand, 0]])
-        rho = np.arctan2(np.einsum("ij,ij->i", cross(n1, n0), e),
-                         np.einsum("ij,ij->i", n0, n1))
+        if _jit_for(self.faces.shape[0]):
+            rows, s, c = _jit.past_pi_candidates(X, self.faces, ev, ef, cand,
+                                                 self._mv_valley)
+            if rows.size == 0:
+                return np.empty((0, 2), dtype=np.int64), np.empty(0)
+            cand = cand[rows]
+            rho = np.arctan2(s, c)
+        else:
+            pf = X[Fv]
+            nrm = _unit(cross(pf[:, 1] - pf[:, 0], pf[:, 2] - pf[:, 0]))
+            n0, n1 = nrm[ef[cand, 0]], nrm[ef[cand, 1]]
+            e = _unit(X[ev[cand, 1]] - X[ev[cand, 0]])
+            rho = np.arctan2(np.einsum("ij,ij->i", cross(n1, n0), e),
+                             np.einsum("ij,ij->i", n0, n1))
         a = p.edges_assignment[cand]
         rho = np.where((a == "V") & (rho <= -np.pi / 2), rho + 2 * np.pi, rho)
         rho = np.where((a == "M") & (rho > np.pi / 2), rho - 2 * np.pi, rho)

@@ -430,3 +430,151 @@ def test_the_pair_buffers_grow_without_changing_the_pairs():
                                             r, tol, ok)
             np.testing.assert_array_equal(got, far)
             np.testing.assert_array_equal(got_keep, keep)
+
+
+# ================================================================ FOLDED_THROUGH's kernel
+def _fold_terms(p, X) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The M/V creases, whether each is a valley, and the numpy terms of their fold
+    angles, ``(n1 x n0) . e`` and ``n0 . n1`` (ContactChecker._folded_through's numpy
+    expressions)."""
+    from rigidfold.geometry import _unit, cross, face_normals
+
+    ef, ev, a = p.edges_faces, p.edges_vertices, p.edges_assignment
+    cand = np.flatnonzero((ef[:, 1] >= 0) & ((a == "M") | (a == "V")))
+    nrm = face_normals(X, p.faces_vertices)
+    n0, n1 = nrm[ef[cand, 0]], nrm[ef[cand, 1]]
+    e = _unit(X[ev[cand, 1]] - X[ev[cand, 0]])
+    return (cand, a[cand] == "V", np.einsum("ij,ij->i", cross(n1, n0), e),
+            np.einsum("ij,ij->i", n0, n1))
+
+
+def _counted_kernel(monkeypatch) -> list[int]:
+    """_jit.past_pi_candidates wrapped to record how many creases it keeps per call."""
+    assert _jit.ready()                   # (loaded first: ready() runs every kernel)
+    kept: list[int] = []
+    real = _jit.past_pi_candidates
+
+    def counted(*args):
+        out = real(*args)
+        kept.append(out[0].size)
+        return out
+
+    monkeypatch.setattr(_jit, "past_pi_candidates", counted)
+    return kept
+
+
+def _check_folded_through(monkeypatch, p, X, check, kept: list[int]) -> tuple:
+    """The kernel's candidates against the numpy terms, and the checker with and without
+    the kernels (which calls the kernel once, keeping those candidates) against
+    find_intersections; returns the checker's FOLDED_THROUGH pairs (with the kernels),
+    their depths, their creases' assignments and the number of candidates."""
+    cand, valley, s_all, c_all = _fold_terms(p, X)
+    rows, s, c = _jit.past_pi_candidates(X, p.faces_vertices, p.edges_vertices,
+                                         p.edges_faces, cand, valley)
+    del kept[:]
+    # the kept creases are exactly those the rule names, their terms numpy's bits
+    rule = np.where(valley, s_all < 0, s_all > 0) & ~(c_all >= _jit.PAST_PI_MIN_COS)
+    np.testing.assert_array_equal(rows, np.flatnonzero(rule))
+    np.testing.assert_array_equal(s, s_all[rows])
+    np.testing.assert_array_equal(c, c_all[rows])
+    # and on every crease with s != 0: all read as valleys, then as mountains, no bound
+    for as_valley, side in ((True, s_all < 0), (False, s_all > 0)):
+        r, s, c = _jit._past_pi_candidates(X, p.faces_vertices, p.edges_vertices,
+                                           p.edges_faces, cand,
+                                           np.full(cand.size, as_valley), np.inf)
+        np.testing.assert_array_equal(r, np.flatnonzero(side))
+        np.testing.assert_array_equal(s, s_all[r])
+        np.testing.assert_array_equal(c, c_all[r])
+    a, b = _both(monkeypatch, lambda: check(X))
+    assert kept == [rows.size]                 # the kernel's answer was the checker's
+    assert_same(a, b)
+    monkeypatch.setattr(intersect, "_JIT_MIN_FACES", None)
+    assert_same(a, find_intersections(p.with_coords(X)))
+    monkeypatch.setattr(intersect, "_JIT_MIN_FACES", 0)
+    ft = a.kind == intersect.ContactKind.FOLDED_THROUGH
+    # every crease reported is among the kept ones
+    edge_of = {tuple(sorted(f)): e for e, f in enumerate(p.edges_faces.tolist())}
+    edges = np.array([edge_of[tuple(pr)] for pr in a.pairs[ft].tolist()], dtype=np.int64)
+    assert set(edges.tolist()) <= set(cand[rows].tolist())
+    return a.pairs[ft], a.depth[ft], p.edges_assignment[edges], rows.size
+
+
+def test_folded_through_kernel_on_folded_and_flipped_sheets(folding, monkeypatch):
+    """The 10k-face Miura along its path and Origami Simulator's waterbomb: at every
+    state of the path no crease is a candidate (the kernel's one pass is the whole
+    test), off the loops and with vertices flipped through their neighbours' mean
+    (creases of both assignments folded past 180 deg) the candidates are the numpy
+    terms' bit for bit, and the checker's contacts are the same with and without the
+    kernel and find_intersections' from scratch."""
+    p, states = folding
+    check = ContactChecker(p)
+    kept = _counted_kernel(monkeypatch)
+    rng = np.random.default_rng(11)
+    inner = np.unique(p.edges_vertices[p.edges_faces[:, 1] >= 0])
+    letters: list[str] = []
+    for i, rho in enumerate(states):
+        X = linkage.fold_coords(p, rho)
+        _, _, lt, n_kept = _check_folded_through(monkeypatch, p, X, check, kept)
+        if i < len(states) - 1:                             # on the path
+            assert n_kept == 0
+        letters += lt.tolist()
+        Y = X.copy()
+        for v in rng.choice(inner, 12, replace=False):      # flip vertices through
+            nb = np.unique(p.edges_vertices[(p.edges_vertices == v).any(axis=1)])
+            nb = nb[nb != v]
+            Y[v] = 2.0 * X[nb].mean(axis=0) - X[v]
+        letters += _check_folded_through(monkeypatch, p, Y, check, kept)[2].tolist()
+    assert {"M", "V"} <= set(letters)
+
+
+def _hinge(letter: str, apex: tuple[float, float, float]):
+    """Two faces on the crease (0, 0, 0)-(2, 0, 0) assigned ``letter``: face 0 flat with
+    its apex at (1, 1, 0) (normal +z, the front), face 1's apex at ``apex`` (flat:
+    (1, -1, 0)); both heights over the crease 1 when the apex is at distance 1."""
+    from rigidfold.pattern import Pattern
+
+    xy = np.array([[0.0, 0.0], [2.0, 0.0], [1.0, 1.0], [1.0, -1.0]])
+    p = Pattern.from_faces(xy, np.array([[0, 1, 2], [1, 0, 3]]),
+                           assignment={(0, 1): letter})
+    X = np.c_[xy, np.zeros(4)]
+    X[3] = apex
+    return p, X
+
+
+@pytest.mark.parametrize("letter", ["V", "M"])
+def test_folded_through_kernel_at_the_crop_boundaries(letter, monkeypatch):
+    """One crease, exactly at the boundaries that decide the verdict: at 90 deg either
+    way (the cosine term exactly 0, the angle exactly ±pi/2: a valley read at -pi/2 is
+    -pi/2 + 2 pi = 3pi/2, past pi by pi/2, depth = height x sin(pi/2) = 1; a mountain at
+    +pi/2 stays pi/2, the crop's bound being strict there); folded flat onto face 0
+    (exactly ±pi: past by 0, nothing); just past 180 deg by 1e-6 (depth sin(1e-6) > eps
+    L = 2e-9: reported) and by 1e-10 (a candidate, past pi, but below it: not reported);
+    200 and 250 deg through; and within range. The kernel's candidates and the checker's
+    contacts are the numpy code's at each, and the verdicts are these."""
+    sign = 1.0 if letter == "V" else -1.0            # a valley folds face 1 up (+z)
+    kept = _counted_kernel(monkeypatch)
+
+    def apex(deg: float) -> tuple[float, float, float]:
+        t = np.radians(deg)
+        return (1.0, -np.cos(t), sign * np.sin(t))
+
+    # (apex of face 1, the kernel keeps the crease, expected FOLDED_THROUGH depth)
+    cases = [((1.0, 0.0, -sign), True, 1.0 if letter == "V" else None),  # V -pi/2, M pi/2
+             ((1.0, 0.0, sign), False, None),             # 90 deg the assigned way
+             ((1.0, 1.0, 0.0), False, None),              # flat-folded: exactly ±pi
+             ((1.0, -1.0, 0.0), False, None),             # flat
+             (apex(180.0 + np.degrees(1e-6)), True, np.sin(1e-6)),
+             (apex(180.0 + np.degrees(1e-10)), True, None),
+             (apex(200.0), True, np.sin(np.radians(20.0))),
+             (apex(250.0), True, np.sin(np.radians(70.0))),
+             (apex(120.0), False, None)]
+    for X3, candidate, want in cases:
+        p, X = _hinge(letter, X3)
+        pairs, depth, _, n_kept = _check_folded_through(monkeypatch, p, X,
+                                                        ContactChecker(p), kept)
+        assert n_kept == int(candidate), (letter, X3)
+        if want is None:
+            assert pairs.shape[0] == 0, (letter, X3)
+        else:
+            assert pairs.tolist() == [[0, 1]], (letter, X3)
+            np.testing.assert_allclose(depth, [want], rtol=1e-8)
