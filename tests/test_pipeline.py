@@ -245,6 +245,41 @@ def test_report_renders_in_headless_chromium_without_errors(dome, chromium, tmp_
     assert before != after
 
 
+# every figure cell's box, the box of the card (section) it is in, and whether the card
+# or the cell overflows sideways (scrollWidth beyond clientWidth: content cut or painted
+# under the next card)
+_FIGURE_CELLS_JS = """[...document.querySelectorAll('.stagefigs section')].flatMap(sec => {
+  const s = sec.getBoundingClientRect();
+  return [...sec.querySelectorAll('th, td')].map(c => {
+    const r = c.getBoundingClientRect();
+    return {key: c.dataset.figure || c.textContent, left: r.left, right: r.right,
+            card_left: s.left, card_right: s.right,
+            card_overflow: sec.scrollWidth - sec.clientWidth,
+            cell_overflow: c.scrollWidth - c.clientWidth};
+  });
+})"""
+
+
+@pytest.mark.parametrize("width", [1280, 700, 400])
+def test_every_figure_cell_lies_inside_its_card(dome, chromium, width):
+    """The "Every figure, by stage" cards: no key or value cell sticks out of its card
+    (long dotted keys such as fit_to_input_surface.panels_to_input_mm.max once widened
+    the design card's table past its 360 px grid cell, under the develop card)."""
+    from chromium import Page
+
+    _, out, _ = dome
+    with Page(width, 900) as page:
+        page.open(out / "report.html")
+        cells = page.evaluate(_FIGURE_CELLS_JS)
+    assert len(cells) > 80
+    assert any(c["key"] == "design.fit_to_input_surface.panels_to_input_mm.max"
+               for c in cells)
+    for c in cells:
+        assert c["card_overflow"] <= 0 and c["cell_overflow"] <= 0, (width, c)
+        assert c["card_left"] - 0.5 <= c["left"] and c["right"] <= c["card_right"] + 0.5, \
+            (width, c)
+
+
 # ---------------------------------------------------------------------- failing cases
 def test_not_converged_design_is_infeasible_and_later_stages_say_why(tmp_path):
     from rigidfold.examples import example

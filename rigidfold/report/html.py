@@ -22,6 +22,7 @@ import html
 import io
 import json
 import math
+import re
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -69,9 +70,23 @@ def _fmt(v: Any) -> str:
     return html.escape(str(v))
 
 
+LONG_VALUE = 24
+"""A figure shown in more characters than this may wrap in its cell (a list, a message);
+shorter ones (numbers, ``170.6 × 152.9``) stay on one line."""
+
+
 def _figure_cell(key: str, v: Any) -> str:
-    return (f'<td class="num" data-figure="{html.escape(key)}" '
-            f"data-value='{html.escape(json.dumps(v), quote=True)}'>{_fmt(v)}</td>")
+    text = _fmt(v)
+    cls = "num long" if len(html.unescape(text)) > LONG_VALUE else "num"
+    return (f'<td class="{cls}" data-figure="{html.escape(key)}" '
+            f"data-value='{html.escape(json.dumps(v), quote=True)}'>{text}</td>")
+
+
+def _breakable(key: str) -> str:
+    """``key`` escaped, with a line-break opportunity (``<wbr>``) after every ``.`` and
+    ``_``: a long dotted key (``fit_to_input_surface.panels_to_input_mm.max``) wraps at its
+    parts instead of widening its table past the card."""
+    return re.sub(r"([._])", r"\1<wbr>", html.escape(key))
 
 
 def _flatten(prefix: str, d: Mapping[str, Any]) -> list[tuple[str, Any]]:
@@ -86,7 +101,7 @@ def _flatten(prefix: str, d: Mapping[str, Any]) -> list[tuple[str, Any]]:
 
 
 def _figure_table(stage: str, figures: Mapping[str, Any]) -> str:
-    rows = "".join(f"<tr><th>{html.escape(k.split('.', 1)[1])}</th>{_figure_cell(k, v)}</tr>"
+    rows = "".join(f"<tr><th>{_breakable(k.split('.', 1)[1])}</th>{_figure_cell(k, v)}</tr>"
                    for k, v in _flatten(stage, figures))
     return f'<table class="figs">{rows}</table>'
 
@@ -424,8 +439,12 @@ table{border-collapse:collapse;font-size:13px} th,td{padding:2px 8px;text-align:
 border-bottom:1px solid #eee} td.num{font-variant-numeric:tabular-nums;white-space:nowrap}
 .stages{width:100%} .status{color:#fff;border-radius:4px;padding:0 6px;font-size:12px;
 white-space:nowrap}
-.stagefigs{display:grid;grid-template-columns:repeat(auto-fill,minmax(360px,1fr));gap:14px}
-.stagefigs section{background:#fff;border:1px solid #e2e2dc;border-radius:6px;padding:6px 10px}
+.stagefigs{display:grid;grid-template-columns:repeat(auto-fill,minmax(min(360px,100%),1fr));
+gap:14px}
+.stagefigs section{min-width:0;background:#fff;border:1px solid #e2e2dc;border-radius:6px;
+padding:6px 10px}
+.figs{max-width:100%} .figs th{overflow-wrap:anywhere}
+.figs td.long{white-space:normal;overflow-wrap:anywhere}
 #charts{width:100%;background:#fff;border:1px solid #e2e2dc;border-radius:6px}
 #animation{max-width:100%}
 """
