@@ -385,3 +385,30 @@ def test_vertex_relief_cli(tmp_path, capsys):
                  "--vertex-relief=-1", "-o", str(tmp_path / "x.gcode")]) == 2
     assert "--vertex-relief: must be a finite number with 0 <= x" in capsys.readouterr().err
     assert not (tmp_path / "x.gcode").exists()
+
+
+def test_unitless_pattern_cli_error_names_the_file_and_the_option(corpus, tmp_path, capsys):
+    """diagonal-cp.fold (FOLD spec examples) has no frame_unit, so its unit is 'unit': the
+    error names the file and --scale-mm (not the library's scale_mm= keyword), exit 2,
+    nothing written; with --scale-mm it is cut, and a scale that contradicts a length unit
+    is refused naming the file and the option."""
+    from rigidfold.cli import main
+    from rigidfold.foldfile import write_fold
+
+    src = corpus / "fold-spec" / "diagonal-cp.fold"
+    out = tmp_path / "d.gcode"
+    assert main(["gcode", str(src), "--machine", "laser-grbl", "-o", str(out), "-q"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert f"{src}: its unit is 'unit'" in err and "--scale-mm MM" in err
+    assert "scale_mm" not in err and not out.exists()
+    assert main(["gcode", str(src), "--machine", "laser-grbl", "--scale-mm", "100",
+                 "-o", str(out), "-q"]) == 0
+    assert out.is_file()
+    mm = tmp_path / "cp.fold"
+    write_fold(mm, miura_grid(3, 20.0))           # unit mm
+    assert main(["gcode", str(mm), "--machine", "laser-grbl", "--scale-mm", "2",
+                 "-o", str(tmp_path / "x.gcode"), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert f"{mm}: --scale-mm 2 contradicts its unit 'mm'" in err and "scale_mm" not in err
+    assert not (tmp_path / "x.gcode").exists()

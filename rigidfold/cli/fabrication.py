@@ -79,6 +79,26 @@ def _sides(profile, args) -> dict[str, str]:
     return sides
 
 
+def _check_scale(cp: Pattern, args: argparse.Namespace) -> None:
+    """The pattern's size in millimetres is known: from its length unit, or from
+    ``--scale-mm`` (which must not contradict a length unit); the errors name the input
+    file and the option, as :func:`rigidfold.export.mm_per_unit`'s (a library's) cannot."""
+    import math
+
+    from rigidfold.export import MM_PER_UNIT
+
+    unit = str(cp.meta.get("unit", "mm"))
+    if args.scale_mm is None and unit not in MM_PER_UNIT:
+        raise InputError(f"its unit is {unit!r}, which is not a length, so its size in "
+                         "millimetres is unknown: give --scale-mm MM (millimetres per "
+                         "pattern unit)", str(args.input))
+    if args.scale_mm is not None and unit in MM_PER_UNIT and \
+            not math.isclose(args.scale_mm, MM_PER_UNIT[unit], rel_tol=1e-12):
+        raise InputError(f"--scale-mm {args.scale_mm:g} contradicts its unit {unit!r} "
+                         f"({MM_PER_UNIT[unit]:g} mm per unit): it is drawn at 1:1; leave "
+                         "--scale-mm out", str(args.input))
+
+
 def cmd_gcode(args: argparse.Namespace) -> int:
     """Write OUT.gcode and its sidecar OUT.json (line ranges -> creases); a two-sided job
     (some crease on the back) writes OUT.front.gcode and OUT.back.gcode instead."""
@@ -92,6 +112,7 @@ def cmd_gcode(args: argparse.Namespace) -> int:
         raise InputError(f"--vertex-relief must be >= 0 mm, got {args.vertex_relief}")
     sides = _sides(profile, args)
     cp = crease_pattern_from(args.input, scale_mm=args.scale_mm)
+    _check_scale(cp, args)
     stem = _output_stem(args.output)
     creases = {k: v for k, v in sides.items() if k in ("M", "V")}
     if "back" not in sides.values():
