@@ -455,9 +455,71 @@ def test_report_of_a_full_run_keeps_every_stage(dome, tmp_path):
     again = _doc(copy)
     assert again["verdict"] == first["verdict"]
     assert again["stages"] == first["stages"]
+    assert again["params"] == first["params"] and first["params"]["unknown"] == {}
     # the input surface is rebuilt from the report's full example spec for its picture
     assert first["input"]["source"].startswith("example:dome:n=2,")
     assert 'id="target-surface"' in (copy / "report.html").read_text()
+
+
+def test_report_of_stages_run_one_by_one_reads_what_each_stage_used(tmp_path):
+    """`rigidfold report DIR` after design, fold, simulate and gcode were run into DIR
+    one by one: the params are read from the files each command wrote (not
+    PipelineParams() defaults), a parameter the stages recorded differently is unknown
+    with the reason, and the G-code stage counts its lines (the sidecar of `rigidfold
+    gcode` has no "lines")."""
+    pytest.importorskip("mujoco")
+    from rigidfold.cli import main
+
+    out = tmp_path / "dome"
+    cp = str(out / "pattern.fold")
+    assert main(["design", "--example", DOME, "--fold-limit", "170deg", "--scale", "0.7",
+                 "-o", str(out), "-q"]) == 0
+    assert main(["fold", cp, "-o", str(out), "-q"]) == 0
+    assert main(["simulate", cp, "--thickness", "0.5mm", "--fold-limit", "170deg",
+                 "--material", "aluminium", "-o", str(out), "-q"]) in (0, 3)
+    assert main(["gcode", cp, "--machine", "laser-grbl", "-o", str(out / "job.gcode"),
+                 "-q"]) == 0
+    assert main(["report", str(out), "-q"]) in (0, 3)
+    doc = _doc(out)
+    p = doc["params"]
+    assert p["fold_limit_deg"] == pytest.approx(170.0, rel=1e-12)
+    assert (p["thickness_mm"], p["material"], p["scale"], p["machine"]) == \
+        (0.5, "aluminium", 0.7, "laser-grbl")
+    assert p["unknown"] == {} and p["stages"] == list(STAGES)
+    n_lines = len((out / "job.gcode").read_text().splitlines())
+    side = json.loads((out / "job.json").read_text())
+    assert "lines" not in side                     # what made the report say "? lines"
+    g = doc["stages"]["gcode"]
+    assert g["figures"]["lines"] == n_lines and g["figures"]["paths"] == len(side["paths"])
+    assert g["message"] == f"{n_lines} lines, {len(side['paths'])} paths on laser-grbl"
+    assert g["files"] == {"gcode": "job.gcode", "json": "job.json"}
+    # simulate again with its default fold limit (180°): the stages now disagree, and
+    # the report says so instead of picking one (its own earlier report.json is not
+    # taken for the run's parameters)
+    assert main(["simulate", cp, "--thickness", "0.5mm", "-o", str(out), "-q"]) in (0, 3)
+    assert main(["report", str(out), "-q"]) in (0, 3)
+    p = _doc(out)["params"]
+    assert p["fold_limit"] is None and p["fold_limit_deg"] is None
+    assert p["unknown"] == {"fold_limit": "the stages used different values: design 170°, "
+                                          "simulate 180°"}
+    assert p["material"] == "steel" and p["thickness_mm"] == 0.5
+
+
+def test_report_of_a_design_alone_says_which_parameters_it_cannot_know(tmp_path):
+    """Only design ran: the sheet and the machine are unknown (null, with the reason),
+    not the defaults (no thickness, steel, laser-grbl)."""
+    from rigidfold.cli import main
+
+    out = tmp_path / "d"
+    assert main(["design", "--example", DOME, "--no-fit", "-o", str(out), "-q"]) == 0
+    main(["report", str(out), "-q"])
+    p = _doc(out)["params"]
+    assert p["fold_limit_deg"] == pytest.approx(180.0) and p["fit"] is False
+    assert p["stages"] == ["design", "develop"]
+    for name in ("thickness_mm", "material", "sim_mode", "machine", "panels", "animation"):
+        assert p[name] is None and "did not run here" in p["unknown"][name] or \
+            name in ("panels", "animation") and p["unknown"][name].startswith("neither"), name
+    assert p["unknown"]["machine"] == "gcode did not run here (no G-code sidecar)"
 
 
 def test_gallery_readme_lists_each_report_with_its_verdict(dome, tmp_path):

@@ -31,7 +31,9 @@ object's ``to_json()``), never recomputed; the extractors below only pick and re
     ``smallest_clearance_mm`` (over the kinematic samples), ``plastic_moment_nm``,
     ``max_peak_over_plastic`` (dynamic mode).
 ``gcode``
-    ``machine``, ``lines``, ``paths``, ``tool_length_mm`` by assignment,
+    ``machine``, ``lines``, ``paths`` (both counted from the G-code file and its sidecar's
+    paths when the sidecar, ``rigidfold gcode``'s, does not hold them), ``tool_length_mm``
+    by assignment,
     ``relief_holes``, ``travel_before_mm`` / ``travel_after_mm``, ``estimated_seconds``.
 """
 
@@ -48,7 +50,7 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = ["design_figures", "develop_figures", "fold_figures", "simulate_figures",
-           "gcode_figures", "write_report", "load_run"]
+           "gcode_figures", "write_report", "load_run", "recorded_params"]
 
 
 # ============================================================================ figures
@@ -175,10 +177,11 @@ def load_run(out_dir: str | os.PathLike):
     """Rebuild the :class:`~rigidfold.pipeline.PipelineResult` of the files in ``out_dir``
     and the objects the pictures need.
 
-    Reads ``report.json``'s inputs when present (a pipeline run) and otherwise each
-    stage's own file: ``solve.json`` (design, with its ``development``), ``fold.json`` +
-    ``path.fold`` (fold), ``sim.json`` (simulate), ``job.json`` or any gcode sidecar
-    (gcode). A stage without its file is ``"not run"``.
+    Reads each stage's own file: ``solve.json`` (design, with its ``development``),
+    ``fold.json`` + ``path.fold`` (fold), ``sim.json`` (simulate), ``job.json`` or any
+    gcode sidecar (gcode). A stage without its file is ``"not run"``. The params and the
+    input are ``report.json``'s when a pipeline run wrote it, and otherwise
+    :func:`recorded_params`: what the stages' files record, the rest unknown.
 
     Returns
     -------
@@ -203,12 +206,13 @@ def load_run(out_dir: str | os.PathLike):
     solve = _read_json(out / "solve.json")
     fold = _read_json(out / "fold.json")
     sim = _read_json(out / "sim.json")
-    gcode = _read_json(out / "job.json")
+    gcode_json = out / "job.json"
+    gcode = _read_json(gcode_json)
     if gcode is None:
         for p in sorted(out.glob("*.json")):
             doc = _read_json(p)
             if isinstance(doc, dict) and doc.get("format") == "rigidfold-gcode-sidecar":
-                gcode = doc
+                gcode, gcode_json = doc, p
                 break
     if not any((solve, fold, sim, gcode)):
         raise InputError("no stage output here (solve.json, fold.json, sim.json or a "
@@ -248,9 +252,15 @@ def load_run(out_dir: str | os.PathLike):
                                          simulate_figures(sim), sim, {"json": "sim.json"})
     if gcode is not None:
         summary = {k: v for k, v in gcode.items() if k != "paths"}
-        stages["gcode"] = StageReport("gcode", PASSED, f"{gcode.get('lines', '?')} lines on "
-                                      f"{gcode.get('machine')}", gcode_figures(gcode),
-                                      summary, {"json": "job.json"})
+        counted = _gcode_counts(gcode, gcode_json)
+        lines = "unknown number of" if counted.get("lines") is None else counted["lines"]
+        files = {"json": gcode_json.name}
+        if gcode_json.with_suffix(".gcode").is_file():
+            files = {"gcode": gcode_json.with_suffix(".gcode").name} | files
+        stages["gcode"] = StageReport("gcode", PASSED, f"{lines} lines, "
+                                      f"{counted.get('path_count')} paths on "
+                                      f"{gcode.get('machine')}", gcode_figures(counted),
+                                      summary, files)
     for name in STAGES:
         if name not in stages:
             stages[name] = keep(name) or StageReport(name, NOT_RUN,
@@ -263,11 +273,11 @@ def load_run(out_dir: str | os.PathLike):
             stages[name] = StageReport.from_json(name, doc)
     ordered = tuple(stages[s] for s in STAGES)
     verdict, reasons = verdict_of(ordered)
-    if previous is not None:
+    if _from_pipeline(previous):
         params = PipelineParams.from_json(previous["params"])
         source, kind = previous["input"]["source"], previous["input"]["kind"]
     else:
-        params = PipelineParams()
+        params = recorded_params(out, solve, fold, sim, gcode)
         source = str((solve or {}).get("input", {}).get("surface", out))
         kind = "surface" if solve is not None else "crease pattern"
     files = {f"{s.name}.{role}": p for s in ordered for role, p in s.files.items()}
@@ -281,6 +291,137 @@ def load_run(out_dir: str | os.PathLike):
                             __version__,
                             tuple((previous or {}).get("input", {}).get("notes") or ()))
     return result, extras
+
+
+def _from_pipeline(previous: Mapping[str, Any] | None) -> bool:
+    """Whether ``report.json`` was written by a pipeline run (or rebuilt from one): its
+    params are then the run's own. A pipeline run takes time (``seconds`` > 0); a report
+    rebuilt from stages run one by one has ``seconds`` 0 and may carry ``unknown``."""
+    return (previous is not None and float(previous.get("seconds") or 0.0) > 0.0
+            and not (previous.get("params") or {}).get("unknown"))
+
+
+def _gcode_counts(doc: dict[str, Any], sidecar: Path) -> dict[str, Any]:
+    """The sidecar with ``lines`` and ``path_count``, as the pipeline's own job.json has
+    them, for the figures: ``rigidfold gcode``'s sidecar holds neither, so the lines of
+    the G-code file beside it (OUT.json -> OUT.gcode) are counted, and its ``paths``; a
+    count that cannot be made stays None. (The stage's ``result`` stays the sidecar as
+    written.)"""
+    doc = dict(doc)
+    if doc.get("lines") is None:
+        program = sidecar.with_suffix(".gcode")
+        if program.is_file():
+            with program.open("rb") as f:
+                doc["lines"] = sum(1 for _ in f)
+    if doc.get("path_count") is None and isinstance(doc.get("paths"), list):
+        doc["path_count"] = len(doc["paths"])
+    return doc
+
+
+def recorded_params(out: Path, solve: Mapping[str, Any] | None,
+                    fold: Mapping[str, Any] | None, sim: Mapping[str, Any] | None,
+                    gcode: Mapping[str, Any] | None):
+    """The :class:`PipelineParams` of stages run one by one into ``out``, read from what
+    each wrote: ``solve.json`` (``input``, ``options``, ``seconds``) and ``pattern.fold``
+    (the generator's ``digons``) for design, ``fold.json`` and ``sim.json``
+    (``sheet``, ``mode``, ``panels``) and the G-code sidecar (``machine``,
+    ``vertex_relief_mm``). A parameter no file records, or that two stages recorded
+    differently (``design --fold-limit 170deg`` then ``simulate`` with its default
+    180°), is None with the reason in ``unknown``: never a default shown as fact."""
+    from .result import PipelineParams
+
+    seen: dict[str, list[tuple[str, Any]]] = {}   # field -> [(where, value)]
+
+    def saw(name: str, where: str, value: Any) -> None:
+        if value is not None:
+            seen.setdefault(name, []).append((where, value))
+
+    why: dict[str, str] = {}
+    if solve is not None:
+        inp, opt = solve.get("input") or {}, solve.get("options") or {}
+        for name in ("tuck", "scale", "depth_factor", "truncation"):
+            saw(name, "design", inp.get(name))
+        twist = inp.get("twist", None if inp.get("twist_deg") is None
+                        else math.radians(inp["twist_deg"]))
+        saw("twist", "design", twist)
+        for name in ("fold_limit", "fit_weight", "max_iterations", "fit"):
+            saw(name, "design", opt.get(name))
+        sec = solve.get("seconds")
+        saw("max_seconds", "design", sec.get("max_seconds") if isinstance(sec, Mapping)
+            else opt.get("max_seconds"))
+        generator = _pattern_meta(out).get("generator") or {}
+        if generator.get("digons") is False:
+            saw("digons", "design", False)
+        elif generator.get("digons"):
+            why["digons"] = ("digons were inserted; pattern.fold does not record whether "
+                             "--digons forced them or the surface has no two-colouring")
+    not_run = "design did not run here (no solve.json)"
+    for name in ("tuck", "scale", "depth_factor", "truncation", "twist", "fit_weight",
+                 "max_iterations", "fit", "max_seconds", "digons"):
+        why.setdefault(name, not_run if solve is None else f"solve.json does not record "
+                       f"{name}")
+    if sim is not None:
+        sheet = sim.get("sheet") or {}
+        saw("thickness_mm", "simulate", sheet.get("thickness_mm"))
+        saw("material", "simulate", sheet.get("material"))
+        saw("vertex_relief_mm", "simulate", sheet.get("vertex_relief_mm"))
+        saw("sim_mode", "simulate", sim.get("mode"))
+        if sheet.get("fold_limit_deg") is not None:
+            saw("fold_limit", "simulate", math.radians(sheet["fold_limit_deg"]))
+        saw("panels", "simulate", (sim.get("panels") or {}).get("model"))
+    for name in ("thickness_mm", "material", "sim_mode"):
+        why[name] = "simulate did not run here (no sim.json)"
+    if fold is not None:
+        saw("panels", "fold", (fold.get("panels") or {}).get("model"))
+    if gcode is not None:
+        saw("machine", "gcode", gcode.get("machine"))
+        saw("vertex_relief_mm", "gcode", gcode.get("vertex_relief_mm"))
+    why["machine"] = "gcode did not run here (no G-code sidecar)"
+    why["fold_limit"] = "neither design nor simulate ran here"
+    why["vertex_relief_mm"] = "neither simulate nor gcode ran here"
+    why["panels"] = "neither fold nor simulate ran here"
+    ran = ([] if solve is None else ["design"] + (["develop"] if solve.get("development")
+                                                  is not None else []))
+    ran += [n for n, doc in (("fold", fold), ("simulate", sim), ("gcode", gcode))
+            if doc is not None]
+    kw: dict[str, Any] = {"stages": tuple(ran)}
+    if fold is not None or sim is not None:
+        kw["animation"] = any((out / f).is_file() for f in ("unfold.gif", "unfold.mp4",
+                                                           "sim.gif"))
+    else:
+        why["animation"] = "neither fold nor simulate ran here"
+    for name, values in seen.items():
+        first = values[0][1]
+        if all(_same(v, first) for _, v in values[1:]):
+            kw[name] = first
+        else:
+            shown = [(w, f"{math.degrees(v):.6g}°" if name == "fold_limit" else repr(v))
+                     for w, v in values]
+            why[name] = ("the stages used different values: "
+                         + ", ".join(f"{w} {v}" for w, v in shown))
+            kw.pop(name, None)
+    unknown = {}
+    for name in PipelineParams.__dataclass_fields__:
+        if name != "unknown" and name not in kw:
+            kw[name] = None
+            unknown[name] = why[name]
+    return PipelineParams(**kw, unknown=unknown)
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, float) or isinstance(b, float):
+        try:
+            return math.isclose(float(a), float(b), rel_tol=1e-9, abs_tol=1e-12)
+        except (TypeError, ValueError):
+            return False
+    return a == b
+
+
+def _pattern_meta(out: Path) -> dict[str, Any]:
+    """``rigidfold:meta`` of ``out/pattern.fold`` (the generator's parameters), or {}."""
+    doc = _read_json(out / "pattern.fold")
+    meta = (doc or {}).get("rigidfold:meta")
+    return meta if isinstance(meta, dict) else {}
 
 
 def _surface_of(source: str):

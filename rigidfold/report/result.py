@@ -76,6 +76,12 @@ class PipelineParams:
         free-join trial unfolding bends become M/V creases
         (:func:`rigidfold.bending.crease_joins`) before the crease pattern is written,
         folded, simulated and scored.
+    unknown : dict of str to str
+        Fields whose value is not known, each with the reason; those fields hold None.
+        Empty for a pipeline run; :func:`rigidfold.report.load_run` fills it for a
+        directory written by ``design`` / ``fold`` / ``simulate`` / ``gcode`` one by one,
+        whose files do not record every parameter (or record different ones per stage),
+        rather than present a default as what the run used.
     """
 
     tuck: str = "star"
@@ -97,9 +103,22 @@ class PipelineParams:
     stages: tuple[str, ...] = STAGES
     animation: bool = True
     panels: str = "rigid"
+    unknown: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "stages", tuple(self.stages))
+        object.__setattr__(self, "unknown", dict(self.unknown))
+        names = {f.name for f in fields(self)} - {"unknown"}
+        for name in self.unknown:
+            if name not in names or getattr(self, name) is not None:
+                raise InputError(f"unknown parameter {name!r} must be a field holding "
+                                 f"None, got {getattr(self, name, '(no such field)')!r}")
+        if self.unknown:
+            # the known fields are checked as usual: a stand-in for each unknown one
+            defaults = PipelineParams()
+            type(self)(**{f: getattr(defaults if f in self.unknown else self, f)
+                          for f in names})
+            return
         if self.panels not in ("rigid", "triangulated"):
             raise InputError(f"panels must be 'rigid' or 'triangulated', got "
                              f"{self.panels!r}")
@@ -121,10 +140,11 @@ class PipelineParams:
 
     def to_json(self) -> dict[str, Any]:
         """Every field, JSON-ready (``stages`` as a list, ``fold_limit`` in radians and
-        ``fold_limit_deg``)."""
+        ``fold_limit_deg``; an unknown field null, its reason in ``unknown``)."""
         out = asdict(self)
         out["stages"] = list(self.stages)
-        out["fold_limit_deg"] = math.degrees(self.fold_limit)
+        out["fold_limit_deg"] = (None if self.fold_limit is None
+                                 else math.degrees(self.fold_limit))
         return out
 
     @classmethod
