@@ -66,6 +66,9 @@ def _why_unwritable(path: Path, err: OSError) -> str:
     parent = path.parent
     if err.errno == errno.ENAMETOOLONG:
         return "the file name is too long for the file system"
+    if err.errno == errno.EROFS:
+        # before "does not exist": a folder that cannot be made there is missing too
+        return "the file system is read-only"
     if isinstance(err, IsADirectoryError) or _is_dir(path):
         return "is a folder, not a file"
     for up in (parent, *parent.parents):

@@ -233,8 +233,11 @@ def run_pipeline(source: Any, params: PipelineParams, out_dir: str | os.PathLike
     else:
         sheet = _read_sheet(source, kind)
     _check_options(params)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    from .atomic import make_output_dir
+
+    # a file in the way or a folder that cannot be made: one error naming it (it was a
+    # traceback, exit 1)
+    out = make_output_dir(out_dir)
     reports: dict[str, StageReport] = {}
     ctx: dict[str, Any] = {}
 

@@ -76,7 +76,7 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("status", "string"), ("verdict", "string"), ("message", "string"),
     *((f"{s}_status", "string") for s in STAGES),
     ("iterations", "int64"), ("final_residual", "float64"), ("hausdorff_mm", "float64"),
-    ("dof", "int64"), ("fold_fraction", "float64"), ("first_collision_fraction", "float64"),
+    ("dof", "int64"), ("final_fraction", "float64"), ("first_collision_fraction", "float64"),
     ("first_clash_fraction", "float64"), ("smallest_clearance_mm", "float64"),
     ("suggested_relief_mm", "float64"), ("machine_seconds", "float64"),
     ("report", "string"),
@@ -246,7 +246,10 @@ def row_of_report(report: Mapping[str, Any]) -> dict[str, Any]:
     row["hausdorff_mm"] = _float(_get(d, "fit_to_input_surface", "hausdorff_mm"))
     f = _get(st, "fold", "figures") or {}
     row["dof"] = f.get("dof")
-    row["fold_fraction"] = _float(f.get("final_fraction"))
+    # progress of the fold stage's path towards its goal (1: got there; flat for a
+    # design), fold.json's final_fraction: it was headed "fold_fraction", which fold.json
+    # uses for how far folded (0 at flat), the opposite reading for an unfolded design
+    row["final_fraction"] = _float(f.get("final_fraction"))
     row["first_collision_fraction"] = _float(_get(f, "first_collision", "fraction"))
     s = _get(st, "simulate", "figures") or {}
     row["first_clash_fraction"] = _float(s.get("first_clash_fraction"))

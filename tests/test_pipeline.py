@@ -569,3 +569,28 @@ def test_simulation_of_a_drawing_is_measured_against_the_fold_asked_for(corpus, 
     # reached exactly when the fold stage got there (to reach_tol, or at the fold limit)
     assert sim["checks"]["reached"] == (fold["final_fraction"] >= 1 - 1e-3
                                         or fold["status"] == "fold limit")
+
+
+def test_pipeline_into_a_file_is_one_error_naming_it(tmp_path, capsys):
+    """`pipeline -o X` where X is a file: one line naming X, exit 2, the file untouched
+    (it was a FileExistsError traceback, exit 1; every other command said this)."""
+    from rigidfold.cli import main
+
+    afile = tmp_path / "afile"
+    afile.write_text("mine\n")
+    assert main(["pipeline", "--example", "dome:n=2", "-q", "-o", str(afile)]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and str(afile) in err and "not a folder" in err
+    assert afile.read_text() == "mine\n"
+
+
+def test_a_read_only_file_system_is_named_as_such():
+    """EROFS is told apart from a missing folder (the folder that cannot be made there
+    is missing too, which the message used to blame)."""
+    import errno
+
+    from rigidfold.atomic import _why_unwritable
+
+    err = OSError(errno.EROFS, "Read-only file system")
+    assert _why_unwritable(Path("/nonexistent-ro/new/x.fold"), err) == \
+        "the file system is read-only"

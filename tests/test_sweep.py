@@ -108,6 +108,7 @@ def test_two_worker_local_cluster_gives_the_serial_table(sweep_file, serial):
 
 def test_the_table_says_what_each_stage_did(serial):
     rows = table(serial / "results.parquet")
+    folds = 0
     for row in rows:
         report = json.loads((serial / "runs" / row["folder"] / "report.json").read_text())
         for stage, doc in report["stages"].items():
@@ -115,6 +116,15 @@ def test_the_table_says_what_each_stage_did(serial):
         assert row["message"] == " ".join(report["reasons"][0].split())
         assert (row["verdict"] == "feasible") == all(
             doc["status"] == "passed" for doc in report["stages"].values())
+        # the fold's reach is fold.json's final_fraction, under that name (it was
+        # headed fold_fraction, which fold.json uses for how far folded: 0 at flat)
+        fold_json = serial / "runs" / row["folder"] / "fold.json"
+        if fold_json.exists():
+            doc = json.loads(fold_json.read_text())
+            assert row["final_fraction"] == doc["final_fraction"]
+            assert "fold_fraction" not in row
+            folds += 1
+    assert folds > 0
 
 
 def test_each_row_is_the_pipeline_run_alone_with_those_parameters(serial, tmp_path):
