@@ -241,8 +241,11 @@ class RegularizeResult:
                      f"(the drawing's nearest misses by {self.loop_before:.1e})")
         elif self.missing:
             state = f"; only Kawasaki made exact: {self.missing}"
+        # no vertex moved: no vertex to name (it said "vertex -1")
+        which = f"vertex {self.max_move_vertex}, " if self.max_move_vertex >= 0 else \
+            "no vertex moved, "
         return (f"regularised: largest vertex move {self.max_move:.3g} {self.unit} "
-                f"(vertex {self.max_move_vertex}, tolerance {self.tolerance:.3g} "
+                f"({which}tolerance {self.tolerance:.3g} "
                 f"{self.unit}); Kawasaki at {self.n_rows} vertices to "
                 f"{self.residual_after:.1e} rad (was {self.residual_before:.1e}){state}")
 

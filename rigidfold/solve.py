@@ -915,7 +915,12 @@ def _message(status: Status, violations, intersections, pattern: Pattern, X) -> 
                      f"{intersections['vertex_adjacent']} vertex-adjacent) around "
                      f"({c[0]:.4g}, {c[1]:.4g}, {c[2]:.4g})")
     hint = ""
-    if status is not Status.CONVERGED:
+    if status is Status.TIME_LIMIT:
+        # the cap stopped it, not the design: the way on is a longer solve
+        hint = "; the time cap stopped the solve: raise --max-seconds"
+    elif status is Status.ITERATION_LIMIT:
+        hint = "; the iteration cap stopped the solve: raise --max-iterations"
+    elif status is not Status.CONVERGED:
         hint = "; " + _scale_hint(pattern.meta.get("generator", {}).get("scale")) + \
             ", a smaller surface curvature, or cut the surface where it fails"
     return f"{status.value}: " + ("; ".join(where) if where else "residual did not reach "

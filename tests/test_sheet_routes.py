@@ -340,3 +340,15 @@ def test_a_folded_form_rounded_within_the_tolerance_is_folded(tmp_path, capsys):
     assert 1e-6 < defect < FOLDED_ANGLE_SUM_TOL
     assert main(["fold", str(src), "-q", "-o", str(tmp_path / "out")]) in (0, 3)
     assert (tmp_path / "out" / "fold.json").exists()
+
+
+def test_a_drawing_that_needs_no_move_names_no_vertex(tmp_path, capsys):
+    """Origami Simulator's simple vertex is exact already: the note says no vertex
+    moved (it said "vertex -1")."""
+    from rigidfold.cli import main
+
+    src = Path(__file__).resolve().parent / "data" / "corpus" / "origamisimulator" / \
+        "simpleVertex.svg"
+    assert main(["import", str(src), "-o", str(tmp_path / "sv.fold")]) == 0
+    out = capsys.readouterr().out
+    assert "largest vertex move 0 mm (no vertex moved," in out and "vertex -1" not in out

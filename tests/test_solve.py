@@ -173,6 +173,20 @@ def test_failure_hint_names_the_scale_direction_that_converges():
     assert s < 1.0 and solve(tessellate(example("dome"), scale=s)).status is Status.CONVERGED
 
 
+def test_a_capped_solve_says_to_raise_the_cap_not_to_change_the_scale():
+    """A solve stopped by --max-seconds or --max-iterations says so and names that
+    option; the scale advice is for designs that fail on their own."""
+    from rigidfold.solve import SolveOptions
+
+    pattern = tessellate(example("dome:n=2"), scale=0.8)
+    res = solve(pattern, SolveOptions(max_iterations=1))
+    assert res.status is Status.ITERATION_LIMIT
+    assert "raise --max-iterations" in res.message and "--scale" not in res.message
+    res = solve(pattern, SolveOptions(max_seconds=1e-3))
+    assert res.status is Status.TIME_LIMIT
+    assert "raise --max-seconds" in res.message and "--scale" not in res.message
+
+
 @pytest.mark.slow
 def test_failure_hint_at_a_small_scale_says_larger_and_that_converges():
     res = solve(tessellate(example("bell:c=2"), scale=0.2))
