@@ -366,12 +366,18 @@ def check_patterns(frames: Sequence[tuple[str, Pattern, FloatArray | None, bool]
             bad.append({"frame": label, "faces": [int(f), int(g)],
                         "kind": K(int(k)).name.lower(), "local": local})
     through = bool(bad) and all(b["kind"] == "folded_through" for b in bad)
-    checks.append(_result("intersections", bad, None, None,
-                          f"no faces cross in {n_frames} frame(s)",
-                          f"{n_local} local and {n_global} global face pair(s) cross" +
-                          ("; every one at a crease folded past ±180° (see "
-                           "mv_fold_angles)" if through else ""),
-                          count=n_local + n_global))
+    if n_frames == 0:
+        # every frame a flat folded state: no geometry to test (it said PASS "no faces
+        # cross in 0 frame(s)")
+        checks.append(Check("intersections", "skip", "every frame is flat-folded: its "
+                            "layer order is not in the coordinates"))
+    else:
+        checks.append(_result("intersections", bad, None, None,
+                              f"no faces cross in {n_frames} frame(s)",
+                              f"{n_local} local and {n_global} global face pair(s) cross" +
+                              ("; every one at a crease folded past ±180° (see "
+                               "mv_fold_angles)" if through else ""),
+                              count=n_local + n_global))
     # ---------------------------------------------------------------- slivers and gaps
     if cp_item is None:       # a folded form's vertices may touch and its faces stack
         checks.append(Check("slivers", "skip", "no crease pattern frame"))
@@ -442,8 +448,11 @@ def check_document(doc, tol: ValidityTolerances | None = None) -> Validity:
     if not frames:
         raise InputError("no frame with faces to check", doc.source)
     if claims_flat:
+        # said only where they are: with no crease pattern frame they are skipped
+        done = "Kawasaki and Maekawa checked" if any(f[3] for f in frames) else \
+            "Kawasaki and Maekawa need its crease pattern frame, which the file lacks"
         notes.append("flat-foldability claimed (a flat folded frame or every crease at "
-                     "±180°): Kawasaki and Maekawa checked")
+                     f"±180°): {done}")
     return check_patterns(frames, tol, claims_flat=claims_flat, source=doc.source,
                           notes=notes)
 

@@ -399,3 +399,17 @@ def test_crease_read_beyond_180_in_its_range_is_against_its_assignment(tmp_path)
     doc["edges_assignment"][0] = "M"
     path.write_text(json.dumps(doc))
     assert check_file(path).check("mv_fold_angles").status == "pass"
+
+
+def test_a_flat_folded_form_alone_skips_what_it_cannot_check(corpus):
+    """The FOLD spec's diagonal-folded.fold is one flat-folded frame: intersections are
+    skipped (it said PASS "no faces cross in 0 frame(s)"), and the note does not claim
+    Kawasaki and Maekawa were checked when they were skipped; with a crease pattern
+    frame (diagonal-cp.fold) they are checked and the note says so."""
+    v = check_file(corpus / "fold-spec" / "diagonal-folded.fold")
+    assert v.check("intersections").status == "skip"
+    assert v.check("kawasaki").status == "skip"
+    assert not any("Kawasaki and Maekawa checked" in n for n in v.notes)
+    cp = check_file(corpus / "fold-spec" / "diagonal-cp.fold")
+    assert cp.check("kawasaki").status == "pass"
+    assert any("Kawasaki and Maekawa checked" in n for n in cp.notes)
