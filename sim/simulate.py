@@ -361,9 +361,13 @@ def simulate(pattern: Pattern, sheet: Sheet, *, target: ArrayLike | None = None,
                       + (f"; {ncap} capped at {sm.options.relief_cap:g} of a side (narrower "
                          "there)" if ncap else ""))
     if sm.capped_creases.size:
-        passed.append(f"insets: {sm.capped_creases.size} of {sm.creases.size} creases "
-                      "need a relief wider than the cap (inset_cap × inradius); panels "
-                      "there clash where real thick panels would")
+        # a note, not a doubt about the verdict: the capped collision prisms keep more
+        # of the panel than the wedge allows, so the model is stricter there
+        passed.append(f"insets: at {sm.capped_creases.size} of {sm.creases.size} creases "
+                      "the hinge wedge is wider than the collision inset may be "
+                      "(inset_cap × inradius); the collision prisms keep more of those "
+                      "panels, so any clash there is still found (the model is stricter "
+                      "there, not looser)")
     verdict = (Verdict.INFEASIBLE if failed else Verdict.INCOMPLETE if short
                else Verdict.FEASIBLE)
     reasons = tuple(failed + short + passed)
