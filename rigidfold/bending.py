@@ -113,7 +113,7 @@ class PanelBending:
     def sentence(self) -> str:
         """One clause for the command's output."""
         where = self.message if self.reached else (
-            f"stops at fraction {self.final_fraction:.4f} ({self.status.value})")
+            f"stops at path fraction {self.final_fraction:.4f} ({self.status.value})")
         return (f"with {self.model}: {where}, its panels bending along their joins by "
                 f"up to {self.max_bend_deg:.3g}°")
 
@@ -231,7 +231,7 @@ class CreasedJoins:
         """One line for the command's output."""
         t = self.trial
         how = t.message if t.reached else (
-            f"stopped at fraction {t.final_fraction:.4f}, {t.status.value}")
+            f"stopped at path fraction {t.final_fraction:.4f}, {t.status.value}")
         text = (f"panels triangulated: {self.creased.size} of {self.joins} joins creased "
                 f"({self.mountains} M, {self.valleys} V), bending by up to "
                 f"{self.max_bend_deg:.3g}° in a trial with {t.model} ({how})")
@@ -273,7 +273,7 @@ def crease_joins(pattern: Pattern, *, to: float | ArrayLike = 0.0,
     idx = np.flatnonzero(joins)
     rigid = motion.fold_path(pattern, to=to, target=target, start=start, options=o)
     if got_there(rigid):
-        return (f"rigid panels already fold it: {rigid.status.value} at fraction "
+        return (f"rigid panels already fold it: {rigid.status.value} at path fraction "
                 f"{float(rigid.fraction[-1]):.4f}")
     opts = dataclasses.replace(o, held=o.held.replace("J", ""), stiff="")
     trial = _run("free joins", pattern, joins,
@@ -283,7 +283,7 @@ def crease_joins(pattern: Pattern, *, to: float | ArrayLike = 0.0,
         # no further than rigid panels (the FOLD spec's box, already colliding at its
         # start: the trial bent 7 joins by 3e-5 deg and stayed at fraction 0.0000)
         return (f"a trial with the joins free gets no further than rigid panels "
-                f"(fraction {got:.4f} against {rigid_got:.4f}, {trial.status.value})")
+                f"(path fraction {got:.4f} against {rigid_got:.4f}, {trial.status.value})")
     rho = np.asarray(trial.path.fold_angles)[:, idx]           # (keyframes, joins)
     up, down = rho.max(axis=0, initial=0.0), -rho.min(axis=0, initial=0.0)
     bent = np.maximum(up, down) > ZERO_TOL

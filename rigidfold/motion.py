@@ -1105,7 +1105,7 @@ class _Integrator:
         if tmax <= o.stationary_tol * dmax:
             return FoldStatus.CLOSEST, (
                 f"{self.closest_what()}: stopped at the closest reachable "
-                f"state (locally), max |rho - target| = {dmax:.3g} rad, fraction "
+                f"state (locally), max |rho - target| = {dmax:.3g} rad, path fraction "
                 f"{self.fraction(self.rho):.4f}")
         # rank changes (bifurcation indicator; small systems only, see FoldOptions)
         if o.monitor_rank and L.n_constraints * L.n_variables <= o.monitor_limit \
@@ -1154,7 +1154,7 @@ class _Integrator:
                     return FoldStatus.FOLD_LIMIT, (
                         f"crease(s) {_edge_names(pattern, edges)} reached the fold limit "
                         f"{np.degrees(o.fold_limit):.6g}° (within {o.limit_tol:g} rad) "
-                        f"at fraction {self.fraction(self.rho):.4f}")
+                        f"at path fraction {self.fraction(self.rho):.4f}")
                 r = np.where(outward, gap / np.abs(t), np.inf)
                 k = int(np.argmin(r))
                 limits[f"limit:{int(free[k])}"] = o.event_fraction * float(r[k])
@@ -1212,11 +1212,11 @@ class _Integrator:
                     edges = free[np.isin(free, wrong)] if wrong.size else []
                     return FoldStatus.BLOCKED, (
                         f"going on would flip crease(s) {_edge_names(pattern, wrong)} "
-                        f"against their assignment, at fraction "
+                        f"against their assignment, at path fraction "
                         f"{self.fraction(self.rho):.4f}")
                 return FoldStatus.STALLED, (
                     f"the corrector failed ({last_reason}) at every step down to "
-                    f"{o.min_step:g} rad at fraction {self.fraction(self.rho):.4f}: a "
+                    f"{o.min_step:g} rad at path fraction {self.fraction(self.rho):.4f}: a "
                     "singular state (a bifurcation or a locked configuration)")
         self.rho = rho
         self.objectives.append(self.objective(rho))
@@ -1230,7 +1230,7 @@ class _Integrator:
                 return self.closest_or_stalled(t, d, (
                     f"no progress over the last {w} steps (distance to the target down "
                     f"by {(f0 - f1) / f0:.2g} of itself), max |rho - target| = "
-                    f"{dmax:.3g} rad, fraction {self.fraction(rho):.4f}"))
+                    f"{dmax:.3g} rad, path fraction {self.fraction(rho):.4f}"))
         w = o.creep_window
         if len(self.objectives) > w and not self.changed_recently(w):
             f0, f1 = self.objectives[-w - 1], self.objectives[-1]

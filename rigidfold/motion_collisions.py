@@ -546,11 +546,11 @@ class _Checker:
         fc = _collision_record(pattern, c_hi, X_hi, rho_hi, interp.fraction(hi),
                                (interp.fraction(lo), interp.fraction(hi)),
                                cut.n_keyframes - 1)
-        msg = (f"collision at fraction {fc['fraction']:.4f}: faces "
+        msg = (f"collision at path fraction {fc['fraction']:.4f}: faces "
                f"{fc['faces'][0]} ({fc['kind'][0].lower()}"
                + (f", and {len(fc['faces']) - 1} more pairs" if len(fc['faces']) > 1
                   else "") + f") at {np.round(fc['position'], 6).tolist()}; the "
-               f"path stops at fraction {float(cut.fraction[-1]):.4f}")
+               f"path stops at path fraction {float(cut.fraction[-1]):.4f}")
         return FoldReport(cut, FoldStatus.COLLISION, msg, fc, touching, coplanar,
                           self.checks, _dof(cut, path, options))
 

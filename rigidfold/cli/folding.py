@@ -89,7 +89,7 @@ def cmd_fold(args: argparse.Namespace) -> int:
     if not getattr(args, "quiet", False):
         print(f"{report.status.value}: {report.message}; fold fraction "
               f"{float(path.fold_fraction[-1]):.4f} (asked {to:g}), largest fold angle "
-              f"{np.degrees(path.max_fold_angle):.4g}°; {_dof_text(report)}")
+              f"on the path {np.degrees(path.max_fold_angle):.4g}°; {_dof_text(report)}")
         if isinstance(bending, tuple):
             from ..bending import bending_summary
 
