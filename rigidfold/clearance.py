@@ -34,8 +34,10 @@ so a flat sheet is clean when ``theta >= 60°`` for every vertex-adjacent pair (
 and every triangulation whose sector angles at a vertex sum to ≥ 60° between two
 non-adjacent sectors' bisectors); pass a larger ``inset`` for finer fans.
 
-Edge-adjacent pairs (two shared vertices) are **skipped**: their contact is governed by the
-fold angle of their crease alone (two panels of thickness ``t`` hinged on their mid-planes
+Edge-adjacent pairs (two shared vertices) are **skipped**, and so, given the sheet's panels
+(``panels``, ``hinges``: :func:`panel_hinges`), are vertex-adjacent pairs in one rigid
+panel or in two panels that a crease hinges at the shared vertex: their contact is
+governed by the fold angle of their crease alone (two panels of thickness ``t`` hinged on their mid-planes
 collide when folded past about ``pi - 2 atan(t / (2 inset))``), which the caller can check
 on the fold angles directly; :func:`rigidfold.intersect.find_intersections` reports them
 folded through.
@@ -271,8 +273,55 @@ def _inset_triangles(T: FloatArray, inset: float) -> FloatArray:
     return T + delta[:, None, None] * u
 
 
+def panel_hinges(faces_vertices: ArrayLike, edges_vertices: ArrayLike,
+                 edges_faces: ArrayLike, edges_assignment: ArrayLike,
+                 rigid: str = "JF") -> tuple[IntArray, IntArray]:
+    """The ``panels`` and ``hinges`` of :func:`thick_clashes` for a sheet: faces joined by
+    interior edges whose assignment is in ``rigid`` form a panel; every other interior
+    edge hinges its two panels at both of its vertices."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    Fv = np.asarray(faces_vertices, np.int64)
+    ev, ef = np.asarray(edges_vertices, np.int64), np.asarray(edges_faces, np.int64)
+    interior = ef[:, 1] >= 0
+    join = interior & np.isin(np.asarray(edges_assignment), list(rigid))
+    n = Fv.shape[0]
+    g = coo_matrix((np.ones(int(join.sum())), (ef[join, 0], ef[join, 1])), shape=(n, n))
+    _, panel = connected_components(g, directed=False)
+    panel = panel.astype(np.int64)
+    crease = interior & ~join
+    pa, pb = panel[ef[crease, 0]], panel[ef[crease, 1]]
+    lo, hi = np.minimum(pa, pb), np.maximum(pa, pb)
+    hinges = np.concatenate([np.stack([lo, hi, ev[crease, 0]], axis=1),
+                             np.stack([lo, hi, ev[crease, 1]], axis=1)])
+    return panel, hinges
+
+
+def _hinged_at_their_vertex(F: IntArray, pairs: IntArray, shared: IntArray,
+                            panel: IntArray, hinges: IntArray) -> NDArray[np.bool_]:
+    """Pairs sharing one vertex whose faces lie in one panel or in two panels hinged at
+    that vertex (:func:`thick_clashes`)."""
+    out = np.zeros(pairs.shape[0], dtype=bool)
+    one = np.flatnonzero(shared == 1)
+    if one.size == 0:
+        return out
+    fa, fb = F[pairs[one, 0]], F[pairs[one, 1]]
+    common = (fa[:, :, None] == fb[:, None, :]).any(axis=2)          # (K, 3) in fa
+    v = fa[np.arange(one.size), np.argmax(common, axis=1)]
+    pa, pb = panel[pairs[one, 0]], panel[pairs[one, 1]]
+    lo, hi = np.minimum(pa, pb), np.maximum(pa, pb)
+    n_v = int(max(F.max(initial=0), hinges[:, 2].max(initial=0))) + 1
+    n_p = int(max(panel.max(initial=0), hinges[:, :2].max(initial=0))) + 1
+    key = (lo * n_p + hi) * n_v + v
+    known = (hinges[:, 0] * n_p + hinges[:, 1]) * n_v + hinges[:, 2]
+    out[one] = (pa == pb) | np.isin(key, known)
+    return out
+
+
 def thick_clashes(coords: ArrayLike, faces: ArrayLike, thickness: float, *,
-                  inset: float | None = None) -> Clashes:
+                  inset: float | None = None, panels: ArrayLike | None = None,
+                  hinges: ArrayLike | None = None) -> Clashes:
     """Pairs of panels of a sheet of thickness ``thickness`` that overlap.
 
     Parameters
@@ -287,6 +336,16 @@ def thick_clashes(coords: ArrayLike, faces: ArrayLike, thickness: float, *,
         Corner clearance at shared vertices (default ``thickness``): how far each
         triangle's copy of a shared vertex moves towards its incentre; capped per triangle
         at half its inradius.
+    panels, hinges : optional
+        ``panels`` (F,) the rigid panel of every face (faces joined by J/F edges) and
+        ``hinges`` (H, 3) rows ``(panel a, panel b, vertex)`` with ``a < b``: the panels
+        a crease joins, at each of its two vertices. A pair sharing one vertex is then
+        skipped when both faces lie in one panel (coplanar, rigidly joined) or in two
+        panels hinged at that vertex: their corners meet at the hinge, whose contact is
+        the crease's fold angle, as for edge-adjacent pairs. Without them, a triangle of
+        a quad panel met the triangle across the quad's crease at its end vertex and
+        "clashed" at 110° (Origami Simulator's square base, 0.5 mm: at 57.5 % of the
+        path, where the MuJoCo panels first meet at 99.8 %).
 
     Returns
     -------
@@ -315,6 +374,11 @@ def thick_clashes(coords: ArrayLike, faces: ArrayLike, thickness: float, *,
     shared = shared_vertex_counts(F, pairs)
     keep = shared < 2
     pairs, shared = pairs[keep], shared[keep]
+    if panels is not None and pairs.shape[0]:
+        keep = ~_hinged_at_their_vertex(F, pairs, shared, np.asarray(panels, np.int64),
+                                        np.asarray(hinges if hinges is not None
+                                                   else np.empty((0, 3)), np.int64))
+        pairs, shared = pairs[keep], shared[keep]
     if pairs.shape[0] == 0:
         return empty
     T = X[F]

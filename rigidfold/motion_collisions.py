@@ -64,7 +64,7 @@ from numpy.typing import ArrayLike, NDArray
 from . import linkage, motion
 from .motion import FoldStatus
 from .errors import InputError
-from .clearance import Clashes, thick_clashes
+from .clearance import Clashes, panel_hinges, thick_clashes
 from .intersect import ContactChecker, ContactKind, Contacts, find_intersections
 from .linalg import NormalEquations
 from .pattern import Pattern
@@ -410,10 +410,17 @@ def fold_with_collisions(pattern: Pattern, *, to: float | ArrayLike = 0.0,
     o = collision_options or CollisionOptions()
 
     contacts = _contact_checker(pattern, o.eps)
+    # the panels (held edges join faces rigidly) and where creases hinge them: a corner
+    # pair at a hinge is the crease's fold angle, not a clash (clearance.thick_clashes)
+    panels, hinges = panel_hinges(pattern.faces_vertices, pattern.edges_vertices,
+                                  pattern.edges_faces, pattern.edges_assignment,
+                                  (options or motion.FoldOptions()).held) \
+        if thickness > 0.0 else (None, None)
 
     def check(X: FloatArray) -> _Check:
         return _Check(contacts(X),
-                      thick_clashes(X, pattern.faces_vertices, thickness)
+                      thick_clashes(X, pattern.faces_vertices, thickness, panels=panels,
+                                    hinges=hinges)
                       if thickness > 0.0 else None)
     if options is not None and not options.record_coords:
         raise InputError("options.record_coords must be True: collisions are checked on "

@@ -200,3 +200,27 @@ def test_thick_fan_clashes_before_zero_thickness_penetration():
         assert not (find_intersections(V, F).kind == ContactKind.PENETRATING).any()
         prev = r_t
     assert first(clash_fixed(1e-4), grid) <= r_zero
+
+
+def test_corners_at_a_hinge_are_the_creases_fold_angle_not_a_clash():
+    """A quad panel (two triangles, J diagonal) hinged to a triangle along a crease and
+    folded over it: the quad's far triangle meets the triangle only at the hinge's end
+    vertex. Face by face that pair "clashed" from 120°; given the panels and hinges it is
+    the crease's business (its fold angle), as the edge-adjacent pair is. With the
+    diagonal a crease instead (three panels), the pair is no longer hinged at that vertex
+    and is still reported."""
+    from rigidfold.clearance import panel_hinges
+
+    ev = np.array([[0, 1], [1, 2], [0, 2], [2, 3], [0, 3], [1, 4], [0, 4]])
+    ef = np.array([[0, 2], [0, -1], [0, 1], [1, -1], [1, -1], [2, -1], [2, -1]])
+    F = np.array([[0, 1, 2], [0, 2, 3], [0, 1, 4]])
+    for deg in (120, 150, 170):
+        c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+        V = np.array([[0, 0, 0], [1, 0, 0], [1, c, s], [0, c, s], [0.5, -1, 0]])
+        assert thick_clashes(V, F, 0.05).pairs.tolist() == [[1, 2]], deg
+        panels, hinges = panel_hinges(F, ev, ef, ["M", "B", "J", "B", "B", "B", "B"])
+        assert panels.tolist() == [0, 0, 1]
+        assert len(thick_clashes(V, F, 0.05, panels=panels, hinges=hinges)) == 0, deg
+        panels, hinges = panel_hinges(F, ev, ef, ["M", "B", "V", "B", "B", "B", "B"])
+        assert thick_clashes(V, F, 0.05, panels=panels,
+                             hinges=hinges).pairs.tolist() == [[1, 2]], deg
