@@ -95,7 +95,7 @@ from .pattern import Pattern
 
 __all__ = [
     "MM_PER_UNIT", "DXF_LAYERS", "PDF_STYLES", "FOOTER_MM", "FOOTER_WIDTH_MM", "PAGE_SIZES_MM",
-    "mm_per_unit", "crease_segments", "write_design_fold", "write_dxf", "write_pdf",
+    "mm_per_unit", "pattern_in_mm", "crease_segments", "write_design_fold", "write_dxf", "write_pdf",
     "pdf_layout", "export_mesh", "MESH_FORMATS",
 ]
 
@@ -176,6 +176,32 @@ def mm_per_unit(pattern: Pattern, scale_mm: float | None = None) -> float:
                          "(scale_mm=..., on the command line --scale-mm MM, millimetres "
                          "per pattern unit)")
     return MM_PER_UNIT[unit]
+
+
+def pattern_in_mm(pattern: Pattern, scale_mm: float | None = None) -> Pattern:
+    """``pattern`` with its coordinates (and targets) in millimetres, ``meta["unit"]``
+    ``"mm"``; ``pattern`` itself when it already is in mm.
+
+    The scale is :func:`mm_per_unit` (the pattern's length unit, or ``scale_mm`` for a
+    unitless one), so that the simulation sizes a sheet exactly as the G-code cuts it.
+
+    Raises
+    ------
+    InputError
+        As :func:`mm_per_unit`: a unit that is not a length and no ``scale_mm``, or a
+        ``scale_mm`` that contradicts the pattern's length unit.
+
+    >>> p = Pattern.from_faces([[0, 0], [1, 0], [0, 1]], [[0, 1, 2]], meta={"unit": "in"})
+    >>> q = pattern_in_mm(p)
+    >>> q.vertices_coords[1].tolist(), q.meta["unit"], pattern_in_mm(q) is q
+    ([25.4, 0.0, 0.0], 'mm', True)
+    """
+    s = mm_per_unit(pattern, scale_mm)
+    if s == 1.0 and str(pattern.meta.get("unit", "mm")) == "mm":
+        return pattern
+    return pattern.replace(vertices_coords=np.asarray(pattern.vertices_coords) * s,
+                           vertices_target=np.asarray(pattern.vertices_target) * s,
+                           meta={**pattern.meta, "unit": "mm"})
 
 
 def _check_flat(pattern: Pattern, what: str) -> None:
