@@ -39,6 +39,7 @@ from numpy.typing import NDArray
 
 from rigidfold import linkage
 from rigidfold.errors import InputError
+from rigidfold.export import pattern_in_mm
 
 from ._mujoco import require_mujoco
 from .model import MM, ModelOptions, SheetModel, build_model
@@ -172,11 +173,13 @@ def _smoothstep(x: float) -> tuple[float, float]:
 def run_dynamic(pattern, sheet, path: SimPath, *, model_options: ModelOptions | None = None,
                 options: DynamicOptions | None = None,
                 progress: Callable[[dict[str, Any]], None] | None = None) -> DynamicRun:
-    """Drive the sheet along ``path`` (see the module notes) and measure it."""
+    """Drive the sheet along ``path`` (see the module notes) and measure it (``pattern``
+    in its ``meta["unit"]``, converted to mm as :func:`sim.model.build_model` does)."""
     import time as _time
 
     mj = require_mujoco()
     o = options or DynamicOptions()
+    pattern = pattern_in_mm(pattern)
     # contact margin 0: forces and detection only on penetration (the clearance is the
     # kinematic sweep's business; rows inside a margin were measured to jam the drive)
     mo = dataclasses.replace(model_options or ModelOptions(), clearance_mm=0.0)

@@ -78,6 +78,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.sparse import csgraph
 
 from rigidfold.errors import InputError
+from rigidfold.export import pattern_in_mm
 from rigidfold.pattern import Pattern
 
 from ._mujoco import require_mujoco
@@ -566,7 +567,9 @@ def build_model(pattern: Pattern, sheet: Sheet, *, rho_max: ArrayLike | None = N
     Parameters
     ----------
     pattern : Pattern
-        The flat crease pattern (z = 0), mm, faces CCW from the front (+z).
+        The flat crease pattern (z = 0), faces CCW from the front (+z), in its
+        ``meta["unit"]``: converted to mm first (:func:`rigidfold.export.pattern_in_mm`;
+        ``SheetModel.pattern`` is the converted one).
     sheet : Sheet
         Thickness, material, fold limit.
     rho_max : (E,) float, optional
@@ -582,10 +585,11 @@ def build_model(pattern: Pattern, sheet: Sheet, *, rho_max: ArrayLike | None = N
     ------
     InputError
         No faces; a pattern that is not flat; no panel; the sheet's panels so thick that
-        a collision polygon vanishes even at the cap.
+        a collision polygon vanishes even at the cap; a unit that is not a length.
     """
     mujoco = require_mujoco()
     o = options or ModelOptions()
+    pattern = pattern_in_mm(pattern)
     if pattern.n_faces == 0:
         raise InputError("the pattern has no faces: there is nothing to simulate")
     X = pattern.vertices_coords

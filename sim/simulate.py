@@ -42,6 +42,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from rigidfold.errors import InputError
+from rigidfold.export import pattern_in_mm
 from rigidfold.pattern import Pattern
 
 from .dynamic import DynamicOptions, DynamicRun, run_dynamic
@@ -151,6 +152,7 @@ def _model_json(sm: SheetModel) -> dict[str, Any]:
     return {**sm.info, "bodies": int(m.nbody), "joints": int(m.njnt), "geoms": int(m.ngeom),
             "equalities": int(m.neq), "actuators": int(m.nu),
             "mass_kg": float(m.body_mass.sum()),
+            "sheet_size_mm": np.ptp(sm.pattern.vertices_coords[:, :2], axis=0).tolist(),
             "panel_size_mm": {"min": float(sm.panel_size_mm.min()),
                               "median": float(np.median(sm.panel_size_mm))},
             "inset_mm": {"min": float(ins.min(initial=np.inf)) if ins.size else None,
@@ -167,7 +169,10 @@ def simulate(pattern: Pattern, sheet: Sheet, *, target: ArrayLike | None = None,
     Parameters
     ----------
     pattern : Pattern
-        Flat crease pattern (mm).
+        Flat crease pattern, in its ``meta["unit"]``: converted to mm here
+        (:func:`rigidfold.export.pattern_in_mm`, the scale the G-code cuts at), so that
+        every length, mass and clearance is physical. A unitless pattern (``"unit"``)
+        is refused: scale it first (``pattern_in_mm(pattern, scale_mm)``).
     sheet : Sheet
     target : (E,) float, optional
         Target fold angles (radians, valley > 0): the path is computed by
@@ -187,10 +192,12 @@ def simulate(pattern: Pattern, sheet: Sheet, *, target: ArrayLike | None = None,
     Raises
     ------
     InputError
-        No faces, not flat, neither target nor path, or an unusable path.
+        No faces, not flat, neither target nor path, an unusable path, or a pattern
+        whose unit is not a length.
     """
     o = options or SimOptions()
     t0 = time.perf_counter()
+    pattern = pattern_in_mm(pattern)
     if pattern.n_faces == 0:
         raise InputError("the pattern has no faces: there is nothing to simulate")
     if path is None:
