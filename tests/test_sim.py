@@ -435,6 +435,91 @@ def test_bad_input_exits_2_with_one_line(case, tmp_path, capsys, corpus):
     assert not (tmp_path / "out" / "sim.json").exists()
 
 
+# ============================================================================ units
+IN_MM = 25.4     # mm per inch (FOLD's "in"); cm: 10 mm
+
+
+def _diagonal_in(corpus, tmp_path, unit: str | None):
+    """The corpus's unit-square diagonal fold (unitless: no frame_unit) with
+    ``frame_unit = unit`` (None: left unitless)."""
+    doc = json.loads((corpus / "fold-spec" / "diagonal-cp.fold").read_text())
+    if unit is not None:
+        doc["frame_unit"] = unit
+    f = tmp_path / f"diagonal_{unit or 'unitless'}.fold"
+    f.write_text(json.dumps(doc))
+    return f
+
+
+def _simulated(src, out, *extra: str) -> dict:
+    assert main([str(src), "--thickness", "0.5mm", *extra, "-o", str(out), "-q"]) == 0
+    return json.loads((out / "sim.json").read_text())["model"]
+
+
+def test_the_files_unit_sizes_the_simulated_sheet(corpus, tmp_path):
+    """The same 1 × 1 diagonal fold in mm, cm and in: every length of the model scales
+    by the unit (panel diameters are the square's diagonal, sqrt(2) units), the mass by
+    its square (a prism of the same 0.5 mm thickness), as `gcode` cuts the sheet."""
+    mm = _simulated(_diagonal_in(corpus, tmp_path, "mm"), tmp_path / "mm")
+    assert mm["sheet_size_mm"] == pytest.approx([1.0, 1.0], rel=1e-12)
+    assert mm["panel_size_mm"]["min"] == pytest.approx(math.sqrt(2), rel=1e-12)
+    # steel 7850 kg/m³, the 1 mm² square 0.5 mm thick
+    assert mm["mass_kg"] == pytest.approx(7850 * 1e-6 * 0.5e-3, rel=1e-6)
+    for unit, s in (("in", IN_MM), ("cm", 10.0)):
+        got = _simulated(_diagonal_in(corpus, tmp_path, unit), tmp_path / unit)
+        assert got["sheet_size_mm"] == pytest.approx([s, s], rel=1e-12), unit
+        for k in ("min", "median"):
+            assert got["panel_size_mm"][k] == pytest.approx(s * mm["panel_size_mm"][k],
+                                                            rel=1e-12), unit
+        # MuJoCo holds mesh vertices in float32: masses agree to its 1e-7, not to 1e-12
+        assert got["mass_kg"] == pytest.approx(s * s * mm["mass_kg"], rel=1e-6), unit
+        # folded flat (180°), the crease's inset (t/2) tan(rho_max/2) is capped at
+        # inset_cap × the triangle's inradius on every sheet: it scales with the sheet
+        assert got["capped_insets"] == mm["capped_insets"] == 1
+        for k in ("min", "max"):
+            assert got["inset_mm"][k] == pytest.approx(s * mm["inset_mm"][k], rel=1e-12)
+
+
+def test_a_unitless_file_is_refused_unless_scaled(corpus, tmp_path, capsys):
+    """No frame_unit: the size in mm is unknown, so simulate refuses it (exit 2, one
+    line naming the file and --scale-mm, nothing written) as gcode does; --scale-mm 25.4
+    gives the inch file's model, and a --scale-mm that contradicts a file's unit is
+    refused."""
+    src = _diagonal_in(corpus, tmp_path, None)
+    out = tmp_path / "out"
+    assert main([str(src), "--thickness", "0.5mm", "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and str(src) in lines[0] and "--scale-mm" in lines[0], err
+    assert "'unit'" in lines[0] and "Traceback" not in err
+    assert not out.exists()
+    scaled_ = _simulated(src, tmp_path / "scaled", "--scale-mm", str(IN_MM))
+    inch = _simulated(_diagonal_in(corpus, tmp_path, "in"), tmp_path / "in")
+    for k in ("sheet_size_mm", "panel_size_mm", "mass_kg", "inset_mm"):
+        assert scaled_[k] == inch[k], k
+    assert main([str(_diagonal_in(corpus, tmp_path, "in")), "--thickness", "0.5mm",
+                 "--scale-mm", "10", "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "contradicts" in err and "diagonal_in.fold" in err and not out.exists()
+
+
+def test_an_svg_is_simulated_at_its_drawn_size(corpus, tmp_path):
+    """SVGs are read in mm (width/height units): the 1 in square drawn with a valley
+    diagonal gives the inch FOLD file's sheet."""
+    f = tmp_path / "diagonal.svg"
+    f.write_text('<svg xmlns="http://www.w3.org/2000/svg" width="1in" height="1in" '
+                 'viewBox="0 0 1 1">'
+                 + "".join(f'<line x1="{a}" y1="{b}" x2="{c}" y2="{d}" stroke="#000000"/>'
+                           for a, b, c, d in ((0, 0, 1, 0), (1, 0, 1, 1), (1, 1, 0, 1),
+                                              (0, 1, 0, 0)))
+                 + '<line x1="0" y1="1" x2="1" y2="0" stroke="#0000ff" opacity="1"/></svg>')
+    svg = _simulated(f, tmp_path / "svg")
+    inch = _simulated(_diagonal_in(corpus, tmp_path, "in"), tmp_path / "in")
+    assert svg["sheet_size_mm"] == pytest.approx([IN_MM, IN_MM], rel=1e-9)
+    assert svg["mass_kg"] == pytest.approx(inch["mass_kg"], rel=1e-6)
+    assert svg["panel_size_mm"]["min"] == pytest.approx(inch["panel_size_mm"]["min"],
+                                                        rel=1e-9)
+
+
 def test_without_mujoco_the_command_names_the_extra(tmp_path, corpus):
     from conftest import run_without
 

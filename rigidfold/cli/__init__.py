@@ -238,12 +238,17 @@ def build_parser() -> argparse.ArgumentParser:
                                    "with elasto-plastic creases and reports tracking, loop "
                                    "closure and torques against each crease's plastic "
                                    "moment. Writes DIR/sim.json (verdict, reasons), "
-                                   "DIR/sim.gif and DIR/model.xml. Exit 0 feasible (the "
+                                   "DIR/sim.gif and DIR/model.xml. The sheet is the "
+                                   "size the file says, as `gcode` cuts it: a FOLD "
+                                   "file's frame_unit (mm, cm, m, in, ...), an SVG's mm; "
+                                   "a unitless FOLD file needs --scale-mm (else exit 2). "
+                                   "Exit 0 feasible (the "
                                    "requested fold reached without a clash), 3 "
                                    "incomplete (the path ended early) or infeasible.",
                        epilog=_examples("""
                            rigidfold simulate build/dome/pattern.fold --thickness 0.5mm --material steel -o build/dome
                            rigidfold simulate cp.fold --thickness 1mm --path build/miura/path.fold --mode dynamic
+                           rigidfold simulate unitless.fold --scale-mm 100 --thickness 0.5mm
                        """))
     add_simulate_arguments(p)
     p.set_defaults(run=cmd_simulate)

@@ -116,6 +116,18 @@ def add_panels_argument(p: argparse.ArgumentParser, where: str) -> None:
                         "tessellations assumes (default: rigid)")
 
 
+def add_scale_mm_argument(p: argparse.ArgumentParser, where: str = "") -> None:
+    """``--scale-mm MM`` of gcode, simulate and pipeline: millimetres per pattern unit,
+    for a FOLD file whose ``frame_unit`` is not a length (``"unit"``, or none given).
+    :func:`rigidfold.export.mm_per_unit` applies it and refuses it where it contradicts
+    the file's own length unit; ``where`` says which stages use it."""
+    p.add_argument("--scale-mm", type=bounded(0, 1e6, lo_open=True), default=None,
+                   metavar="MM", help="millimetres per pattern unit, for unitless FOLD "
+                                      f"files{where}; a FOLD file with a length unit and "
+                                      "an SVG carry their own scale (a --scale-mm that "
+                                      "contradicts it is refused)")
+
+
 def add_regularize_argument(p: argparse.ArgumentParser) -> None:
     """``--regularize-tol MM|off`` of import, fold and simulate (SVG input)."""
     p.add_argument("--regularize-tol", type=_regularize_tol, default=None, metavar="MM|off",

@@ -59,8 +59,9 @@ def add_gcode_arguments(p: argparse.ArgumentParser) -> None:
                         "tells the radius thick panels need)")
     p.add_argument("--registration-mm", type=bounded(0, 1000), default=5.0, metavar="MM",
                    help="two-sided jobs: registration crosses this far outside the pattern")
-    p.add_argument("--scale-mm", type=bounded(0, 1e6, lo_open=True), default=None,
-                   metavar="MM", help="millimetres per pattern unit, for unitless FOLD files")
+    from rigidfold.cli._common import add_scale_mm_argument
+
+    add_scale_mm_argument(p)
     p.add_argument("-q", "--quiet", action="store_true")
 
 

@@ -4,7 +4,7 @@
 
     rigidfold simulate IN.fold|IN.svg --thickness 0.5mm --material steel
                        [--vertex-relief R] [--path PATH.fold] [--mode kinematic|dynamic]
-                       [-o DIR]
+                       [--scale-mm MM] [-o DIR]
 
 writes ``DIR/sim.json`` (``verdict``, ``reasons``, ``max_loop_error_mm``,
 ``first_clash_fraction`` and the per-step log), ``DIR/sim.gif`` and ``DIR/model.xml``
@@ -14,8 +14,12 @@ file and exits 2).
 
 Input: an Origami Simulator SVG (its target fold angles), a FOLD crease pattern with
 ``edges_foldAngle``, or a FOLD folded form with a ``creasePattern`` frame (the target is
-the folded form's fold angles). Lengths are mm; thickness units are converted here, at
-the edge ("0.5mm", "1 mm", "0.05 cm", bare numbers are mm), the vertex relief radius too
+the folded form's fold angles). The sheet's size is the file's: a FOLD file's
+``frame_unit`` (mm, cm, m, in, pt, um, nm; :func:`rigidfold.export.mm_per_unit`, the
+scale ``rigidfold gcode`` cuts at) or, for a unitless file (``"unit"`` or no
+``frame_unit``), ``--scale-mm`` millimetres per unit, without which it is refused (exit
+2); an SVG is in mm already. Thickness units are converted here, at the edge ("0.5mm",
+"1 mm", "0.05 cm", bare numbers are mm), the vertex relief radius too
 (``--vertex-relief``, >= 0, default 0: none).
 """
 
@@ -112,10 +116,11 @@ def add_simulate_arguments(p: argparse.ArgumentParser) -> None:
                         "degree of freedom")
     p.add_argument("-o", "--output", default=None, metavar="DIR",
                    help="directory for sim.json, sim.gif, model.xml (default: beside IN)")
-    from ._common import add_panels_argument, add_regularize_argument
+    from ._common import add_panels_argument, add_regularize_argument, add_scale_mm_argument
 
     add_panels_argument(p, "(the triangles either side separate panels hinged there)")
     add_regularize_argument(p)
+    add_scale_mm_argument(p)
     p.add_argument("-q", "--quiet", action="store_true")
 
 
@@ -149,6 +154,7 @@ def _simulate_command(args: argparse.Namespace) -> int:
     from sim.result import Verdict
     from sim.simulate import SimOptions, simulate
     from rigidfold.atomic import write_text_atomic
+    from rigidfold.export import pattern_in_mm
 
     src = args.input
     thickness = parse_thickness(args.thickness)
@@ -156,6 +162,10 @@ def _simulate_command(args: argparse.Namespace) -> int:
     mat = material(args.material)
     require_mujoco()
     pattern, target, _ = load_input(src, getattr(args, "regularize_tol", None))
+    # the file's length unit (or --scale-mm) sizes the sheet, as `gcode` cuts it: a
+    # unitless file is refused here, before any work
+    scale_mm = getattr(args, "scale_mm", None)
+    pattern_in_mm(pattern, scale_mm)
     sheet = Sheet(thickness_mm=thickness, material=mat, fold_limit=args.fold_limit)
     path = None
     if args.path is not None:
@@ -181,7 +191,9 @@ def _simulate_command(args: argparse.Namespace) -> int:
         panels, panels_text = panels_entry(joined)
         if not isinstance(joined, str):
             pattern = joined.pattern
-    result, sm, run = simulate(pattern, sheet, target=target, path=path, options=opts)
+    # the path (fold angles) is the same at any scale; the model is built in mm
+    result, sm, run = simulate(pattern_in_mm(pattern, scale_mm), sheet, target=target,
+                               path=path, options=opts)
     # the rigid-panel path stopped short of the fold asked for (no clash): would panels
     # that bend get there? (rigidfold.bending, as `fold` says it; the verdict stands)
     bending = None
