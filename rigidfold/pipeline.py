@@ -29,6 +29,11 @@ Stages
 ``gcode``
     The crease pattern as G-code for ``machine``. Passed when the job was built.
 
+``simulate`` and ``gcode`` take the sheet at one size in mm: the input's length unit
+(a FOLD file's ``frame_unit``; SVGs and surfaces are in mm) or, for a unitless FOLD file,
+``scale_mm`` (:func:`rigidfold.export.mm_per_unit`). A unitless input that one of them
+would need without ``scale_mm`` is bad input, refused before anything is written.
+
 A stage that cannot run (not requested, not applicable to the input, an earlier stage it
 needs failed, a missing extra) is ``"not run"`` with its reason, never passed. The
 verdict is ``"feasible"`` only when every stage that applies to the input ran and
@@ -205,8 +210,10 @@ def run_pipeline(source: Any, params: PipelineParams, out_dir: str | os.PathLike
     Raises
     ------
     InputError
-        The source cannot be read (missing, malformed, not a disk...), or the material
-        or machine is unknown: nothing is written. (A stage that refuses what an earlier
+        The source cannot be read (missing, malformed, not a disk...), the material or
+        machine is unknown, or the sheet's size in mm is unknown to a stage that needs
+        it (a unitless FOLD file without ``scale_mm``; a ``scale_mm`` that contradicts
+        the input's unit): nothing is written. (A stage that refuses what an earlier
         stage produced is a failed stage, with the error as its message.)
 
     Examples
@@ -233,6 +240,7 @@ def run_pipeline(source: Any, params: PipelineParams, out_dir: str | os.PathLike
     else:
         sheet = _read_sheet(source, kind)
     _check_options(params)
+    _check_scale(sheet, params, kind, name)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     reports: dict[str, StageReport] = {}
@@ -339,6 +347,36 @@ def _check_options(params: PipelineParams) -> None:
         from rig.profiles import load_profile
 
         load_profile(params.machine)
+
+
+def _sized_stages(params: PipelineParams) -> list[str]:
+    """The stages of this run that need the sheet's size in mm."""
+    return [s for s, given in (("simulate", params.thickness_mm is not None),
+                               ("gcode", params.machine is not None))
+            if s in params.stages and given]
+
+
+def _check_scale(sheet: _Sheet, params: PipelineParams, kind: str, name: str) -> None:
+    """The sheet's size in mm, as ``simulate`` and ``gcode`` will both take it
+    (:func:`rigidfold.export.mm_per_unit` of the input's unit, or ``scale_mm``): a
+    unitless input without ``scale_mm`` or a ``scale_mm`` that contradicts the input's
+    unit is bad input, found before anything is written (not a failed stage)."""
+    if kind == "surface":
+        if params.scale_mm is not None:
+            raise InputError(f"scale_mm (--scale-mm) is the millimetres per unit of a "
+                             f"unitless FOLD file; a surface is designed in mm, got "
+                             f"scale_mm = {params.scale_mm!r}", name)
+        return
+    stages = _sized_stages(params)
+    if not stages or sheet.crease_pattern is None:
+        return
+    from .export import mm_per_unit
+
+    try:
+        mm_per_unit(sheet.crease_pattern, params.scale_mm)
+    except InputError as err:
+        raise InputError(f"{err.message} (needed by the {' and '.join(stages)} "
+                         f"stage{'s' if len(stages) > 1 else ''})", name) from None
 
 
 def _rel(out: Path, path: Path) -> str:
@@ -597,6 +635,7 @@ def _simulate(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> St
     from sim.simulate import SimOptions, simulate
 
     from .atomic import write_text_atomic
+    from .export import pattern_in_mm
 
     rep = ctx["fold"]
     cp = sheet.crease_pattern
@@ -617,7 +656,9 @@ def _simulate(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> St
                       fold_limit=params.fold_limit)
     opts = SimOptions(mode=params.sim_mode, stiff_panels=False,
                       model=ModelOptions(vertex_relief_mm=params.vertex_relief_mm))
-    result, sm, run = simulate(cp, sim_sheet, path=path, options=opts)
+    # the path is fold angles (any scale); the model is the sheet in mm, as gcode cuts it
+    result, sm, run = simulate(pattern_in_mm(cp, params.scale_mm), sim_sheet, path=path,
+                               options=opts)
     doc = result.to_json()
     # the facets of the clashing panels, so that the report marks them on the form and
     # on the crease pattern (panels are MuJoCo bodies: sm.faces_panel maps facets to them)
@@ -650,6 +691,7 @@ def _gcode(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> Stage
     from rig.toolpath import build_job
 
     from .atomic import write_text_atomic
+    from .export import mm_per_unit
 
     profile = load_profile(params.machine)
     if any(op.side == "back" for op in profile.ops.values()):
@@ -657,7 +699,9 @@ def _gcode(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> Stage
                            "sides: run `rigidfold gcode` for its two jobs")
     cp = sheet.crease_pattern
     try:
-        job = build_job(cp, profile, vertex_relief_mm=params.vertex_relief_mm)
+        job = build_job(cp, profile, scale_mm=params.scale_mm,
+                        vertex_relief_mm=params.vertex_relief_mm)
+        s_mm = mm_per_unit(cp, params.scale_mm)
     except InputError as err:
         return StageReport("gcode", FAILED, str(err))
     program = gcode_program(job, profile)
@@ -677,7 +721,8 @@ def _gcode(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> Stage
                     "relief_holes": sum(p.kind == "relief" for p in job.paths),
                     "lines": len(program.lines), "path_count": len(job.paths),
                     "tool_length_mm": lengths,
-                    "sheet_size_mm": (np.ptp(cp.vertices_coords[:, :2], axis=0)).tolist()})
+                    "sheet_size_mm": (s_mm * np.ptp(cp.vertices_coords[:, :2],
+                                                    axis=0)).tolist()})
     write_text_atomic(out / "job.gcode", "\n".join(program.lines) + "\n")
     write_text_atomic(out / "job.json", json.dumps(_clean(sidecar), indent=1) + "\n")
     from .report import gcode_figures

@@ -472,3 +472,65 @@ def test_simulation_of_a_drawing_is_measured_against_the_fold_asked_for(corpus, 
     # reached exactly when the fold stage got there (to reach_tol, or at the fold limit)
     assert sim["checks"]["reached"] == (fold["final_fraction"] >= 1 - 1e-3
                                         or fold["status"] == "fold limit")
+
+
+# ---------------------------------------------------------------------- units
+def _diagonal(corpus, tmp_path: Path, unit: str | None) -> Path:
+    """The corpus's unit-square diagonal fold with ``frame_unit = unit`` (None: left
+    unitless, as the file is)."""
+    doc = json.loads((corpus / "fold-spec" / "diagonal-cp.fold").read_text())
+    if unit is not None:
+        doc["frame_unit"] = unit
+    f = tmp_path / f"diagonal_{unit or 'unitless'}.fold"
+    f.write_text(json.dumps(doc))
+    return f
+
+
+def test_a_unitless_fold_file_is_bad_input_before_any_stage(corpus, tmp_path, capsys):
+    """No frame_unit: the simulate and gcode stages would not know the sheet's size in
+    mm. `pipeline` refuses it before running anything (exit 2, one line naming the file
+    and --scale-mm, no output directory), never as an infeasible gcode stage."""
+    from rigidfold.cli import main
+    from rigidfold.errors import InputError
+
+    src = _diagonal(corpus, tmp_path, None)
+    out = tmp_path / "out"
+    rc = main(["pipeline", str(src), "--thickness", "0.5mm", "--no-animation", "-q",
+               "-o", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and str(src) in lines[0] and "--scale-mm" in lines[0], err
+    assert "Traceback" not in err and not out.exists()
+    with pytest.raises(InputError, match="needed by the gcode stage"):
+        run_pipeline(src, PipelineParams(stages=("fold", "gcode")), out)
+    assert not out.exists()
+    # a surface is designed in mm: --scale-mm is refused there too, before any work
+    rc = main(["pipeline", "--example", DOME, "--scale-mm", "10", "-q", "-o", str(out)])
+    assert rc == 2 and "--scale-mm" in capsys.readouterr().err and not out.exists()
+
+
+def test_simulate_and_gcode_take_the_fold_files_unit_alike(corpus, tmp_path):
+    """A 1 in sheet: the G-code cuts 25.4 mm and the simulation models 25.4 mm (it
+    modelled a 1 mm sheet); the unitless file with --scale-mm 25.4 is the same run."""
+    pytest.importorskip("mujoco")
+    from rigidfold.cli import main
+
+    side = [25.4, 25.4]             # mm: 1 in
+    runs = {"in": (_diagonal(corpus, tmp_path, "in"), ()),
+            "scaled": (_diagonal(corpus, tmp_path, None), ("--scale-mm", "25.4"))}
+    for name, (src, extra) in runs.items():
+        out = tmp_path / name
+        rc = main(["pipeline", str(src), "--thickness", "0.5mm", "--no-animation", "-q",
+                   *extra, "-o", str(out)])
+        doc = _doc(out)
+        assert rc == (0 if doc["verdict"] == "feasible" else 3), doc["reasons"]
+        gcode = doc["stages"]["gcode"]
+        assert gcode["status"] == "passed", gcode["message"]
+        assert gcode["figures"]["sheet_size_mm"] == pytest.approx(side, rel=1e-12)
+        model = json.loads((out / "sim.json").read_text())["model"]
+        assert doc["stages"]["simulate"]["status"] == "passed"
+        assert model["sheet_size_mm"] == pytest.approx(side, rel=1e-12)
+        assert model["panel_size_mm"]["min"] == pytest.approx(math.hypot(*side), rel=1e-12)
+        # the border, cut at the machine's coordinates: 4 sides of 25.4 mm
+        assert gcode["figures"]["tool_length_mm"]["B"] == pytest.approx(4 * 25.4, rel=1e-6)

@@ -153,7 +153,9 @@ def test_sweep_defaults_are_the_pipelines():
 
     defaults = {f.name: f.default for f in dataclasses.fields(PipelineParams)}
     assert {k: defaults[k] for k in DEFAULTS} == dict(DEFAULTS)
-    assert set(defaults) - set(DEFAULTS) == {"stages", "animation"}
+    # scale_mm is the millimetres per unit of one unitless FOLD input, not a parameter
+    # to sweep across inputs (and a default in DEFAULTS would change every run's key)
+    assert set(defaults) - set(DEFAULTS) == {"stages", "animation", "scale_mm"}
 
 
 @pytest.mark.slow   # 30-40 s each; the 2-worker LocalCluster table test stays fast

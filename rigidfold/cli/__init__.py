@@ -326,7 +326,10 @@ def build_parser() -> argparse.ArgumentParser:
                                    "or a crease pattern (FOLD/SVG, from folding), stop a "
                                    "stage with its reason, and write DIR/report.html, "
                                    "DIR/report.json (verdict, reasons, stages) and "
-                                   "DIR/path.glb beside each stage's files. Exit 0 "
+                                   "DIR/path.glb beside each stage's files. A FOLD "
+                                   "input's frame_unit sizes the sheet for simulate and "
+                                   "gcode alike; a unitless one needs --scale-mm "
+                                   "(refused, exit 2, before any stage runs). Exit 0 "
                                    "feasible, 3 not (infeasible or incomplete).",
                        epilog=_examples("""
                            rigidfold pipeline dome.obj --scale 0.8 --thickness 0.5mm --material steel -o build/dome

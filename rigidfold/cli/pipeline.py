@@ -7,7 +7,7 @@ import argparse
 import math
 
 from ..errors import InputError
-from ._common import _angle, _fraction, _positive, add_panels_argument
+from ._common import _angle, _fraction, _positive, add_panels_argument, add_scale_mm_argument
 
 __all__ = ["add_pipeline_arguments", "cmd_pipeline", "add_report_arguments", "cmd_report"]
 
@@ -58,6 +58,7 @@ def add_pipeline_arguments(p: argparse.ArgumentParser, surface_args) -> None:
                    help="skip unfold.gif and sim.gif (faster)")
     add_panels_argument(p, "of the crease pattern, the fold, the simulation and the "
                            "G-code alike")
+    add_scale_mm_argument(p, " (the simulation and the G-code alike)")
     p.add_argument("-o", "--output", required=True, metavar="DIR")
     p.add_argument("-q", "--quiet", action="store_true")
 
@@ -92,7 +93,7 @@ def cmd_pipeline(args: argparse.Namespace) -> int:
         thickness_mm=None if args.thickness is None else parse_length(args.thickness),
         material=args.material,
         vertex_relief_mm=parse_length(args.vertex_relief, "--vertex-relief", zero=True),
-        sim_mode=args.sim_mode, machine=args.machine,
+        sim_mode=args.sim_mode, machine=args.machine, scale_mm=args.scale_mm,
         stages=args.stages or STAGES, animation=not args.no_animation,
         panels=getattr(args, "panels", "rigid"))
     with PipelineProgress(len(params.stages), enabled=not args.quiet) as bar:

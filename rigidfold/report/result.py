@@ -67,6 +67,11 @@ class PipelineParams:
     machine : str or None
         Machine profile for ``gcode`` (``rigidfold machines``) or a TOML file; None:
         ``gcode`` does not run.
+    scale_mm : float or None
+        Millimetres per unit of a unitless FOLD input (``frame_unit`` ``"unit"`` or none),
+        for ``simulate`` and ``gcode`` alike (:func:`rigidfold.export.mm_per_unit`);
+        None: the input's own length unit, and a unitless input is refused before any
+        stage runs when one of them would run.
     stages : tuple of str
         The stages to run (a subset of :data:`STAGES`); the others are ``"not run"``.
     animation : bool
@@ -94,6 +99,7 @@ class PipelineParams:
     vertex_relief_mm: float = 0.0
     sim_mode: str = "kinematic"
     machine: str | None = "laser-grbl"
+    scale_mm: float | None = None
     stages: tuple[str, ...] = STAGES
     animation: bool = True
     panels: str = "rigid"
@@ -115,6 +121,10 @@ class PipelineParams:
             raise InputError(f"thickness must be > 0 mm, got {self.thickness_mm}")
         if not (math.isfinite(self.vertex_relief_mm) and self.vertex_relief_mm >= 0.0):
             raise InputError(f"vertex relief must be >= 0 mm, got {self.vertex_relief_mm}")
+        if self.scale_mm is not None and not (math.isfinite(self.scale_mm)
+                                              and self.scale_mm > 0.0):
+            raise InputError(f"scale_mm must be a positive number of millimetres per "
+                             f"pattern unit, got {self.scale_mm}")
         if self.sim_mode not in ("kinematic", "dynamic"):
             raise InputError(f"sim_mode must be 'kinematic' or 'dynamic', got "
                              f"{self.sim_mode!r}")
