@@ -165,7 +165,7 @@ def test_sweep_defaults_are_the_pipelines():
     assert {k: defaults[k] for k in DEFAULTS} == dict(DEFAULTS)
     # scale_mm is the millimetres per unit of one unitless FOLD input, not a parameter
     # to sweep across inputs (and a default in DEFAULTS would change every run's key)
-    assert set(defaults) - set(DEFAULTS) == {"stages", "animation", "scale_mm"}
+    assert set(defaults) - set(DEFAULTS) == {"stages", "animation", "scale_mm", "unknown"}
 
 
 @pytest.mark.slow   # 30-40 s each; the 2-worker LocalCluster table test stays fast

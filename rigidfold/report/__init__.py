@@ -400,11 +400,21 @@ def recorded_params(out: Path, solve: Mapping[str, Any] | None,
             why[name] = ("the stages used different values: "
                          + ", ".join(f"{w} {v}" for w, v in shown))
             kw.pop(name, None)
+    # --scale-mm means something only for a unitless input; a design's pattern.fold is in
+    # millimetres, and a pattern here with a length unit needed none
+    from ..export import MM_PER_UNIT
+
+    unit = (_read_json(out / "pattern.fold") or {}).get("frame_unit")
+    if solve is not None or unit in MM_PER_UNIT:
+        kw.setdefault("scale_mm", None)
+    else:
+        why["scale_mm"] = ("no stage file records the --scale-mm a unitless input was "
+                           "sized by")
     unknown = {}
     for name in PipelineParams.__dataclass_fields__:
         if name != "unknown" and name not in kw:
             kw[name] = None
-            unknown[name] = why[name]
+            unknown[name] = why.get(name, f"no stage file here records {name}")
     return PipelineParams(**kw, unknown=unknown)
 
 
