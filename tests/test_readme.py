@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import math
 import re
 import shlex
 from pathlib import Path
@@ -139,6 +140,49 @@ def test_every_kind_of_readme_command_is_run(readme_run):
     for line, why in skipped.items():
         assert why.startswith(("needs the serial port /dev/", "needs ")), (line, why)
         assert "dome.fold" not in why and "miura.fold" not in why, (line, why)
+
+
+_NUMBER = re.compile(r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
+
+
+def _shown_alike(shown: str, printed: str) -> bool:
+    """Same words, and numbers equal to the digits shown (3 significant figures); numbers
+    below 1e-12 (a residual at rounding level, which the BLAS decides) need only be below
+    1e-12 in both."""
+    if _NUMBER.sub("#", shown) != _NUMBER.sub("#", printed):
+        return False
+    for a, b in zip(map(float, _NUMBER.findall(shown)), map(float, _NUMBER.findall(printed))):
+        if abs(a) < 1e-12 or abs(b) < 1e-12:
+            if max(abs(a), abs(b)) >= 1e-12:
+                return False
+        elif not math.isclose(a, b, rel_tol=5e-3):
+            return False
+    return True
+
+
+def test_the_readme_import_output_is_what_import_prints(readme_run):
+    """The output the README shows under `import miura-ori.svg` (snapping note, the
+    regularisation's move and tolerance) is what that command prints today: a shown
+    tolerance of 0.0245 mm once stayed in the README after the reader chose 0.0407 mm."""
+    ran, _ = readme_run
+    (printed,) = [text for line, (_, text, _) in ran.items()
+                  if line.startswith("import miura-ori.svg")]
+    text = README.read_text()
+    (block,) = [b for b in re.findall(r"^  ```\n(.*?)^  ```", text, flags=re.M | re.S)
+                if b.lstrip().startswith("miura.fold: ")]
+    shown = [ln.strip() for ln in block.splitlines() if ln.strip()]
+    got = [ln.strip() for ln in printed.splitlines() if ln.strip()]
+    assert len(shown) == len(got), (shown, got)
+    bad = [(s, g) for s, g in zip(shown, got) if not _shown_alike(s, g)]
+    assert not bad, "\n".join(f"README: {s}\nprints: {g}" for s, g in bad)
+
+
+def test_shown_alike_compares_words_and_figures():
+    assert _shown_alike("move 0.000304 mm (tolerance 0.0407 mm) to 4.4e-15",
+                        "move 0.00030412 mm (tolerance 0.040711 mm) to 2.1e-16")
+    assert not _shown_alike("tolerance 0.0245 mm", "tolerance 0.0407 mm")
+    assert not _shown_alike("to 4.4e-15 rad", "to 3.0e-09 rad")
+    assert not _shown_alike("182 vertices", "182 vertex")
 
 
 def test_the_readme_parser_finds_commands_and_drops_comments():
