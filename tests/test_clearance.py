@@ -224,3 +224,48 @@ def test_corners_at_a_hinge_are_the_creases_fold_angle_not_a_clash():
         panels, hinges = panel_hinges(F, ev, ef, ["M", "B", "V", "B", "B", "B", "B"])
         assert thick_clashes(V, F, 0.05, panels=panels,
                              hinges=hinges).pairs.tolist() == [[1, 2]], deg
+
+
+def test_fold_thickness_with_a_unit_is_converted_by_the_patterns_unit(tmp_path, capsys):
+    """``fold --thickness 0.5mm`` on a pattern drawn in cm is ``--thickness 0.05`` on it
+    and clashes where 0.5 does on the same pattern in mm (the first clash at the same path
+    fraction); fold.json records the thickness in the pattern's unit and as typed. A
+    unitless FOLD file refuses a thickness with a unit (exit 2, naming the file, nothing
+    written) and takes a bare number."""
+    import json
+
+    from conftest import CORPUS
+    from rigidfold.cli import main
+
+    mm = tmp_path / "sb_mm.fold"
+    assert main(["import", str(CORPUS / "origamisimulator" / "squareBase.svg"), "-o",
+                 str(mm), "-q"]) == 0
+    doc = json.loads(mm.read_text())
+    assert doc.get("frame_unit") == "mm"
+    doc["frame_unit"] = "cm"
+    doc["vertices_coords"] = [[c / 10 for c in v] for v in doc["vertices_coords"]]
+    cm = tmp_path / "sb_cm.fold"
+    cm.write_text(json.dumps(doc))
+
+    runs = {}
+    for name, src, t in (("mm", mm, "0.5"), ("cm", cm, "0.5mm"), ("cm_in", cm, "0.0196850in")):
+        out = tmp_path / name
+        assert main(["fold", str(src), "--thickness", t, "-o", str(out), "-q"]) == 3
+        runs[name] = json.loads((out / "fold.json").read_text())
+    assert runs["mm"]["thickness"] == {"value": 0.5, "unit": "mm", "given": "0.5"}
+    assert runs["cm"]["thickness"]["unit"] == "cm"
+    assert runs["cm"]["thickness"]["value"] == pytest.approx(0.05, rel=1e-12)
+    first = runs["mm"]["first_collision"]
+    assert first is not None and 0.05 < first["fraction"] < 0.95
+    for name in ("cm", "cm_in"):
+        assert runs[name]["first_collision"]["fraction"] == pytest.approx(
+            first["fraction"], abs=1e-3), name
+
+    unitless = tmp_path / "box.fold"
+    unitless.write_bytes((CORPUS / "fold-spec" / "box.fold").read_bytes())
+    capsys.readouterr()
+    assert main(["fold", str(unitless), "--thickness", "0.5mm", "-o",
+                 str(tmp_path / "nope")]) == 2
+    err = capsys.readouterr().err
+    assert "box.fold" in err and "--thickness" in err and "not a length" in err
+    assert not (tmp_path / "nope").exists()

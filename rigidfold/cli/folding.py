@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import re
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,12 +25,56 @@ def add_fold_arguments(p: argparse.ArgumentParser) -> None:
                         "target form (default: 0 for a folded form, 1 for a crease pattern)")
     p.add_argument("-o", "--output", required=True, metavar="DIR",
                    help="directory for path.fold, fold.json, unfold.gif (and unfold.mp4)")
-    p.add_argument("--thickness", type=bounded(0, 1e3), default=0.0, metavar="T",
-                   help="sheet thickness in the pattern's unit: panels closer than this "
-                        "clash (default 0: penetration only)")
+    p.add_argument("--thickness", type=_thickness_text, default="0", metavar="T",
+                   help="sheet thickness: a length (0.5mm, 0.02in), or a bare number in "
+                        "the pattern's unit; panels closer than this clash (default 0: "
+                        "penetration only)")
     add_panels_argument(p, "(written to path.fold, so gcode scores them)")
     add_regularize_argument(p)
     p.add_argument("-q", "--quiet", action="store_true")
+
+
+def _thickness_text(text: str) -> str:
+    """``--thickness`` as typed: a bare number (the pattern's unit) is checked here, a
+    length with a unit once the pattern's unit is known (:func:`thickness_in_units`)."""
+    try:
+        bounded(0, 1e3)(text)
+    except argparse.ArgumentTypeError:
+        if not re.fullmatch(r"\s*[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?\s*"
+                            r"[a-zA-Zµ]+\s*", text):
+            raise argparse.ArgumentTypeError(
+                f"expected a length like 0.5mm or a number in the pattern's unit, got "
+                f"{text!r}") from None
+    return text
+
+
+def thickness_in_units(text: str | float, pattern, source: str = "") -> float:
+    """The sheet thickness ``--thickness`` asks for, in ``pattern``'s unit: a bare number
+    is in that unit; a length with a unit (``"0.5mm"``, ``"0.02in"``) is converted by the
+    pattern's length unit (:func:`rigidfold.export.mm_per_unit`), and refused, naming the
+    option, for a pattern whose unit is not a length.
+
+    >>> from rigidfold.pattern import Pattern
+    >>> cm = Pattern.from_faces([[0, 0], [1, 0], [0, 1]], [[0, 1, 2]], meta={"unit": "cm"})
+    >>> thickness_in_units("0.5mm", cm), thickness_in_units("0.5", cm)
+    (0.05, 0.5)
+    """
+    from ..errors import InputError
+    from ..export import MM_PER_UNIT, mm_per_unit
+    from .simulation import parse_length
+
+    try:
+        return bounded(0, 1e3)(str(text))
+    except argparse.ArgumentTypeError:
+        pass
+    t_mm = parse_length(text, "--thickness", zero=True)
+    unit = str(pattern.meta.get("unit", "mm"))
+    if unit not in MM_PER_UNIT:
+        raise InputError(f"--thickness {text}: {source + ': ' if source else ''}the "
+                         f"pattern's unit is {unit!r}, not a "
+                         "length, so a thickness in mm cannot be placed on it; give it as "
+                         "a bare number in the pattern's unit")
+    return t_mm / mm_per_unit(pattern)
 
 
 def cmd_fold(args: argparse.Namespace) -> int:
@@ -45,6 +90,7 @@ def cmd_fold(args: argparse.Namespace) -> int:
     sheet = load_sheet(args.input, regularize_tol=getattr(args, "regularize_tol", None))
     sheet.require_developable()
     pattern, target = sheet.pattern, sheet.target
+    thickness = thickness_in_units(args.thickness, pattern, args.input)
     make_output_dir(args.output)        # before the work; removed again if the run fails
     # exactly rigid panels on every route: a drawing was regularised on loading
     options = None
@@ -66,7 +112,7 @@ def cmd_fold(args: argparse.Namespace) -> int:
         if not getattr(args, "quiet", False):
             print(text)
     report = fold_with_collisions(pattern, to=to, target=target, start=start,
-                                  thickness=args.thickness, options=options)
+                                  thickness=thickness, options=options)
     path = report.path
     # done: the target or the fraction asked for, a real local minimum of the distance
     # to a target that is no rigid state, or (folding up) as far as the fold limit
@@ -76,7 +122,9 @@ def cmd_fold(args: argparse.Namespace) -> int:
     done = report.first_collision is None and got_there(path)
     # stopped short with rigid panels: would bendable panels get there? (a diagnosis;
     # the verdict stands)
-    bending, extra = None, {"panels": panels}
+    bending, extra = None, {"panels": panels,
+                            "thickness": {"value": thickness, "unit": str(pattern.meta.get(
+                                "unit", "mm")), "given": str(args.thickness)}}
     if not done and report.first_collision is None and model == "rigid":
         from ..bending import bending_json, panel_bending
 
