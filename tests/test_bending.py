@@ -316,6 +316,7 @@ def test_simulate_with_triangulated_panels_hinges_the_creased_joins(tmp_path, ca
     assert "--panels triangulated" in capsys.readouterr().err
 
 
+@pytest.mark.slow   # 22 s; fold/simulate/gcode of triangulated panels stay fast above
 def test_pipeline_with_triangulated_panels_creases_them_everywhere(tmp_path):
     """`pipeline --panels triangulated` on the square tiling at 1 (from the surface): the
     joins are creased before the crease pattern is written, so crease_pattern.svg (read

@@ -263,17 +263,19 @@ def test_pairs_claimed_apart_are_separate_by_the_exact_test():
     assert len(hit) > 100                                 # and there were contacts
 
 
-@pytest.fixture(scope="module", params=["miura-10k", "waterbomb"])
+@pytest.fixture(scope="module", params=[
+    "miura-1k", pytest.param("miura-10k", marks=pytest.mark.slow), "waterbomb"])
 def folding(request, corpus) -> tuple:
-    """A sheet and states of it along a fold path: the benchmark's 10k-face Miura sheet
-    over 24 steps from flat to 180 deg, and Origami Simulator's waterbomb (irregular:
+    """A sheet and states of it along a fold path: the benchmark's 1k-face Miura sheet
+    (and its 10k one, in the slow suite: 30 s here) over 24 steps from flat to 180 deg,
+    the kernels forced on at any size, and Origami Simulator's waterbomb (irregular:
     330 faces of several shapes, degree-8 and degree-4 vertices) to its fold limit; and
     one state at random angles off the loops (|rho| up to 3)."""
     from benchmarks.bench_kinematics import miura
     from rigidfold.svgread import read_svg
 
-    if request.param == "miura-10k":
-        p = miura(71, 71)
+    if request.param.startswith("miura"):
+        p = miura(*{"miura-1k": (22, 22), "miura-10k": (71, 71)}[request.param])
         path = motion.fold_path(p, to=1.0, options=motion.FoldOptions(
             max_steps=24, compute_dof=False, monitor_rank=False, record_coords=False))
         states = [*path.fold_angles[::6], path.fold_angles[-1]]
@@ -500,7 +502,7 @@ def _check_folded_through(monkeypatch, p, X, check, kept: list[int]) -> tuple:
 
 
 def test_folded_through_kernel_on_folded_and_flipped_sheets(folding, monkeypatch):
-    """The 10k-face Miura along its path and Origami Simulator's waterbomb: at every
+    """The Miura sheets along their paths and Origami Simulator's waterbomb: at every
     state of the path no crease is a candidate (the kernel's one pass is the whole
     test), off the loops and with vertices flipped through their neighbours' mean
     (creases of both assignments folded past 180 deg) the candidates are the numpy
