@@ -39,6 +39,18 @@ first run in the process, kernels loaded in it; the second, without coordinates:
 states 5.1 / 40.5 / 149 ms a step; the 10k sheet's steady steps 30.8 ms, 0.91 of one
 factorisation of C Cᵀ).
 
+On the machine of 2026-12-22's second session (a slower one: one factorisation of the
+10k sheet's C Cᵀ 47 ms against about 34 ms above; load 0.91 before, 1.02 after), with the
+interpolated states' polish started from the cubic and the folded-through kernel: 968 /
+10082 / 49928 faces 85.5 / 7.69 / 1.66 steps/s without the collision check (second run
+115.9 / 13.4 / 1.75; the 10k sheet's steady steps 49.8 ms, 1.06 factorisations), 22.1 /
+5.66 / 0.95 with it (a check 10.3 / 17.3 / 90 ms, the interpolated states 8.1 / 45.4 /
+220 ms a step). The code of the session before, run right after on the same machine:
+22.0 / 1.25 / 0.87 steps/s with the check (its 10k check 252 ms, the interpolated states
+9.7 / 67.6 / 303 ms a step). Issue 11's target (20 steps/s at 10k faces with the check,
+a step within 3 factorisations) is not met: a checked step at 10k costs 3.8
+factorisations of C Cᵀ, most of it the states sampled between steps.
+
 Run: ``python -m benchmarks bench_kinematics`` (several minutes: the 50k-face collision
 check dominates).
 """
