@@ -46,8 +46,9 @@ interpolated states' polish started from the cubic and the folded-through kernel
 115.9 / 13.4 / 1.75; the 10k sheet's steady steps 49.8 ms, 1.06 factorisations), 22.1 /
 5.66 / 0.95 with it (a check 10.3 / 17.3 / 90 ms, the interpolated states 8.1 / 45.4 /
 220 ms a step). The code of the session before, run right after on the same machine:
-22.0 / 1.25 / 0.87 steps/s with the check (its 10k check 252 ms, the interpolated states
-9.7 / 67.6 / 303 ms a step). Issue 11's target (20 steps/s at 10k faces with the check,
+22.0 / 1.25 / 0.87 steps/s with the check (its 10k check 252 ms, likely with the contact
+kernels compiling into that fresh checkout's cache: only fold_path had been warmed; the
+interpolated states 9.7 / 67.6 / 303 ms a step, which the cubic start lowered). Issue 11's target (20 steps/s at 10k faces with the check,
 a step within 3 factorisations) is not met: a checked step at 10k costs 3.8
 factorisations of C Cᵀ, most of it the states sampled between steps.
 
