@@ -84,6 +84,7 @@ import io
 import math
 import os
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, Mapping
 
 import numpy as np
@@ -101,9 +102,12 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-MM_PER_UNIT: Mapping[str, float] = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "um": 1e-3,
-                                    "nm": 1e-6, "in": 25.4, "pt": 25.4 / 72.0}
-"""Millimetres per FOLD length unit (``"unit"`` is absent: it has no physical length)."""
+MM_PER_UNIT: Mapping[str, float] = MappingProxyType({
+    "mm": 1.0, "cm": 10.0, "m": 1000.0, "um": 1e-3, "nm": 1e-6, "in": 25.4,
+    "pt": 25.4 / 72.0})
+"""Millimetres per length unit a pattern's ``meta["unit"]`` (FOLD's ``frame_unit``) may
+name; ``"unit"`` is absent: it has no physical length. The one table: the SVG writer and
+the command line's lengths (``--thickness 0.02in``) read it too."""
 
 DXF_LAYERS: Mapping[str, tuple[str, int]] = {
     "M": ("MOUNTAIN", 1), "V": ("VALLEY", 5), "B": ("BORDER", 7), "C": ("CUT", 3),

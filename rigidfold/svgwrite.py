@@ -9,7 +9,6 @@ from __future__ import annotations
 import io
 import math
 import os
-from types import MappingProxyType
 from typing import IO, Mapping
 
 import numpy as np
@@ -17,6 +16,7 @@ from numpy.typing import ArrayLike
 
 from .atomic import write_text
 from .errors import InputError
+from .export import MM_PER_UNIT
 from .pattern import Pattern
 from .svgread import SVG_COLOURS, _SVG_NS
 
@@ -25,11 +25,9 @@ __all__ = ["PATTERN_UNITS_MM", "write_svg"]
 
 PathOrStream = str | os.PathLike | IO[str] | IO[bytes]
 
-PATTERN_UNITS_MM: Mapping[str, float] = MappingProxyType({
-    "mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4, "pt": 25.4 / 72.0, "um": 1e-3,
-    "nm": 1e-6,
-})
-"""Millimetres per unit of the length units a pattern's ``meta["unit"]`` may name."""
+PATTERN_UNITS_MM: Mapping[str, float] = MM_PER_UNIT
+"""Millimetres per unit of the length units a pattern's ``meta["unit"]`` may name
+(:data:`rigidfold.export.MM_PER_UNIT`, under the name this module has exported)."""
 
 # ============================================================================ writing
 def write_svg(stream_or_path: PathOrStream, pattern: Pattern, *,

@@ -34,12 +34,12 @@ from pathlib import Path
 import numpy as np
 
 from rigidfold.errors import InputError
+from rigidfold.export import MM_PER_UNIT
 
 __all__ = ["add_simulate_arguments", "cmd_simulate", "parse_length", "parse_thickness",
            "load_input"]
 
-_UNITS_MM = {"": 1.0, "mm": 1.0, "cm": 10.0, "m": 1000.0, "um": 1e-3, "µm": 1e-3,
-             "in": 25.4}
+_UNITS_MM = {"": 1.0, "µm": 1e-3, **MM_PER_UNIT}   # a bare number is mm
 
 
 def parse_length(text: str | float, option: str = "--thickness", *,
