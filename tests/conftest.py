@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,18 @@ CORPUS = ROOT / "tests" / "data" / "corpus"
 def corpus() -> Path:
     """The vendored corpus: part of the repository, so never skipped."""
     return CORPUS
+
+
+def diagonal_with_unit(tmp_path: Path, unit: str | None) -> Path:
+    """The corpus's unit-square diagonal fold (``fold-spec/diagonal-cp.fold``, unitless:
+    no ``frame_unit``) written into ``tmp_path`` with ``frame_unit = unit`` (None: left
+    unitless, as the file is)."""
+    doc = json.loads((CORPUS / "fold-spec" / "diagonal-cp.fold").read_text())
+    if unit is not None:
+        doc["frame_unit"] = unit
+    f = tmp_path / f"diagonal_{unit or 'unitless'}.fold"
+    f.write_text(json.dumps(doc))
+    return f
 
 
 def grid_triangles(n: int, m: int, rng: np.random.Generator | None = None, z: float = 0.0):

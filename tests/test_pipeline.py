@@ -597,14 +597,9 @@ def test_a_read_only_file_system_is_named_as_such():
 
 # ---------------------------------------------------------------------- units
 def _diagonal(corpus, tmp_path: Path, unit: str | None) -> Path:
-    """The corpus's unit-square diagonal fold with ``frame_unit = unit`` (None: left
-    unitless, as the file is)."""
-    doc = json.loads((corpus / "fold-spec" / "diagonal-cp.fold").read_text())
-    if unit is not None:
-        doc["frame_unit"] = unit
-    f = tmp_path / f"diagonal_{unit or 'unitless'}.fold"
-    f.write_text(json.dumps(doc))
-    return f
+    from conftest import diagonal_with_unit
+
+    return diagonal_with_unit(tmp_path, unit)
 
 
 def test_a_unitless_fold_file_is_bad_input_before_any_stage(corpus, tmp_path, capsys):

@@ -440,14 +440,9 @@ IN_MM = 25.4     # mm per inch (FOLD's "in"); cm: 10 mm
 
 
 def _diagonal_in(corpus, tmp_path, unit: str | None):
-    """The corpus's unit-square diagonal fold (unitless: no frame_unit) with
-    ``frame_unit = unit`` (None: left unitless)."""
-    doc = json.loads((corpus / "fold-spec" / "diagonal-cp.fold").read_text())
-    if unit is not None:
-        doc["frame_unit"] = unit
-    f = tmp_path / f"diagonal_{unit or 'unitless'}.fold"
-    f.write_text(json.dumps(doc))
-    return f
+    from conftest import diagonal_with_unit
+
+    return diagonal_with_unit(tmp_path, unit)
 
 
 def _simulated(src, out, *extra: str) -> dict:
