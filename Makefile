@@ -92,11 +92,20 @@ vendor-three:
 	cp build/three/package/build/three.core.min.js build/three/package/build/three.module.min.js \
 	  build/three/package/examples/jsm/controls/OrbitControls.js build/three/package/LICENSE $(THREE_DIR)/
 
+# The suite runs on TEST_WORKERS processes (pytest-xdist), a test file to a worker so that
+# a module's fixtures (the README's commands, the sweep's serial table) run once. The
+# compiled kernels are loaded (compiled into numba's cache, on a fresh clone) first, in one
+# process, so that the workers only read the cache.
+TEST_WORKERS ?= 2
+PYTEST := $(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
+
 test: $(STAMP)
-	$(PY) -m pytest -q -m "not slow"
+	@$(PY) -c "from rigidfold import _jit; _jit.ready()"
+	$(PYTEST) -m "not slow"
 
 test-all: $(STAMP)
-	$(PY) -m pytest -q
+	@$(PY) -c "from rigidfold import _jit; _jit.ready()"
+	$(PYTEST)
 
 bench: $(STAMP)
 	@$(PY) -m pip install --quiet -e '.[bench]' || echo "note: python-fcl did not install; the collision benchmark skips that comparison"
