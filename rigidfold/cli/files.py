@@ -90,12 +90,9 @@ def add_export_arguments(p: argparse.ArgumentParser) -> None:
                    help="PDF: one page of the sheet's size (default) or tiles on a4/letter")
     p.add_argument("--facets", action="store_true",
                    help="DXF/PDF: also draw J (facet) edges (DXF: layer FACET, off)")
-    from ._common import bounded
+    from ._common import add_scale_mm_argument
 
-    p.add_argument("--scale-mm", type=bounded(0, 1e6, lo_open=True), default=None,
-                   metavar="MM",
-                   help="millimetres per pattern unit (needed when the file's unit is "
-                        "not a length)")
+    add_scale_mm_argument(p, " (DXF, PDF, SVG)")
     p.add_argument("-q", "--quiet", action="store_true")
 
 
