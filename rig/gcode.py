@@ -34,7 +34,7 @@ from rigidfold.errors import InputError
 from .profiles import Operation, Profile
 from .toolpath import Job, ToolPath
 
-__all__ = ["Program", "gcode_program", "gcode_lines", "parse_gcode", "estimate_time",
+__all__ = ["Program", "gcode_program", "job_sidecar", "gcode_lines", "parse_gcode", "estimate_time",
            "line_times", "MAX_LINE"]
 
 MAX_DASHES = 200_000
@@ -178,6 +178,32 @@ def gcode_program(job: Job, profile: Profile) -> Program:
 
 _WORDS = re.compile(r"([A-Za-z])\s*([-+]?(?:\d+\.?\d*|\.\d+))")
 _XY_WORD = re.compile(r"\b([XY])(-?[\d.]+)")
+
+
+def job_sidecar(program: Program, job: Job, profile: Profile, *, source: str,
+                vertex_relief_mm: float, sheet_size_mm: Iterable[float]) -> dict[str, Any]:
+    """The sidecar ``rigidfold gcode`` and ``pipeline`` write beside a job: the line
+    ranges (:meth:`Program.sidecar`) and what the job is: machine, ``source``, travel
+    before and after ordering, the time estimate, dropped creases, relief holes, the
+    G-code's line count, path count, tool length per letter (mm) and the sheet's size
+    (mm). One definition, so that a report reads the same keys from either."""
+    lengths: dict[str, float] = {}
+    for p in job.paths:
+        P = np.asarray(p.points, dtype=float)
+        L = float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum()) if len(P) > 1 else 0.0
+        key = p.letter if p.kind == "crease" else p.kind
+        lengths[key] = lengths.get(key, 0.0) + L
+    side = program.sidecar()
+    side.update({"machine": profile.name, "source": source, "laser": profile.laser,
+                 "travel_before_mm": job.travel_before_mm,
+                 "travel_after_mm": job.travel_after_mm,
+                 "estimated_seconds": estimate_time(program.lines, profile),
+                 "dropped_creases": job.dropped, "vertex_relief_mm": vertex_relief_mm,
+                 "relief_holes": sum(p.kind == "relief" for p in job.paths),
+                 "lines": len(program.lines), "path_count": len(job.paths),
+                 "tool_length_mm": lengths,
+                 "sheet_size_mm": [float(v) for v in sheet_size_mm]})
+    return side
 
 
 def _check_on_bed(lines: list[str], profile: Profile) -> None:

@@ -689,7 +689,7 @@ def _simulate(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> St
 def _gcode(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> StageReport:
     if sheet.crease_pattern is None:
         return StageReport("gcode", NOT_RUN, "no valid crease pattern to cut")
-    from rig.gcode import estimate_time, gcode_program
+    from rig.gcode import gcode_program, job_sidecar
     from rig.profiles import load_profile
     from rig.toolpath import build_job
 
@@ -708,24 +708,10 @@ def _gcode(sheet: _Sheet, params: PipelineParams, out: Path, ctx: dict) -> Stage
     except InputError as err:
         return StageReport("gcode", FAILED, str(err))
     program = gcode_program(job, profile)
-    seconds = estimate_time(program.lines, profile)
-    sidecar = program.sidecar()
-    lengths: dict[str, float] = {}
-    for p in job.paths:
-        P = np.asarray(p.points, dtype=float)
-        L = float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum()) if len(P) > 1 else 0.0
-        key = p.letter if p.kind == "crease" else p.kind
-        lengths[key] = lengths.get(key, 0.0) + L
-    sidecar.update({"machine": profile.name, "source": "crease pattern of the pipeline",
-                    "laser": profile.laser, "travel_before_mm": job.travel_before_mm,
-                    "travel_after_mm": job.travel_after_mm, "estimated_seconds": seconds,
-                    "dropped_creases": job.dropped,
-                    "vertex_relief_mm": params.vertex_relief_mm,
-                    "relief_holes": sum(p.kind == "relief" for p in job.paths),
-                    "lines": len(program.lines), "path_count": len(job.paths),
-                    "tool_length_mm": lengths,
-                    "sheet_size_mm": (s_mm * np.ptp(cp.vertices_coords[:, :2],
-                                                    axis=0)).tolist()})
+    sidecar = job_sidecar(program, job, profile, source="crease pattern of the pipeline",
+                          vertex_relief_mm=params.vertex_relief_mm,
+                          sheet_size_mm=s_mm * np.ptp(cp.vertices_coords[:, :2], axis=0))
+    seconds = sidecar["estimated_seconds"]
     write_text_atomic(out / "job.gcode", "\n".join(program.lines) + "\n")
     write_text_atomic(out / "job.json", json.dumps(_clean(sidecar), indent=1) + "\n")
     from .report import gcode_figures

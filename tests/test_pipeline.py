@@ -112,6 +112,30 @@ def test_gcode_figures_are_the_written_job(dome):
         assert 0.5 * full < g["tool_length_mm"][letter] <= full + 1e-9
 
 
+def test_gcode_command_writes_the_pipelines_sidecar(dome, tmp_path):
+    """`rigidfold gcode` of the pipeline's pattern.fold, same machine and reliefs, writes
+    the same G-code and the same sidecar as the pipeline's gcode stage (only `source`
+    differs): one definition (rig.gcode.job_sidecar), so `lines`, `sheet_size_mm` and the
+    tool lengths are in both (the command's had none of them)."""
+    from rigidfold.cli import main
+
+    result, out, params = dome
+    job = tmp_path / "cli.gcode"
+    assert main(["gcode", str(out / "pattern.fold"), "--machine", params.machine,
+                 "--vertex-relief", str(params.vertex_relief_mm), "-o", str(job),
+                 "-q"]) == 0
+    assert job.read_text() == (out / "job.gcode").read_text()
+    cli = json.loads(job.with_suffix(".json").read_text())
+    pipe = json.loads((out / "job.json").read_text())
+    assert cli.pop("source") == str(out / "pattern.fold")
+    assert pipe.pop("source") == "crease pattern of the pipeline"
+    assert cli == pipe
+    assert cli["lines"] == len(job.read_text().splitlines())
+    lo, hi = np.min(_crease_pattern(out).vertices_coords, 0), np.max(
+        _crease_pattern(out).vertices_coords, 0)
+    assert cli["sheet_size_mm"] == pytest.approx((hi - lo)[:2].tolist(), rel=1e-12)
+
+
 def _crease_pattern(out: Path):
     from rigidfold.foldfile import frame_to_pattern, read_fold
 
@@ -488,7 +512,7 @@ def test_report_of_stages_run_one_by_one_reads_what_each_stage_used(tmp_path):
     assert p["unknown"] == {} and p["stages"] == list(STAGES)
     n_lines = len((out / "job.gcode").read_text().splitlines())
     side = json.loads((out / "job.json").read_text())
-    assert "lines" not in side                     # what made the report say "? lines"
+    assert side["lines"] == n_lines        # (it had none: the report said "? lines")
     g = doc["stages"]["gcode"]
     assert g["figures"]["lines"] == n_lines and g["figures"]["paths"] == len(side["paths"])
     assert g["message"] == f"{n_lines} lines, {len(side['paths'])} paths on laser-grbl"

@@ -8,11 +8,13 @@ import argparse
 import json
 from pathlib import Path
 
+import numpy as np
+
 from rigidfold.atomic import write_text_atomic
 from rigidfold.errors import InputError
 from rigidfold.pattern import Pattern
 
-from rig.gcode import estimate_time, gcode_program
+from rig.gcode import gcode_program, job_sidecar
 from rig.profiles import load_profile, shipped_profiles
 from rig.toolpath import build_job
 
@@ -132,19 +134,17 @@ def cmd_gcode(args: argparse.Namespace) -> int:
                 (".back", build_job(cp, profile, scale_mm=args.scale_mm, letters=back,
                                     mirror=True, registration_mm=reg,
                                     vertex_relief_mm=relief), "back")]
+    from rigidfold.export import mm_per_unit
+
+    sheet_mm = mm_per_unit(cp, args.scale_mm) * np.ptp(cp.vertices_coords[:, :2], axis=0)
     written = []
     for suffix, job, side in jobs:
         program = gcode_program(job, profile)
         out = stem.with_name(stem.name + suffix + ".gcode")
-        sidecar = program.sidecar()
-        seconds = estimate_time(program.lines, profile)
-        sidecar.update({"machine": profile.name, "source": str(args.input),
-                        "laser": profile.laser,
-                        "travel_before_mm": job.travel_before_mm,
-                        "travel_after_mm": job.travel_after_mm,
-                        "estimated_seconds": seconds, "dropped_creases": job.dropped,
-                        "vertex_relief_mm": args.vertex_relief,
-                        "relief_holes": sum(p.kind == "relief" for p in job.paths)})
+        sidecar = job_sidecar(program, job, profile, source=str(args.input),
+                              vertex_relief_mm=args.vertex_relief,
+                              sheet_size_mm=sheet_mm)
+        seconds = sidecar["estimated_seconds"]
         notes = cp.meta.get("svg", {}).get("notes") if isinstance(cp.meta.get("svg"),
                                                                   dict) else None
         if notes:
