@@ -32,8 +32,8 @@ object's ``to_json()``), never recomputed; the extractors below only pick and re
     ``max_peak_over_plastic`` (dynamic mode).
 ``gcode``
     ``machine``, ``lines``, ``paths`` (both counted from the G-code file and its sidecar's
-    paths when the sidecar, ``rigidfold gcode``'s, does not hold them), ``tool_length_mm``
-    by assignment,
+    paths when the sidecar does not hold them: ``rigidfold gcode``'s before
+    :func:`rig.gcode.job_sidecar`), ``tool_length_mm`` by assignment,
     ``relief_holes``, ``travel_before_mm`` / ``travel_after_mm``, ``estimated_seconds``.
 """
 
@@ -302,11 +302,11 @@ def _from_pipeline(previous: Mapping[str, Any] | None) -> bool:
 
 
 def _gcode_counts(doc: dict[str, Any], sidecar: Path) -> dict[str, Any]:
-    """The sidecar with ``lines`` and ``path_count``, as the pipeline's own job.json has
-    them, for the figures: ``rigidfold gcode``'s sidecar holds neither, so the lines of
-    the G-code file beside it (OUT.json -> OUT.gcode) are counted, and its ``paths``; a
-    count that cannot be made stays None. (The stage's ``result`` stays the sidecar as
-    written.)"""
+    """The sidecar with ``lines`` and ``path_count``, for the figures: a sidecar that
+    lacks them (``rigidfold gcode``'s before :func:`rig.gcode.job_sidecar`) gets the
+    lines of the G-code file beside it (OUT.json -> OUT.gcode) counted, and its
+    ``paths``; a count that cannot be made stays None. (The stage's ``result`` stays the
+    sidecar as written.)"""
     doc = dict(doc)
     if doc.get("lines") is None:
         program = sidecar.with_suffix(".gcode")
@@ -337,6 +337,7 @@ def recorded_params(out: Path, solve: Mapping[str, Any] | None,
             seen.setdefault(name, []).append((where, value))
 
     why: dict[str, str] = {}
+    pattern_doc = _read_json(out / "pattern.fold") or {}
     if solve is not None:
         inp, opt = solve.get("input") or {}, solve.get("options") or {}
         for name in ("tuck", "scale", "depth_factor", "truncation"):
@@ -349,7 +350,8 @@ def recorded_params(out: Path, solve: Mapping[str, Any] | None,
         sec = solve.get("seconds")
         saw("max_seconds", "design", sec.get("max_seconds") if isinstance(sec, Mapping)
             else opt.get("max_seconds"))
-        generator = _pattern_meta(out).get("generator") or {}
+        meta = pattern_doc.get("rigidfold:meta")
+        generator = (meta.get("generator") if isinstance(meta, dict) else None) or {}
         if generator.get("digons") is False:
             saw("digons", "design", False)
         elif generator.get("digons"):
@@ -404,7 +406,7 @@ def recorded_params(out: Path, solve: Mapping[str, Any] | None,
     # millimetres, and a pattern here with a length unit needed none
     from ..export import MM_PER_UNIT
 
-    unit = (_read_json(out / "pattern.fold") or {}).get("frame_unit")
+    unit = pattern_doc.get("frame_unit")
     if solve is not None or unit in MM_PER_UNIT:
         kw.setdefault("scale_mm", None)
     else:
@@ -425,13 +427,6 @@ def _same(a: Any, b: Any) -> bool:
         except (TypeError, ValueError):
             return False
     return a == b
-
-
-def _pattern_meta(out: Path) -> dict[str, Any]:
-    """``rigidfold:meta`` of ``out/pattern.fold`` (the generator's parameters), or {}."""
-    doc = _read_json(out / "pattern.fold")
-    meta = (doc or {}).get("rigidfold:meta")
-    return meta if isinstance(meta, dict) else {}
 
 
 def _surface_of(source: str):
