@@ -22,7 +22,7 @@ __all__ = ["add_gcode_arguments", "cmd_gcode", "cmd_machines", "crease_pattern_f
            "add_stream_arguments", "cmd_stream"]
 
 
-def crease_pattern_from(path: str, *, scale_mm: float | None = None) -> Pattern:
+def crease_pattern_from(path: str) -> Pattern:
     """The flat crease pattern of a FOLD file (its creasePattern frame, the flat top
     level, or the development of its folded form) or of an Origami Simulator SVG."""
     if str(path).lower().endswith(".svg"):
@@ -82,13 +82,13 @@ def _sides(profile, args) -> dict[str, str]:
     return sides
 
 
-def _check_scale(cp: Pattern, args: argparse.Namespace) -> None:
-    """The pattern's size in millimetres is known: from its length unit, or from
-    ``--scale-mm`` (which must not contradict a length unit); the errors name the input
-    file and the option, as :func:`rigidfold.export.mm_per_unit`'s (a library's) cannot."""
+def _mm_per_unit(cp: Pattern, args: argparse.Namespace) -> float:
+    """Millimetres per unit of the pattern: from its length unit, or from ``--scale-mm``
+    (which must not contradict a length unit); the errors name the input file and the
+    option, as :func:`rigidfold.export.mm_per_unit`'s (a library's) cannot."""
     import math
 
-    from rigidfold.export import MM_PER_UNIT
+    from rigidfold.export import MM_PER_UNIT, mm_per_unit
 
     unit = str(cp.meta.get("unit", "mm"))
     if args.scale_mm is None and unit not in MM_PER_UNIT:
@@ -100,6 +100,7 @@ def _check_scale(cp: Pattern, args: argparse.Namespace) -> None:
         raise InputError(f"--scale-mm {args.scale_mm:g} contradicts its unit {unit!r} "
                          f"({MM_PER_UNIT[unit]:g} mm per unit): it is drawn at 1:1; leave "
                          "--scale-mm out", str(args.input))
+    return mm_per_unit(cp, args.scale_mm)
 
 
 def cmd_gcode(args: argparse.Namespace) -> int:
@@ -114,8 +115,8 @@ def cmd_gcode(args: argparse.Namespace) -> int:
     if not args.vertex_relief >= 0:
         raise InputError(f"--vertex-relief must be >= 0 mm, got {args.vertex_relief}")
     sides = _sides(profile, args)
-    cp = crease_pattern_from(args.input, scale_mm=args.scale_mm)
-    _check_scale(cp, args)
+    cp = crease_pattern_from(args.input)
+    sheet_mm = _mm_per_unit(cp, args) * np.ptp(cp.vertices_coords[:, :2], axis=0)
     stem = _output_stem(args.output)
     creases = {k: v for k, v in sides.items() if k in ("M", "V")}
     if "back" not in sides.values():
@@ -134,9 +135,6 @@ def cmd_gcode(args: argparse.Namespace) -> int:
                 (".back", build_job(cp, profile, scale_mm=args.scale_mm, letters=back,
                                     mirror=True, registration_mm=reg,
                                     vertex_relief_mm=relief), "back")]
-    from rigidfold.export import mm_per_unit
-
-    sheet_mm = mm_per_unit(cp, args.scale_mm) * np.ptp(cp.vertices_coords[:, :2], axis=0)
     written = []
     for suffix, job, side in jobs:
         program = gcode_program(job, profile)

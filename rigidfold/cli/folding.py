@@ -60,7 +60,7 @@ def thickness_in_units(text: str | float, pattern, source: str = "") -> float:
     (0.05, 0.5)
     """
     from ..errors import InputError
-    from ..export import MM_PER_UNIT, mm_per_unit
+    from ..export import mm_per_unit
     from .simulation import parse_length
 
     try:
@@ -68,13 +68,14 @@ def thickness_in_units(text: str | float, pattern, source: str = "") -> float:
     except argparse.ArgumentTypeError:
         pass
     t_mm = parse_length(text, "--thickness", zero=True)
-    unit = str(pattern.meta.get("unit", "mm"))
-    if unit not in MM_PER_UNIT:
+    try:
+        return t_mm / mm_per_unit(pattern)
+    except InputError:
+        unit = str(pattern.meta.get("unit"))
         raise InputError(f"--thickness {text}: {source + ': ' if source else ''}the "
-                         f"pattern's unit is {unit!r}, not a "
-                         "length, so a thickness in mm cannot be placed on it; give it as "
-                         "a bare number in the pattern's unit")
-    return t_mm / mm_per_unit(pattern)
+                         f"pattern's unit is {unit!r}, not a length, so a thickness in mm "
+                         "cannot be placed on it; give it as a bare number in the "
+                         "pattern's unit") from None
 
 
 def cmd_fold(args: argparse.Namespace) -> int:

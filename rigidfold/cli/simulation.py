@@ -154,7 +154,7 @@ def _simulate_command(args: argparse.Namespace) -> int:
     from sim.result import Verdict
     from sim.simulate import SimOptions, simulate
     from rigidfold.atomic import write_text_atomic
-    from rigidfold.export import pattern_in_mm
+    from rigidfold.export import mm_per_unit, pattern_in_mm
 
     src = args.input
     thickness = parse_thickness(args.thickness)
@@ -169,7 +169,7 @@ def _simulate_command(args: argparse.Namespace) -> int:
     # the file's length unit (or --scale-mm) sizes the sheet, as `gcode` cuts it: a
     # unitless file is refused here, before any work
     scale_mm = getattr(args, "scale_mm", None)
-    pattern_in_mm(pattern, scale_mm)
+    mm_per_unit(pattern, scale_mm)
     sheet = Sheet(thickness_mm=thickness, material=mat, fold_limit=args.fold_limit)
     path = None
     if args.path is not None:
